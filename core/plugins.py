@@ -65,6 +65,21 @@ class _Pending:
     provides: dict[str, Any]
 
 
+_NAME_VERSION: dict[Any, tuple[str, str]] = {}
+
+
+def _name_version(dist: Any) -> tuple[str, str]:
+    """A distribution's name and version, its METADATA parsed once per process (importlib.metadata
+    parses the whole file again at every ``.metadata`` or ``.version``: 45 parses, 0.1 s, per start)."""
+    if dist is None:
+        return "?", "?"
+    key = getattr(dist, "_path", None) or id(dist)
+    if key not in _NAME_VERSION:
+        meta = dist.metadata
+        _NAME_VERSION[key] = (meta["Name"], meta["Version"])
+    return _NAME_VERSION[key]
+
+
 class _Pluggy(pluggy.PluginManager):
     """pluggy's manager whose ``get_plugin(name)`` imports a plugin still waiting for first use."""
 
@@ -102,9 +117,7 @@ class PluginManager:
             if ep.name in seen:
                 continue
             seen.add(ep.name)
-            dist = getattr(ep, "dist", None)
-            dname = dist.metadata["Name"] if dist is not None else "?"
-            dver = dist.version if dist is not None else "?"
+            dname, dver = _name_version(getattr(ep, "dist", None))
             declared = manifests.get(dname, {}).get(ep.name)
             if isinstance(declared, dict):
                 self._pending[ep.name] = _Pending(ep, dname, dver, declared)
@@ -120,7 +133,7 @@ class PluginManager:
         # <name>.egg-info in the current folder (left by an old build) would hide the installed manifest
         found = [(d, ep) for d in md.distributions() for ep in d.entry_points if ep.group == MANIFEST_GROUP]
         for dist, ep in found:
-            dname = dist.metadata["Name"] if dist is not None else "?"
+            dname = _name_version(dist)[0]
             try:
                 manifest = ep.load()
                 if not isinstance(manifest, dict):
@@ -210,6 +223,29 @@ class PluginManager:
                     out.setdefault(n, (int(dof), str(source), ep_name))
         return out
 
+    def robot_rows(self) -> dict[str, tuple[int | None, str]]:
+        """Robot plugin name -> (DoF or None, source), what ``tooluse robots`` lists: from the
+        manifests' ``robot_info`` for plugins that declare it, importing only the robot plugins
+        that do not (a manifest that declares ``robots`` but no ``robot_info`` is imported)."""
+        out: dict[str, tuple[int | None, str]] = {}
+        described: set[str] = set()
+        for ep_name, provides in self._manifests.items():
+            info = provides.get("robot_info")
+            if provides.get("robots") and isinstance(info, dict):
+                described.add(ep_name)
+                for n, (dof, source) in info.items():
+                    out.setdefault(n, (int(dof) if dof else None, str(source)))
+        for name, entry in list(self._pending.items()):
+            if entry.provides.get("robots") and name not in described:
+                del self._pending[name]
+                self._import(entry)
+        for ep_name, items in self._call_by_plugin("tooluse_robots"):
+            if ep_name in described:
+                continue
+            for obj in items or []:
+                out.setdefault(getattr(obj, "name"), (getattr(obj, "dof", None) or None, str(getattr(obj, "source", ""))))
+        return out
+
     def cli_apps(self, name: str | None = None) -> list[tuple[str, Any]]:
         """The ``(name, typer.Typer)`` sub-command groups plugins contribute (only ``name``'s when given)."""
         if name is None:
@@ -240,6 +276,11 @@ class PluginManager:
                 want = sorted(provides.get(kind) or [])
                 if have != want:
                     problems.append(f"{ep_name}: manifest declares {kind} {want}, the plugin provides {have}")
+                if kind == "robots" and "robot_info" in provides:
+                    have_i = {getattr(o, "name", "?"): [getattr(o, "dof", None) or None, str(getattr(o, "source", ""))] for o in items}
+                    want_i = {n: [int(d) if d else None, str(s)] for n, (d, s) in (provides.get("robot_info") or {}).items()}
+                    if have_i != want_i:
+                        problems.append(f"{ep_name}: manifest declares robot_info {want_i}, the robots are {have_i}")
                 if kind == "planners":
                     have_r = {n: [int(d), s] for o in items for n, (d, s) in (getattr(o, "robots", None) or {}).items()}
                     want_r = {n: [int(d), s] for n, (d, s) in (provides.get("planner_robots") or {}).items()}

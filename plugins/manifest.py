@@ -4,17 +4,19 @@ Registered as ``[project.entry-points."tooluse.manifest"]`` in ``pyproject.toml`
 manager reads this dict at start-up and imports a plugin only when something of a kind it declares
 is asked for (see :mod:`tooluse.core.plugins`). Keys are the ``tooluse`` entry-point names; a
 command's value is the one line ``tooluse --help`` shows; ``planner_robots`` are the robots a planner's
-``plan(robot=...)`` accepts (name -> (DoF, source)), listed by ``tooluse robots``. ``tests/test_plugins.py`` checks every
+``plan(robot=...)`` accepts (name -> (DoF, source)), listed by ``tooluse robots``; ``robot_info`` is
+what ``tooluse robots`` shows of each robot plugin (name -> (DoF or None when it comes from a URDF,
+source)), so listing robots imports none of them (nor numpy). ``tests/test_plugins.py`` checks every
 entry against what the plugin's hooks return; a plugin missing here is simply imported at start-up.
 This module must import nothing.
 """
 
 PROVIDES = {
     "tristar": {"learners": ["tristar"]},
-    "ur5e": {"robots": ["ur5e"]},
-    "baxter": {"robots": ["baxter"]},
-    "youbot": {"robots": ["youbot"]},
-    "urdf": {"robots": ["urdf"]},
+    "ur5e": {"robots": ["ur5e"], "robot_info": {"ur5e": (6, "Universal Robots DH parameters (UR5e) and data sheet")}},
+    "baxter": {"robots": ["baxter"], "robot_info": {"baxter": (7, "Rethink Robotics baxter_description URDF (baxter_common)")}},
+    "youbot": {"robots": ["youbot"], "robot_info": {"youbot": (5, "KUKA youBot user manual (arm dimensions, joint ranges)")}},
+    "urdf": {"robots": ["urdf"], "robot_info": {"urdf": (None, "a user-supplied URDF file")}},
     "scoop": {"tasks": ["scoop"]},
     "cut": {"tasks": ["cut"]},
     "screw": {"tasks": ["screw"]},
@@ -57,6 +59,14 @@ PROVIDES = {
     "scan": {"commands": {"scan": "Scan an object held by a simulated robot into a mesh (section 3.2.2)."}},
     "ros": {
         "robots": ["ros1:baxter", "ros1:youbot", "ros1:ur5e", "ros2:ur5e", "ros1:urdf", "ros2:urdf"],
+        "robot_info": {
+            "ros1:baxter": (7, "Rethink baxter_interface joint_trajectory_action_server.py over ROS1; kinematics of baxter"),
+            "ros1:youbot": (5, "youbot_driver_ros_interface over ROS1; kinematics of youbot"),
+            "ros1:ur5e": (6, "Universal Robots ur_robot_driver (ROS 1) over ROS1; kinematics of ur5e"),
+            "ros2:ur5e": (6, "Universal Robots ur_robot_driver (ROS 2) over ROS2; kinematics of ur5e"),
+            "ros1:urdf": (None, "any joint_trajectory_controller (ros_control / ros2_control) over ROS1; kinematics from a URDF"),
+            "ros2:urdf": (None, "any joint_trajectory_controller (ros_control / ros2_control) over ROS2; kinematics from a URDF"),
+        },
         "commands": {"run": "Run a skill on a real arm through ROS, after a preview and safety checks.",
                      "record": "Teach by moving the arm: keyframes from joint states and forward kinematics."},
     },

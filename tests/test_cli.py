@@ -282,6 +282,21 @@ def test_light_commands_import_no_heavy_library(args, tmp_path):
             assert name in r.stdout
 
 
+def test_robots_listing_imports_no_robot_plugin_nor_numpy(tmp_path):
+    """`tooluse robots` lists the robot plugins from their manifests' robot_info: no robot plugin module
+    and not numpy is imported (they cost about half of its start)."""
+    probe = _PROBE.replace("heavy = {'open3d', 'pybullet', 'sklearn', 'trimesh', 'scipy'}",
+                           "heavy = {'numpy', 'tooluse.plugins.robots'}").replace(
+        "{m.split('.')[0] for m in sys.modules}", "{m if m.startswith('tooluse') else m.split('.')[0] for m in sys.modules}")
+    env = {**__import__("os").environ, "TOOLUSE_HOME": str(tmp_path / "home")}
+    r = subprocess.run([sys.executable, "-c", probe, "robots", "--json"], capture_output=True, text=True,
+                       timeout=60, cwd=tmp_path, env=env)
+    assert r.returncode == 0, r.stderr
+    assert "HEAVY []" in r.stderr, r.stderr
+    names = {x["name"] for x in json.loads(r.stdout)["robots"]}
+    assert {"ur5e", "baxter", "youbot", "urdf", "ros1:ur5e", "iiwa"} <= names
+
+
 def test_lazy_commands_help_lines_are_the_commands_own():
     """The help line listed for a core command group before it is imported is its own."""
     from tooluse.core.cli import root

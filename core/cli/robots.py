@@ -10,12 +10,14 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Any, Optional
+from typing import TYPE_CHECKING, Any, Optional
 
-import numpy as np
 import typer
 
 from ..errors import DocumentError, ToolUseError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 def _robot(name: str, arm: Optional[str], params: Optional[dict] = None) -> Any:
@@ -29,6 +31,7 @@ def _robot(name: str, arm: Optional[str], params: Optional[dict] = None) -> Any:
 
 def _urdf_params(urdf: Optional[Path], flange: Optional[str], home: Optional[str]) -> dict:
     """The ``urdf`` factory's parameters from ``--urdf``, ``--flange`` and ``--home``."""
+    import numpy as np
     if urdf is None and flange is None and home is None:
         return {}
     if urdf is None or flange is None:
@@ -50,6 +53,7 @@ def _fail(exc: ToolUseError) -> None:
 
 
 def _joints(text: str, dof: int, option: str = "--joints") -> np.ndarray:
+    import numpy as np
     try:
         q = np.array([float(x) for x in text.split(",")])
     except ValueError:
@@ -75,8 +79,8 @@ def register(app: typer.Typer) -> None:
         from ..plugins import get_plugin_manager
 
         pm = get_plugin_manager()
-        rows = [{"name": name, "dof": f.dof or None, "source": f.source, "kind": "robot plugin"}
-                for name, f in sorted(pm.objects("robots").items())]
+        rows = [{"name": name, "dof": dof, "source": source, "kind": "robot plugin"}
+                for name, (dof, source) in sorted(pm.robot_rows().items())]
         have = {r["name"] for r in rows}
         for name, (dof, source, plugin) in sorted(pm.planner_robots().items()):
             if name not in have:  # a robot only a planner knows (tooluse plan --robot NAME)
@@ -99,6 +103,7 @@ def register(app: typer.Typer) -> None:
            joints: str = typer.Option(..., "--joints", help="Comma-separated joint values, radians."),
            arm: Optional[str] = ARM) -> None:
         """Print the flange pose (base frame) for the given joints, as JSON."""
+        import numpy as np
         try:
             r = _robot(ctx.obj["name"], arm, ctx.obj.get("params"))
             q = _joints(joints, r.dof)
@@ -119,6 +124,7 @@ def register(app: typer.Typer) -> None:
            arm: Optional[str] = ARM) -> None:
         """Print joints reaching a flange pose (base frame) with the residual, as JSON.
         Exit 1 when the pose cannot be reached within 1 mm and 0.5 degree."""
+        import numpy as np
         try:
             r = _robot(ctx.obj["name"], arm, ctx.obj.get("params"))
             try:
