@@ -37,7 +37,13 @@ try:
     from cyclonedds.idl import IdlStruct
     from cyclonedds.idl.types import float64, int32, sequence, uint32
 except ImportError as _exc:  # pragma: no cover - a dependency in pyproject
-    IdlStruct = object  # type: ignore[assignment,misc]
+    class IdlStruct:  # type: ignore[no-redef]  # stands in so the message classes below still define
+        def __init_subclass__(cls, **_: Any) -> None:
+            super().__init_subclass__()
+
+    float64 = float  # the annotations below must still evaluate, so the module imports and
+    int32 = uint32 = int  # the transport can say what is missing (unavailable())
+    sequence = list
     _IMPORT_ERROR: Exception | None = _exc
 else:
     _IMPORT_ERROR = None
