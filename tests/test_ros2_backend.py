@@ -37,9 +37,42 @@ def env():
 
 def test_cdr_bytes_match_rosbags():
     res = _ros2.compare_with_rosbags()
-    assert set(res) == {"sensor_msgs/msg/JointState", "trajectory_msgs/msg/JointTrajectory", "geometry_msgs/msg/PoseStamped"}
+    assert set(res) == {"sensor_msgs/msg/JointState", "trajectory_msgs/msg/JointTrajectory", "geometry_msgs/msg/PoseStamped",
+                        *_ros2.action_samples()}
+    assert "control_msgs/action/FollowJointTrajectory_SendGoal_Request" in res and "action_msgs/srv/CancelGoal_Response" in res
     for typename, r in res.items():
-        assert r["identical"] and r["round_trip"] and r["bytes"] > 40, (typename, r)
+        assert r["identical"] and r["round_trip"] and r["bytes"] > 30, (typename, r)
+
+
+def test_action_layout_mistakes_are_caught(monkeypatch):
+    """The action comparison fails on a wrong definition (the Goal with rolling's later ``priority``
+    field) and on a wrong service header (the sequence number before the client id)."""
+    from dataclasses import dataclass, field
+    from types import SimpleNamespace
+
+    from cyclonedds.idl import IdlStruct
+    from cyclonedds.idl.types import int64, uint64
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    name = "control_msgs/action/FollowJointTrajectory_SendGoal_Request"
+    msg = _ros2.action_samples()[name]
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    for n, text in _ros2.CONTROL_MSGS.items():
+        ts.register(get_types_from_msg(text + ("uint8 priority\n" if n.endswith("_Goal") else ""), n))
+    wrong = SimpleNamespace(goal_id=msg.goal_id, goal=SimpleNamespace(**vars(msg.goal), priority=0))
+    ours = bytes(msg.serialize())
+    theirs = bytes(ts.serialize_cdr(_ros2._to_rosbags(ts, name, wrong), name))
+    assert ours[:4] + ours[4 + _ros2.SERVICE_HEADER_BYTES:] != theirs
+
+    ns = {"__annotations__": {"sequence_number": int64, "client_guid": uint64, "goal_id": _ros2.UUID,
+                              "goal": _ros2.FollowJointTrajectoryGoal},
+          "sequence_number": 0, "client_guid": 0, "goal_id": field(default_factory=_ros2.UUID),
+          "goal": field(default_factory=_ros2.FollowJointTrajectoryGoal)}
+    Swapped = dataclass(type("Swapped", (IdlStruct,), ns, typename=_ros2.SendGoalRequest.__idl_typename__))
+    monkeypatch.setattr(_ros2, "action_samples", lambda: {name: Swapped(msg.sequence_number, msg.client_guid, msg.goal_id, msg.goal)})
+    assert _ros2.compare_with_rosbags()[name]["identical"] is False
+    monkeypatch.undo()
+    assert _ros2.compare_with_rosbags()[name]["identical"] is True
 
 
 def test_cdr_comparison_can_fail():
@@ -77,9 +110,11 @@ def test_ros2_dds_naming():
 DOMAIN = 100 + os.getpid() % 100
 
 
-def test_contract_through_dds(env, tmp_path):
+@pytest.mark.parametrize("interface", ["action", "topic"])
+def test_contract_through_dds(env, tmp_path, interface):
     with StandIn("ros2", "ur5e", env=env, workdir=tmp_path, extra=["--domain-id", str(DOMAIN)]) as s:
-        r = resolve("ros2:ur5e", domain_id=DOMAIN).connect(15)
+        r = resolve("ros2:ur5e", domain_id=DOMAIN, interface=interface).connect(15)
+        assert r.transport.interface == interface
         try:
             q0 = r.joint_state()
             assert np.abs(q0 - r.home).max() < 0.02
@@ -89,6 +124,45 @@ def test_contract_through_dds(env, tmp_path):
             assert rep.first_motion_at - rep.sent_at < 0.5 and rep.max_tracking_error_rad < np.deg2rad(2.0)
             s.wait_for("done", 5)  # the topic interface has no result: the stand-in's own end may come a tick later
             assert [e["event"] for e in s.events()][:4] == ["ready", "goal", "first_motion", "done"]
+            if interface == "action":  # the action's result is the stand-in's own end, not the joint states
+                assert r.transport.result() == (True, "succeeded")
+        finally:
+            r.disconnect()
+
+
+def test_action_server_rejects_and_cancels(env, tmp_path):
+    """Through the action: a goal with the wrong joint names is rejected by the driver (send_goal's
+    reply), and a cancel ends a running goal as canceled (get_result's reply), the arm holding."""
+    with StandIn("ros2", "ur5e", env=env, workdir=tmp_path, extra=["--domain-id", str(DOMAIN)]) as s:
+        r = resolve("ros2:ur5e", domain_id=DOMAIN).connect(15)
+        tr = r.transport
+        try:
+            q0 = r.joint_state()
+            bad = _ros2._ActionClient(DOMAIN, r.config.action)
+            assert bad.wait_for_server(10)
+            bad.send_goal(_ros2.FollowJointTrajectoryGoal(_ros2.JointTrajectory(
+                _ros2.Header(), ["not_a_joint"] * 6, [_ros2.JointTrajectoryPoint(q0.tolist(), [], [], [], _ros2.duration(1.0))])))
+            deadline = time.monotonic() + 5
+            while bad.result() is None and time.monotonic() < deadline:
+                time.sleep(0.02)
+            assert bad.result() == (False, f"the action server on {r.config.action} rejected the goal")
+            assert tr.result() is None  # the other client's reply was not taken for this one's
+
+            q = np.repeat(q0[None], 40, axis=0)
+            q[:, 0] = np.linspace(q0[0], q0[0] + 0.4, 40)
+            traj = time_trajectory(q, r.limits, 0.1)
+            tr.send(traj, 0.0)
+            s.wait_for("first_motion", 10)
+            tr.cancel()
+            deadline = time.monotonic() + 5
+            while tr.result() is None and time.monotonic() < deadline:
+                time.sleep(0.02)
+            ok, text = tr.result()
+            assert not ok and text.startswith("goal canceled"), text
+            held = r.joint_state()
+            time.sleep(0.5)
+            assert np.abs(r.joint_state() - held).max() < 0.01 and abs(held[0] - q0[0]) < 0.35
+            assert "cancel" in [e["event"] for e in s.events()]
         finally:
             r.disconnect()
 

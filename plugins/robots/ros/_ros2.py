@@ -2,17 +2,29 @@
 speaking ROS 2's DDS conventions.
 
 * Topic ``/a/b`` is the DDS topic ``rt/a/b``; message ``pkg/msg/Type`` is the DDS type
-  ``pkg::msg::dds_::Type_`` (services and actions would use ``rq/``/``rr/`` topics and
-  ``pkg::srv::dds_::``/``pkg::action::dds_::`` types; this transport does not need them).
+  ``pkg::msg::dds_::Type_`` (services and actions use ``rq/``/``rr/`` topics and
+  ``pkg::srv::dds_::``/``pkg::action::dds_::`` types).
 * The messages are IDL structs declared below field by field after the ROS 2 Humble definitions;
   their CDR bytes are checked against ``rosbags``' independent serialiser
   (:func:`compare_with_rosbags`, and tests/test_ros2_backend.py).
-* Joint states come from ``/joint_states`` (``sensor_msgs/JointState``); trajectories go to the
-  trajectory controller's ``joint_trajectory`` topic (``trajectory_msgs/JointTrajectory``, the
-  controller's topic interface beside its FollowJointTrajectory action: the action server is not
-  spoken here). The end of a trajectory is seen in the joint states (within ``goal_tolerance`` of
-  the last point, at most ``goal_time_tolerance`` after its time); a stop is an empty trajectory,
-  on which ros2_control's joint trajectory controller holds position.
+* Joint states come from ``/joint_states`` (``sensor_msgs/JointState``). Trajectories go, by
+  default, to the controller's ``control_msgs/FollowJointTrajectory`` **action** (``interface
+  "action"``), spoken as ROS 2 actions are on DDS: three services (``send_goal``, ``get_result``,
+  ``cancel_goal`` under ``<action>/_action/``, each a request topic ``rq/...Request`` and a reply
+  topic ``rr/...Reply``) and the ``status`` topic. A service sample is the request or reply message
+  after the 16-byte header rmw_cyclonedds puts in front of it (``cdds_request_header_t``: a
+  64-bit client id and a 64-bit sequence number, which the reply repeats); clients take only
+  the replies carrying their own id. The result (``SUCCEEDED``, ``ABORTED`` with the controller's
+  ``error_code``/``error_string``, ``CANCELED``) ends a trajectory; a stop is a cancel request.
+  Feedback is not subscribed to (the joint states carry what the back-end watches).
+  With ``interface "topic"`` the back-end uses the controller's ``joint_trajectory`` topic
+  (``trajectory_msgs/JointTrajectory``) instead: the end of a trajectory is then seen in the
+  joint states (within ``goal_tolerance`` of the last point, at most ``goal_time_tolerance`` after
+  its time), and a stop is an empty trajectory, on which ros2_control's controller holds position.
+* control_msgs is not in rosbags' type store: its types (ROS 2 Humble's control_msgs 4.x layout of
+  FollowJointTrajectory: the Goal without the later ``priority`` field, the Result) are declared
+  below and checked against rosbags serialising the same ``.msg`` definitions
+  (:func:`compare_with_rosbags`), the service header excepted (it is rmw_cyclonedds', not a message).
 
 :func:`loopback_env` restricts Cyclone DDS to the loopback interface without multicast (unicast
 discovery to 127.0.0.1), for tests.
@@ -35,15 +47,19 @@ from .motion import Timed
 
 try:
     from cyclonedds.idl import IdlStruct
-    from cyclonedds.idl.types import float64, int32, sequence, uint32
+    from cyclonedds.idl.types import array, float64, int8, int32, int64, sequence, uint8, uint16, uint32, uint64
 except ImportError as _exc:  # pragma: no cover - a dependency in pyproject
     class IdlStruct:  # type: ignore[no-redef]  # stands in so the message classes below still define
         def __init_subclass__(cls, **_: Any) -> None:
             super().__init_subclass__()
 
     float64 = float  # the annotations below must still evaluate, so the module imports and
-    int32 = uint32 = int  # the transport can say what is missing (unavailable())
+    int8 = int32 = int64 = uint8 = uint16 = uint32 = uint64 = int  # the transport can say what is missing (unavailable())
     sequence = list
+
+    class array:  # type: ignore[no-redef]
+        def __class_getitem__(cls, _: Any) -> type:
+            return list
     _IMPORT_ERROR: Exception | None = _exc
 else:
     _IMPORT_ERROR = None
@@ -125,6 +141,169 @@ class PoseStamped(IdlStruct, typename=_t("geometry_msgs", "PoseStamped")):
     pose: PoseMsg = field(default_factory=PoseMsg)
 
 
+@dataclass
+class Vector3(IdlStruct, typename=_t("geometry_msgs", "Vector3")):
+    x: float64 = 0.0
+    y: float64 = 0.0
+    z: float64 = 0.0
+
+
+@dataclass
+class Transform(IdlStruct, typename=_t("geometry_msgs", "Transform")):
+    translation: Vector3 = field(default_factory=Vector3)
+    rotation: Quaternion = field(default_factory=Quaternion)
+
+
+@dataclass
+class Twist(IdlStruct, typename=_t("geometry_msgs", "Twist")):
+    linear: Vector3 = field(default_factory=Vector3)
+    angular: Vector3 = field(default_factory=Vector3)
+
+
+@dataclass
+class MultiDOFJointTrajectoryPoint(IdlStruct, typename=_t("trajectory_msgs", "MultiDOFJointTrajectoryPoint")):
+    transforms: sequence[Transform] = field(default_factory=list)
+    velocities: sequence[Twist] = field(default_factory=list)
+    accelerations: sequence[Twist] = field(default_factory=list)
+    time_from_start: Duration = field(default_factory=Duration)
+
+
+@dataclass
+class MultiDOFJointTrajectory(IdlStruct, typename=_t("trajectory_msgs", "MultiDOFJointTrajectory")):
+    header: Header = field(default_factory=Header)
+    joint_names: sequence[str] = field(default_factory=list)
+    points: sequence[MultiDOFJointTrajectoryPoint] = field(default_factory=list)
+
+
+@dataclass
+class UUID(IdlStruct, typename=_t("unique_identifier_msgs", "UUID")):
+    uuid: array[uint8, 16] = field(default_factory=lambda: bytes(16))
+
+
+@dataclass
+class GoalInfo(IdlStruct, typename=_t("action_msgs", "GoalInfo")):
+    goal_id: UUID = field(default_factory=UUID)
+    stamp: Time = field(default_factory=Time)
+
+
+@dataclass
+class GoalStatus(IdlStruct, typename=_t("action_msgs", "GoalStatus")):
+    goal_info: GoalInfo = field(default_factory=GoalInfo)
+    status: int8 = 0
+
+
+@dataclass
+class GoalStatusArray(IdlStruct, typename=_t("action_msgs", "GoalStatusArray")):
+    status_list: sequence[GoalStatus] = field(default_factory=list)
+
+
+#: action_msgs/GoalStatus values
+STATUS_ACCEPTED, STATUS_EXECUTING, STATUS_CANCELING, STATUS_SUCCEEDED, STATUS_CANCELED, STATUS_ABORTED = 1, 2, 3, 4, 5, 6
+STATUS_NAMES = {0: "unknown", 1: "accepted", 2: "executing", 3: "canceling", 4: "succeeded", 5: "canceled", 6: "aborted"}
+
+
+@dataclass
+class JointTolerance(IdlStruct, typename=_t("control_msgs", "JointTolerance")):
+    name: str = ""
+    position: float64 = 0.0
+    velocity: float64 = 0.0
+    acceleration: float64 = 0.0
+
+
+@dataclass
+class JointComponentTolerance(IdlStruct, typename=_t("control_msgs", "JointComponentTolerance")):
+    joint_name: str = ""
+    component: uint16 = 0
+    position: float64 = 0.0
+    velocity: float64 = 0.0
+    acceleration: float64 = 0.0
+
+
+def _a(name: str) -> str:
+    return f"control_msgs::action::dds_::FollowJointTrajectory_{name}_"
+
+
+@dataclass
+class FollowJointTrajectoryGoal(IdlStruct, typename=_a("Goal")):
+    trajectory: JointTrajectory = field(default_factory=JointTrajectory)
+    multi_dof_trajectory: MultiDOFJointTrajectory = field(default_factory=MultiDOFJointTrajectory)
+    path_tolerance: sequence[JointTolerance] = field(default_factory=list)
+    component_path_tolerance: sequence[JointComponentTolerance] = field(default_factory=list)
+    goal_tolerance: sequence[JointTolerance] = field(default_factory=list)
+    component_goal_tolerance: sequence[JointComponentTolerance] = field(default_factory=list)
+    goal_time_tolerance: Duration = field(default_factory=Duration)
+
+
+@dataclass
+class FollowJointTrajectoryResult(IdlStruct, typename=_a("Result")):
+    error_code: int32 = 0
+    error_string: str = ""
+
+
+#: FollowJointTrajectory_Result error codes
+SUCCESSFUL, INVALID_GOAL, INVALID_JOINTS, OLD_HEADER_TIMESTAMP, PATH_TOLERANCE_VIOLATED, GOAL_TOLERANCE_VIOLATED = 0, -1, -2, -3, -4, -5
+
+
+# a service sample: rmw_cyclonedds' request header (client id, sequence number), then the message
+@dataclass
+class SendGoalRequest(IdlStruct, typename=_a("SendGoal_Request")):
+    client_guid: uint64 = 0
+    sequence_number: int64 = 0
+    goal_id: UUID = field(default_factory=UUID)
+    goal: FollowJointTrajectoryGoal = field(default_factory=FollowJointTrajectoryGoal)
+
+
+@dataclass
+class SendGoalResponse(IdlStruct, typename=_a("SendGoal_Response")):
+    client_guid: uint64 = 0
+    sequence_number: int64 = 0
+    accepted: bool = False
+    stamp: Time = field(default_factory=Time)
+
+
+@dataclass
+class GetResultRequest(IdlStruct, typename=_a("GetResult_Request")):
+    client_guid: uint64 = 0
+    sequence_number: int64 = 0
+    goal_id: UUID = field(default_factory=UUID)
+
+
+@dataclass
+class GetResultResponse(IdlStruct, typename=_a("GetResult_Response")):
+    client_guid: uint64 = 0
+    sequence_number: int64 = 0
+    status: int8 = 0
+    result: FollowJointTrajectoryResult = field(default_factory=FollowJointTrajectoryResult)
+
+
+@dataclass
+class CancelGoalRequest(IdlStruct, typename="action_msgs::srv::dds_::CancelGoal_Request_"):
+    client_guid: uint64 = 0
+    sequence_number: int64 = 0
+    goal_info: GoalInfo = field(default_factory=GoalInfo)
+
+
+@dataclass
+class CancelGoalResponse(IdlStruct, typename="action_msgs::srv::dds_::CancelGoal_Response_"):
+    client_guid: uint64 = 0
+    sequence_number: int64 = 0
+    return_code: int8 = 0
+    goals_canceling: sequence[GoalInfo] = field(default_factory=list)
+
+
+#: the service header's size in a sample (bytes after the 4-byte CDR encapsulation header)
+SERVICE_HEADER_BYTES = 16
+
+
+def action_topics(action: str) -> dict[str, str]:
+    """The DDS topics of ROS 2 action ``action``: request/reply of its three services, and status."""
+    a = action.strip("/")
+    return {"send_goal_rq": f"rq/{a}/_action/send_goalRequest", "send_goal_rr": f"rr/{a}/_action/send_goalReply",
+            "get_result_rq": f"rq/{a}/_action/get_resultRequest", "get_result_rr": f"rr/{a}/_action/get_resultReply",
+            "cancel_rq": f"rq/{a}/_action/cancel_goalRequest", "cancel_rr": f"rr/{a}/_action/cancel_goalReply",
+            "status": f"rt/{a}/_action/status", "feedback": f"rt/{a}/_action/feedback"}
+
+
 def dds_topic(ros_name: str) -> str:
     """ROS 2 topic ``/a/b`` -> DDS topic ``rt/a/b``."""
     return "rt/" + ros_name.lstrip("/")
@@ -195,16 +374,19 @@ def participant(domain_id: int) -> Any:
         return _participants[domain_id]
 
 
-def _qos(reliable: bool, depth: int = 10) -> Any:
+def _qos(reliable: bool, depth: int = 10, transient_local: bool = False) -> Any:
     from cyclonedds.core import Policy, Qos
     from cyclonedds.util import duration as dds_duration
 
     rel = Policy.Reliability.Reliable(dds_duration(milliseconds=100)) if reliable else Policy.Reliability.BestEffort
-    return Qos(rel, Policy.Durability.Volatile, Policy.History.KeepLast(depth))
+    dur = Policy.Durability.TransientLocal if transient_local else Policy.Durability.Volatile
+    return Qos(rel, dur, Policy.History.KeepLast(depth))
 
 
-def reader(domain_id: int, ros_topic: str, msg_type: type, on_sample: Any, reliable: bool = False) -> Any:
-    """A DDS reader of ``msg_type`` on ROS 2 topic ``ros_topic`` calling ``on_sample(sample)``."""
+def reader(domain_id: int, ros_topic: str, msg_type: type, on_sample: Any, reliable: bool = False,
+           dds_name: str | None = None, depth: int = 1) -> Any:
+    """A DDS reader of ``msg_type`` on ROS 2 topic ``ros_topic`` (or the DDS topic ``dds_name``)
+    calling ``on_sample(sample)``."""
     from cyclonedds.core import Listener
     from cyclonedds.sub import DataReader
     from cyclonedds.topic import Topic
@@ -217,16 +399,18 @@ def reader(domain_id: int, ros_topic: str, msg_type: type, on_sample: Any, relia
                 if isinstance(s, msg_type):  # not an InvalidSample (a writer's disposal)
                     on_sample(s)
 
-    topic = Topic(dp, dds_topic(ros_topic), msg_type)
-    return DataReader(dp, topic, qos=_qos(reliable, 1), listener=_L())
+    topic = Topic(dp, dds_name or dds_topic(ros_topic), msg_type)
+    return DataReader(dp, topic, qos=_qos(reliable, depth), listener=_L())
 
 
-def writer(domain_id: int, ros_topic: str, msg_type: type, reliable: bool = True) -> Any:
+def writer(domain_id: int, ros_topic: str, msg_type: type, reliable: bool = True, dds_name: str | None = None,
+           transient_local: bool = False) -> Any:
     from cyclonedds.pub import DataWriter
     from cyclonedds.topic import Topic
 
     dp = participant(domain_id)
-    return DataWriter(dp, Topic(dp, dds_topic(ros_topic), msg_type), qos=_qos(reliable))
+    return DataWriter(dp, Topic(dp, dds_name or dds_topic(ros_topic), msg_type),
+                      qos=_qos(reliable, 1 if transient_local else 10, transient_local))
 
 
 def pose_matrix(msg: PoseStamped) -> np.ndarray:
@@ -239,24 +423,38 @@ def pose_matrix(msg: PoseStamped) -> np.ndarray:
 # ----------------------------------------------------------------------------- the transport
 
 
+INTERFACES = ("action", "topic")
+
+
 class Ros2Transport(JointStateCache):
-    """Joint states in and the trajectory controller's topic out, over Cyclone DDS (see the module docstring)."""
+    """Joint states in; trajectories out through the controller's FollowJointTrajectory action
+    (``interface="action"``) or its ``joint_trajectory`` topic (``"topic"``), over Cyclone DDS
+    (see the module docstring)."""
 
     def __init__(self, config: DriverConfig, domain_id: int = 0, goal_tolerance: float = 0.05,
-                 goal_time_tolerance: float = 2.0) -> None:
-        self.config, self.domain_id = config, domain_id
+                 goal_time_tolerance: float = 2.0, interface: str = "action") -> None:
+        if interface not in INTERFACES:
+            from tooluse.core.errors import DocumentError
+
+            raise DocumentError(f"interface: expected one of {', '.join(INTERFACES)}, got {interface!r}")
+        self.config, self.domain_id, self.interface = config, domain_id, interface
         self.goal_tolerance, self.goal_time_tolerance = goal_tolerance, goal_time_tolerance
         self.topic = trajectory_topic(config.action)
-        self.description = f"ROS 2 over DDS ({config.joint_states}, {self.topic}, domain {domain_id})"
+        where = config.action if interface == "action" else self.topic
+        self.description = f"ROS 2 over DDS ({config.joint_states}, {interface} {where}, domain {domain_id})"
         self._init_joint_states()
         self._reader = self._writer = None
         self._goal: tuple[np.ndarray, float, float] | None = None  # (last point, send time, duration)
         self._pose_readers: list[Any] = []
+        self._action: _ActionClient | None = None
 
     def connect(self, timeout: float) -> None:
         self._reader = reader(self.domain_id, self.config.joint_states, JointState, self._on_state)
-        self._writer = writer(self.domain_id, self.topic, JointTrajectory)
         deadline = time.monotonic() + timeout
+        if self.interface == "action":
+            self._action = _ActionClient(self.domain_id, self.config.action)
+        else:
+            self._writer = writer(self.domain_id, self.topic, JointTrajectory)
         while self._latest is None and time.monotonic() < deadline:
             time.sleep(0.01)
         if self._latest is None:
@@ -264,7 +462,13 @@ class Ros2Transport(JointStateCache):
             raise RobotConnectionError(f"no joint states with joints {list(self.config.joint_names)} on "
                                        f"{self.config.joint_states} (DDS {dds_topic(self.config.joint_states)}, domain "
                                        f"{self.domain_id}) within {timeout:.0f} s (is the driver running? ROS_DOMAIN_ID?)")
-        from cyclonedds.core import DDSException  # noqa: F401 - the writer exists; wait until it is matched
+        if self._action is not None:
+            if self._action.wait_for_server(max(0.0, deadline - time.monotonic())):
+                return
+            self.close()
+            raise RobotConnectionError(f"no FollowJointTrajectory action server on {self.config.action} (DDS "
+                                       f"{action_topics(self.config.action)['send_goal_rq']}) within {timeout:.0f} s "
+                                       "(is the joint trajectory controller active? or use interface \"topic\")")
         while time.monotonic() < deadline:
             if self._writer.get_matched_subscriptions():
                 return
@@ -273,15 +477,25 @@ class Ros2Transport(JointStateCache):
         raise RobotConnectionError(f"nothing subscribes to {self.topic} (DDS {dds_topic(self.topic)}) within "
                                    f"{timeout:.0f} s (is the joint trajectory controller active?)")
 
+    def _message(self, traj: Timed, start_delay: float) -> JointTrajectory:
+        return JointTrajectory(Header(stamp=Time(0, 0) if start_delay <= 0 else stamp(time.time() + start_delay)),
+                               list(self.config.joint_names),
+                               [JointTrajectoryPoint(q.tolist(), qd.tolist(), [], [], duration(float(t)))
+                                for t, q, qd in zip(traj.t, traj.q, traj.qd)])
+
     def send(self, traj: Timed, start_delay: float) -> None:
-        msg = JointTrajectory(Header(stamp=Time(0, 0) if start_delay <= 0 else stamp(time.time() + start_delay)),
-                              list(self.config.joint_names),
-                              [JointTrajectoryPoint(q.tolist(), qd.tolist(), [], [], duration(float(t)))
-                               for t, q, qd in zip(traj.t, traj.q, traj.qd)])
+        msg = self._message(traj, start_delay)
+        if self._action is not None:
+            self._action.send_goal(FollowJointTrajectoryGoal(
+                trajectory=msg, goal_tolerance=[JointTolerance(n, self.goal_tolerance) for n in self.config.joint_names],
+                goal_time_tolerance=duration(self.goal_time_tolerance)))
+            return
         self._goal = (traj.q[-1].copy(), time.monotonic() + max(0.0, start_delay), traj.duration)
         self._writer.write(msg)
 
     def result(self) -> tuple[bool, str] | None:
+        if self._action is not None:
+            return self._action.result()
         if self._goal is None:
             return None
         last, t0, dur = self._goal
@@ -297,6 +511,8 @@ class Ros2Transport(JointStateCache):
         return None
 
     def cancel(self) -> None:
+        if self._action is not None:
+            self._action.cancel()
         if self._writer is not None:
             self._writer.write(JointTrajectory(Header(), list(self.config.joint_names), []))
         self._goal = None
@@ -311,16 +527,198 @@ class Ros2Transport(JointStateCache):
         return lambda: latest[0]
 
     def close(self) -> None:
-        self._reader = self._writer = None
+        self._reader = self._writer = self._action = None
         self._pose_readers = []
+
+
+class _ActionClient:
+    """A FollowJointTrajectory action client on DDS: one goal at a time (see the module docstring)."""
+
+    def __init__(self, domain_id: int, action: str) -> None:
+        import secrets
+
+        self.action, self.topics = action, action_topics(action)
+        self.guid = secrets.randbits(63) | 1  # this client's id in the service header
+        self._seq = 0
+        self._lock = threading.Lock()
+        self._replies: dict[tuple[str, int], Any] = {}
+        self._goal: bytes | None = None
+        self._pending: dict[str, int] = {}  # what is awaited for the current goal: "send_goal"/"get_result" -> seq
+        self._done: tuple[bool, str] | None = None
+        t = self.topics
+        self._w = {k: writer(domain_id, "", typ, dds_name=t[k]) for k, typ in
+                   (("send_goal_rq", SendGoalRequest), ("get_result_rq", GetResultRequest), ("cancel_rq", CancelGoalRequest))}
+        self._r = [reader(domain_id, "", typ, lambda m, k=k: self._on_reply(k, m), reliable=True, dds_name=t[k], depth=10)
+                   for k, typ in (("send_goal_rr", SendGoalResponse), ("get_result_rr", GetResultResponse),
+                                  ("cancel_rr", CancelGoalResponse))]
+
+    def wait_for_server(self, timeout: float) -> bool:
+        """True once the three request writers are matched by a server's readers (and its reply
+        writers by ours), within ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if all(w.get_matched_subscriptions() for w in self._w.values()) and all(r.get_matched_publications() for r in self._r):
+                return True
+            time.sleep(0.02)
+        return False
+
+    def _next(self) -> int:
+        self._seq += 1
+        return self._seq
+
+    def _on_reply(self, kind: str, msg: Any) -> None:
+        if msg.client_guid != self.guid:
+            return  # another client's reply
+        with self._lock:
+            self._replies[(kind, msg.sequence_number)] = msg
+        self._advance()
+
+    def send_goal(self, goal: FollowJointTrajectoryGoal) -> None:
+        import secrets
+
+        with self._lock:
+            self._goal, self._done = secrets.token_bytes(16), None
+            seq = self._next()
+            self._pending = {"send_goal": seq}
+        self._w["send_goal_rq"].write(SendGoalRequest(self.guid, seq, UUID(self._goal), goal))
+
+    def _advance(self) -> None:
+        ask_result = None
+        with self._lock:
+            if self._goal is None or self._done is not None:
+                return
+            sg = self._pending.get("send_goal")
+            if sg is not None and ("send_goal_rr", sg) in self._replies:
+                rep = self._replies.pop(("send_goal_rr", sg))
+                del self._pending["send_goal"]
+                if not rep.accepted:
+                    self._done = (False, f"the action server on {self.action} rejected the goal")
+                    return
+                ask_result = self._pending["get_result"] = self._next()
+            gr = self._pending.get("get_result")
+            if gr is not None and ("get_result_rr", gr) in self._replies:
+                rep = self._replies.pop(("get_result_rr", gr))
+                status, res = int(rep.status), rep.result
+                if status == STATUS_SUCCEEDED and res.error_code == SUCCESSFUL:
+                    self._done = (True, "succeeded")
+                else:
+                    text = f": error_code {res.error_code} {res.error_string}".rstrip() if res.error_code or res.error_string else ""
+                    self._done = (False, f"goal {STATUS_NAMES.get(status, status)}{text}")
+        if ask_result is not None:
+            self._w["get_result_rq"].write(GetResultRequest(self.guid, ask_result, UUID(self._goal)))
+
+    def result(self) -> tuple[bool, str] | None:
+        with self._lock:
+            return self._done
+
+    def cancel(self) -> None:
+        with self._lock:
+            goal = self._goal
+            seq = self._next()
+        if goal is not None:
+            self._w["cancel_rq"].write(CancelGoalRequest(self.guid, seq, GoalInfo(UUID(goal), Time(0, 0))))
 
 
 # ----------------------------------------------------------------------------- the stand-in's side
 
 
+def _driver_plan(msg: JointTrajectory, names: tuple[str, ...], model: Any, ctl: Any) -> tuple[Timed, float | None] | str:
+    """A received trajectory in the model's joint order (from where the arm is when its first
+    point is later than 0) and its start stamp, or why a controller would refuse it."""
+    if sorted(msg.joint_names) != sorted(names):
+        return f"expected joints {list(names)}, got {list(msg.joint_names)}"
+    order = [list(msg.joint_names).index(n) for n in names]
+    t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points])
+    q = np.array([[p.positions[i] for i in order] for p in msg.points])
+    qd = np.array([[p.velocities[i] for i in order] if len(p.velocities) == len(names) else [0.0] * len(names)
+                   for p in msg.points])
+    if np.any(np.diff(t) <= 0) or not np.all(np.isfinite(q)) or np.any(q < model.lower - 1e-6) or np.any(q > model.upper + 1e-6):
+        return "times not increasing or positions outside the joint limits"
+    if t[0] > 0:
+        q0 = ctl.state()[0]
+        t, q, qd = np.r_[0.0, t], np.vstack([q0, q]), np.vstack([np.zeros(len(names)), qd])
+    st = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+    return Timed(t, q, qd), (st if st > 0 else None)
+
+
+class _ActionServer:
+    """The stand-in's FollowJointTrajectory action server on DDS, driving a stand-in controller."""
+
+    def __init__(self, ctl: Any, model: Any, names: tuple[str, ...], action: str, domain_id: int) -> None:
+        self.ctl, self.model, self.names = ctl, model, names
+        t = action_topics(action)
+        self.lock = threading.Lock()
+        self.results: dict[bytes, tuple[int, FollowJointTrajectoryResult]] = {}  # goal -> (status, result)
+        self.waiting: dict[bytes, list[tuple[int, int]]] = {}  # goal -> get_result requests (guid, seq)
+        self.status: dict[bytes, int] = {}
+        self.w = {k: writer(domain_id, "", typ, dds_name=t[k]) for k, typ in
+                  (("send_goal_rr", SendGoalResponse), ("get_result_rr", GetResultResponse), ("cancel_rr", CancelGoalResponse))}
+        self.w["status"] = writer(domain_id, "", GoalStatusArray, dds_name=t["status"], transient_local=True)
+        self.r = [reader(domain_id, "", SendGoalRequest, self.on_send_goal, reliable=True, dds_name=t["send_goal_rq"], depth=10),
+                  reader(domain_id, "", GetResultRequest, self.on_get_result, reliable=True, dds_name=t["get_result_rq"], depth=10),
+                  reader(domain_id, "", CancelGoalRequest, self.on_cancel, reliable=True, dds_name=t["cancel_rq"], depth=10)]
+        ctl.on_done = self.on_done
+
+    def _publish_status(self) -> None:
+        with self.lock:
+            items = [GoalStatus(GoalInfo(UUID(g), stamp()), s) for g, s in self.status.items()]
+        self.w["status"].write(GoalStatusArray(items))
+
+    def on_send_goal(self, req: SendGoalRequest) -> None:
+        gid = bytes(req.goal_id.uuid)
+        plan = _driver_plan(req.goal.trajectory, self.names, self.model, self.ctl) if req.goal.trajectory.points else "no points"
+        accepted = not isinstance(plan, str)
+        self.w["send_goal_rr"].write(SendGoalResponse(req.client_guid, req.sequence_number, accepted, stamp()))
+        if not accepted:
+            self.ctl.event("rejected", reason=plan)
+            return
+        traj, start = plan
+        with self.lock:
+            self.status[gid] = STATUS_EXECUTING
+        self._publish_status()
+        tol = req.goal.goal_time_tolerance
+        self.ctl.accept(gid, traj, start, max(tol.sec + 1e-9 * tol.nanosec, 0.5))
+
+    def _finish(self, gid: bytes, status: int, result: FollowJointTrajectoryResult) -> None:
+        with self.lock:
+            self.results[gid] = (status, result)
+            self.status[gid] = status
+            waiting = self.waiting.pop(gid, [])
+        for guid, seq in waiting:
+            self.w["get_result_rr"].write(GetResultResponse(guid, seq, status, result))
+        self._publish_status()
+
+    def on_done(self, gid: Any, ok: bool, text: str) -> None:
+        if ok:
+            self._finish(gid, STATUS_SUCCEEDED, FollowJointTrajectoryResult(SUCCESSFUL, ""))
+        else:
+            self._finish(gid, STATUS_ABORTED, FollowJointTrajectoryResult(GOAL_TOLERANCE_VIOLATED, text))
+
+    def on_get_result(self, req: GetResultRequest) -> None:
+        gid = bytes(req.goal_id.uuid)
+        with self.lock:
+            done = self.results.get(gid)
+            if done is None:
+                if gid not in self.status:  # an unknown goal: answered at once, as rclcpp does
+                    done = (0, FollowJointTrajectoryResult())
+                else:
+                    self.waiting.setdefault(gid, []).append((req.client_guid, req.sequence_number))
+        if done is not None:
+            self.w["get_result_rr"].write(GetResultResponse(req.client_guid, req.sequence_number, done[0], done[1]))
+
+    def on_cancel(self, req: CancelGoalRequest) -> None:
+        gid = bytes(req.goal_info.goal_id.uuid)
+        ok = self.ctl.cancel(gid)
+        self.w["cancel_rr"].write(CancelGoalResponse(req.client_guid, req.sequence_number, 0 if ok else 2,
+                                                     [req.goal_info] if ok else []))
+        if ok:
+            self._finish(gid, STATUS_CANCELED, FollowJointTrajectoryResult(SUCCESSFUL, "canceled"))
+
+
 def serve_ros2(ctl: Any, model: Any, joint_states: str, action: str, names: tuple[str, ...], rate: float,
                domain_id: int = 0) -> None:
-    """Publish joint states and follow ``joint_trajectory`` messages over DDS until ``ctl.stop_event``."""
+    """Publish joint states, serve the FollowJointTrajectory action and follow ``joint_trajectory``
+    messages over DDS (as ros2_control's joint trajectory controller does) until ``ctl.stop_event``."""
     pub = writer(domain_id, joint_states, JointState, reliable=True)
     pose_pub = writer(domain_id, "/tooluse_standin/manipulandum", PoseStamped, reliable=False)
 
@@ -328,24 +726,14 @@ def serve_ros2(ctl: Any, model: Any, joint_states: str, action: str, names: tupl
         if not msg.points:
             ctl.cancel(None)
             return
-        if sorted(msg.joint_names) != sorted(names):
-            ctl.event("rejected", reason=f"expected joints {list(names)}, got {list(msg.joint_names)}")
+        plan = _driver_plan(msg, names, model, ctl)
+        if isinstance(plan, str):
+            ctl.event("rejected", reason=plan)
             return
-        order = [list(msg.joint_names).index(n) for n in names]
-        t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points])
-        q = np.array([[p.positions[i] for i in order] for p in msg.points])
-        qd = np.array([[p.velocities[i] for i in order] if len(p.velocities) == len(names) else [0.0] * len(names)
-                       for p in msg.points])
-        if np.any(np.diff(t) <= 0) or not np.all(np.isfinite(q)) or np.any(q < model.lower - 1e-6) or np.any(q > model.upper + 1e-6):
-            ctl.event("rejected", reason="times not increasing or positions outside the joint limits")
-            return
-        if t[0] > 0:
-            q0 = ctl.state()[0]
-            t, q, qd = np.r_[0.0, t], np.vstack([q0, q]), np.vstack([np.zeros(len(names)), qd])
-        st = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        ctl.accept(object(), Timed(t, q, qd), st if st > 0 else None, 2.0)
+        ctl.accept(object(), plan[0], plan[1], 2.0)
 
     sub = reader(domain_id, trajectory_topic(action), JointTrajectory, on_traj, reliable=True)
+    server = _ActionServer(ctl, model, names, action, domain_id)
     ctl.event("ready")
     period, k = 1.0 / rate, 0
     from tooluse.core.documents import Pose
@@ -360,7 +748,7 @@ def serve_ros2(ctl: Any, model: Any, joint_states: str, action: str, names: tupl
                 pose = Pose.from_matrix(T)
                 pose_pub.write(PoseStamped(Header(stamp(), "world"), PoseMsg(Point(*pose.position), Quaternion(*pose.quaternion))))
         time.sleep(period)
-    del sub
+    del sub, server
 
 
 # ----------------------------------------------------------------------------- CDR check
@@ -379,6 +767,49 @@ def samples() -> dict[str, Any]:
             "geometry_msgs/msg/PoseStamped": ps}
 
 
+#: ROS 2 Humble's control_msgs definitions of the types above (comments and constants left out) and
+#: the action's service messages, for rosbags to serialise independently (rosbags ships no control_msgs)
+CONTROL_MSGS = {
+    "control_msgs/msg/JointTolerance": "string name\nfloat64 position\nfloat64 velocity\nfloat64 acceleration\n",
+    "control_msgs/msg/JointComponentTolerance":
+        "string joint_name\nuint16 component\nfloat64 position\nfloat64 velocity\nfloat64 acceleration\n",
+    "control_msgs/action/FollowJointTrajectory_Goal":
+        "trajectory_msgs/JointTrajectory trajectory\ntrajectory_msgs/MultiDOFJointTrajectory multi_dof_trajectory\n"
+        "control_msgs/JointTolerance[] path_tolerance\ncontrol_msgs/JointComponentTolerance[] component_path_tolerance\n"
+        "control_msgs/JointTolerance[] goal_tolerance\ncontrol_msgs/JointComponentTolerance[] component_goal_tolerance\n"
+        "builtin_interfaces/Duration goal_time_tolerance\n",
+    "control_msgs/action/FollowJointTrajectory_Result": "int32 error_code\nstring error_string\n",
+    "control_msgs/action/FollowJointTrajectory_SendGoal_Request":
+        "unique_identifier_msgs/UUID goal_id\ncontrol_msgs/action/FollowJointTrajectory_Goal goal\n",
+    "control_msgs/action/FollowJointTrajectory_SendGoal_Response": "bool accepted\nbuiltin_interfaces/Time stamp\n",
+    "control_msgs/action/FollowJointTrajectory_GetResult_Request": "unique_identifier_msgs/UUID goal_id\n",
+    "control_msgs/action/FollowJointTrajectory_GetResult_Response":
+        "int8 status\ncontrol_msgs/action/FollowJointTrajectory_Result result\n",
+    "action_msgs/srv/CancelGoal_Request": "action_msgs/GoalInfo goal_info\n",
+    "action_msgs/srv/CancelGoal_Response": "int8 return_code\naction_msgs/GoalInfo[] goals_canceling\n",
+}
+
+
+def action_samples() -> dict[str, Any]:
+    """One sample of each action message this transport and the stand-in send (service samples
+    with their rmw header), with awkward values."""
+    jt = samples()["trajectory_msgs/msg/JointTrajectory"]
+    gid = UUID(bytes(range(200, 216)))
+    goal = FollowJointTrajectoryGoal(jt, MultiDOFJointTrajectory(Header(Time(3, 4), "w"), ["free"], [
+        MultiDOFJointTrajectoryPoint([Transform(Vector3(1, 2, 3), Quaternion(0, 0, 0, 1))], [Twist()], [], Duration(1, 2))]),
+        [JointTolerance("a", 0.1, 0.2, 0.3)], [JointComponentTolerance("free", 3, 0.5, 0.0, 0.0)],
+        [JointTolerance("bb", 0.05)], [], Duration(2, 500))
+    info = GoalInfo(gid, Time(7, 8))
+    return {"control_msgs/action/FollowJointTrajectory_SendGoal_Request": SendGoalRequest(2**62 + 3, 9, gid, goal),
+            "control_msgs/action/FollowJointTrajectory_SendGoal_Response": SendGoalResponse(5, 9, True, Time(1, 2)),
+            "control_msgs/action/FollowJointTrajectory_GetResult_Request": GetResultRequest(5, 10, gid),
+            "control_msgs/action/FollowJointTrajectory_GetResult_Response":
+                GetResultResponse(5, 10, STATUS_ABORTED, FollowJointTrajectoryResult(GOAL_TOLERANCE_VIOLATED, "joint ü off")),
+            "action_msgs/srv/CancelGoal_Request": CancelGoalRequest(5, 11, info),
+            "action_msgs/srv/CancelGoal_Response": CancelGoalResponse(5, 11, 0, [info, info]),
+            "action_msgs/msg/GoalStatusArray": GoalStatusArray([GoalStatus(info, STATUS_EXECUTING)])}
+
+
 def _to_rosbags(ts: Any, typename: str, msg: Any) -> Any:
     """The same message built from rosbags' own classes (field by field, recursively)."""
     kw = {}
@@ -392,6 +823,8 @@ def _to_rosbags(ts: Any, typename: str, msg: Any) -> Any:
                 kw[fname] = [_to_rosbags(ts, einfo, x) for x in v]
             elif einfo[0] == "string":
                 kw[fname] = list(v)
+            elif isinstance(v, (bytes, bytearray)):
+                kw[fname] = np.frombuffer(bytes(v), dtype=np.dtype(einfo[0]))
             else:
                 kw[fname] = np.asarray(v, dtype=np.dtype(einfo[0]))
         else:
@@ -411,4 +844,21 @@ def compare_with_rosbags() -> dict[str, Any]:
         theirs = bytes(ts.serialize_cdr(_to_rosbags(ts, typename, msg), typename))
         back = type(msg).deserialize(theirs)
         out[typename] = {"identical": ours == theirs, "bytes": len(ours), "round_trip": back == msg}
+    from rosbags.typesys import get_types_from_msg
+
+    key = {}  # rosbags may file a name under another key (pkg/srv/Name -> pkg/srv/msg/Name)
+    for name, text in CONTROL_MSGS.items():
+        types = get_types_from_msg(text, name)
+        ts.register(types)
+        key[name] = next(iter(types))
+    for typename, msg in action_samples().items():
+        ours = bytes(msg.serialize())
+        # a service sample: the 4-byte encapsulation header, rmw_cyclonedds' 16-byte request header, the message
+        head = SERVICE_HEADER_BYTES if hasattr(msg, "client_guid") else 0
+        body = ours[:4] + ours[4 + head:]
+        k = key.get(typename, typename)
+        theirs = bytes(ts.serialize_cdr(_to_rosbags(ts, k, msg), k))
+        header_ok = not head or ours[4:4 + head] == np.array([msg.client_guid], "<u8").tobytes() + np.array([msg.sequence_number], "<i8").tobytes()
+        out[typename] = {"identical": body == theirs and header_ok, "bytes": len(ours),
+                         "round_trip": type(msg).deserialize(ours) == msg}
     return out

@@ -4,7 +4,7 @@ A back-end robot is a simulated robot plugin's kinematic model (``ur5e``, ``baxt
 ``urdf`` or any other robot plugin) plus a :class:`~.backend.DriverConfig`. Defaults follow the
 drivers named in docs/real-robots.md; every field can be overridden by a parameter
 (``joint_states``, ``action``, ``joint_names``, ``joint_offsets``, ``acceleration_limits``, and
-``master_uri`` for ROS 1 or ``domain_id`` for ROS 2). Other parameters go to the model's factory
+``master_uri`` for ROS 1; ``domain_id`` and ``interface``, "action" (default) or "topic", for ROS 2). Other parameters go to the model's factory
 (``arm`` for Baxter; ``path``, ``flange_link`` for ``urdf``).
 """
 
@@ -47,7 +47,8 @@ PROFILES: dict[tuple[str, str], Profile] = {
 }
 GENERIC = Profile("urdf", "/joint_states", "/arm_controller/follow_joint_trajectory",
                   "any joint_trajectory_controller (ros_control / ros2_control)")
-DRIVER_KEYS = ("joint_states", "action", "joint_names", "joint_offsets", "acceleration_limits", "master_uri", "domain_id")
+DRIVER_KEYS = ("joint_states", "action", "joint_names", "joint_offsets", "acceleration_limits", "master_uri", "domain_id",
+               "interface")
 
 
 def _names(value: Any) -> tuple[str, ...]:
@@ -79,7 +80,8 @@ def transport_factory(middleware: str, params: dict[str, Any]) -> Any:
 
             import os
 
-            return Ros2Transport(cfg, int(params.get("domain_id", os.environ.get("ROS_DOMAIN_ID", 0))))
+            return Ros2Transport(cfg, int(params.get("domain_id", os.environ.get("ROS_DOMAIN_ID", 0))),
+                                 interface=str(params.get("interface", "action")))
     return make
 
 
@@ -115,7 +117,8 @@ def factories() -> list[RobotFactory]:
         out.append(RobotFactory(f"{mw}:{model}", dofs[model], f"{prof.driver} over {mw.upper()}; kinematics of {model}",
                                 lambda mw=mw, model=model, **kw: create(mw, model, **kw),
                                 "joint_states, action, joint_names, joint_offsets, acceleration_limits, "
-                                + ("master_uri" if mw == "ros1" else "domain_id") + ", and the model's parameters"))
+                                + ("master_uri" if mw == "ros1" else "domain_id, interface (action or topic)")
+                                + ", and the model's parameters"))
     for mw in MIDDLEWARES:
         out.append(RobotFactory(f"{mw}:urdf", 0, f"{GENERIC.driver} over {mw.upper()}; kinematics from a URDF",
                                 lambda mw=mw, **kw: create(mw, "urdf", GENERIC, **kw),
