@@ -38,7 +38,7 @@ def env():
 def test_cdr_bytes_match_rosbags():
     res = _ros2.compare_with_rosbags()
     assert set(res) == {"sensor_msgs/msg/JointState", "trajectory_msgs/msg/JointTrajectory", "geometry_msgs/msg/PoseStamped",
-                        *_ros2.action_samples()}
+                        "sensor_msgs/msg/Image", "sensor_msgs/msg/CameraInfo", *_ros2.action_samples()}
     assert "control_msgs/action/FollowJointTrajectory_SendGoal_Request" in res and "action_msgs/srv/CancelGoal_Response" in res
     for typename, r in res.items():
         assert r["identical"] and r["round_trip"] and r["bytes"] > 30, (typename, r)
@@ -165,6 +165,22 @@ def test_action_server_rejects_and_cancels(env, tmp_path):
             assert "cancel" in [e["event"] for e in s.events()]
         finally:
             r.disconnect()
+
+
+def test_depth_camera_topics_over_dds(env, tmp_path):
+    """The ROS 2 stand-in's simulated depth camera (sensor_msgs/Image 32FC1 and CameraInfo over DDS)
+    arrives as a depth frame whose intrinsics are the camera's and whose pixels back-project onto the
+    table top."""
+    from tooluse.plugins.robots.ros.camera import SimCamera, points_world, subscribe_ros2, wait
+
+    with StandIn("ros2", "ur5e", env=env, workdir=tmp_path, extra=["--domain-id", str(DOMAIN)], camera=True):
+        frame = wait(subscribe_ros2(domain_id=DOMAIN), 30)
+    assert frame is not None and frame.depth.shape == (120, 160) and frame.frame_id == "camera_depth_optical_frame"
+    cam = SimCamera()
+    assert np.isclose(frame.fx, cam.fx) and np.isclose(frame.cy, cam.cy)
+    pts = points_world(frame, cam.T_world_cam)
+    top = pts[(pts[:, 0] > 0.3) & (pts[:, 0] < 0.9) & (np.abs(pts[:, 1]) < 0.55) & (pts[:, 2] < 0.05)]
+    assert len(top) > 0.3 * len(pts) and np.abs(top[:, 2]).max() < 0.005
 
 
 @pytest.mark.slow

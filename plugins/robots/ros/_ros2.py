@@ -142,6 +142,41 @@ class PoseStamped(IdlStruct, typename=_t("geometry_msgs", "PoseStamped")):
 
 
 @dataclass
+class Image(IdlStruct, typename=_t("sensor_msgs", "Image")):
+    header: Header = field(default_factory=Header)
+    height: uint32 = 0
+    width: uint32 = 0
+    encoding: str = ""
+    is_bigendian: uint8 = 0
+    step: uint32 = 0
+    data: sequence[uint8] = field(default_factory=bytes)
+
+
+@dataclass
+class RegionOfInterest(IdlStruct, typename=_t("sensor_msgs", "RegionOfInterest")):
+    x_offset: uint32 = 0
+    y_offset: uint32 = 0
+    height: uint32 = 0
+    width: uint32 = 0
+    do_rectify: bool = False
+
+
+@dataclass
+class CameraInfo(IdlStruct, typename=_t("sensor_msgs", "CameraInfo")):
+    header: Header = field(default_factory=Header)
+    height: uint32 = 0
+    width: uint32 = 0
+    distortion_model: str = ""
+    d: sequence[float64] = field(default_factory=list)
+    k: array[float64, 9] = field(default_factory=lambda: [0.0] * 9)
+    r: array[float64, 9] = field(default_factory=lambda: [0.0] * 9)
+    p: array[float64, 12] = field(default_factory=lambda: [0.0] * 12)
+    binning_x: uint32 = 0
+    binning_y: uint32 = 0
+    roi: RegionOfInterest = field(default_factory=RegionOfInterest)
+
+
+@dataclass
 class Vector3(IdlStruct, typename=_t("geometry_msgs", "Vector3")):
     x: float64 = 0.0
     y: float64 = 0.0
@@ -734,6 +769,11 @@ def serve_ros2(ctl: Any, model: Any, joint_states: str, action: str, names: tupl
 
     sub = reader(domain_id, trajectory_topic(action), JointTrajectory, on_traj, reliable=True)
     server = _ActionServer(ctl, model, names, action, domain_id)
+    cam_pubs, sent_frame = None, -1
+    if ctl.camera is not None:
+        from .camera import DEPTH_TOPIC, INFO_TOPIC
+
+        cam_pubs = (writer(domain_id, DEPTH_TOPIC, Image), writer(domain_id, INFO_TOPIC, CameraInfo, transient_local=True))
     ctl.event("ready")
     period, k = 1.0 / rate, 0
     from tooluse.core.documents import Pose
@@ -747,6 +787,13 @@ def serve_ros2(ctl: Any, model: Any, joint_states: str, action: str, names: tupl
             if T is not None:
                 pose = Pose.from_matrix(T)
                 pose_pub.write(PoseStamped(Header(stamp(), "world"), PoseMsg(Point(*pose.position), Quaternion(*pose.quaternion))))
+        if cam_pubs is not None and ctl.depth is not None and ctl.depth[0] != sent_frame:
+            from .camera import ros2_messages
+
+            sent_frame, depth = ctl.depth
+            img, info = ros2_messages(ctl.camera, depth)
+            cam_pubs[1].write(info)
+            cam_pubs[0].write(img)
         time.sleep(period)
     del sub, server
 
@@ -763,8 +810,13 @@ def samples() -> dict[str, Any]:
                          [JointTrajectoryPoint([0.0, 1.0, 2.0], [0.1, 0.2, 0.3], [], [], Duration(0, 500000000)),
                           JointTrajectoryPoint([0.5, 1.5, 2.5], [], [], [], Duration(2, 1))])
     ps = PoseStamped(Header(Time(5, 6), "world"), PoseMsg(Point(0.4, -0.1, 0.02), Quaternion(0.0, 0.0, 0.3826834, 0.9238795)))
+    img = Image(Header(Time(9, 10), "camera_depth_optical_frame"), 2, 3, "32FC1", 0, 12,
+                list(np.array([0.5, 0.0, 1.25, 2.0, 3.5, 0.75], "<f4").tobytes()))
+    info = CameraInfo(Header(Time(9, 10), "camera_depth_optical_frame"), 2, 3, "plumb_bob", [0.0] * 5,
+                      [100.0, 0, 1.0, 0, 101.0, 0.5, 0, 0, 1], [1.0, 0, 0, 0, 1, 0, 0, 0, 1],
+                      [100.0, 0, 1.0, 0, 0, 101.0, 0.5, 0, 0, 0, 1, 0], 0, 0, RegionOfInterest(0, 0, 0, 0, False))
     return {"sensor_msgs/msg/JointState": js, "trajectory_msgs/msg/JointTrajectory": jt,
-            "geometry_msgs/msg/PoseStamped": ps}
+            "geometry_msgs/msg/PoseStamped": ps, "sensor_msgs/msg/Image": img, "sensor_msgs/msg/CameraInfo": info}
 
 
 #: ROS 2 Humble's control_msgs definitions of the types above (comments and constants left out) and

@@ -6,8 +6,9 @@ Frames: the optical frame of ROS cameras (x right, y down, z forward). The camer
 world (``T_world_cam``) is not part of these messages (a real system has it from tf after
 calibration); the stand-in's is :func:`look_at` of its ``--camera`` eye and target.
 
-Status: the frames arrive as arrays with intrinsics (:class:`DepthFrame`, :func:`points_world`);
-feeding them into the rgbd perception pipeline is not done (that pipeline renders its own cameras).
+Status: the frames arrive, over ROS 1 or ROS 2, as arrays with intrinsics (:class:`DepthFrame`,
+:func:`points_world`); feeding them into the rgbd perception pipeline is not done (that pipeline
+renders its own cameras).
 """
 
 from __future__ import annotations
@@ -105,6 +106,30 @@ def subscribe_ros1(depth_topic: str = DEPTH_TOPIC, info_topic: str = INFO_TOPIC,
     return lambda: st.frame
 
 
+def subscribe_ros2(depth_topic: str = DEPTH_TOPIC, info_topic: str = INFO_TOPIC, domain_id: int = 0) -> Any:
+    """Subscribe over ROS 2 (Cyclone DDS); returns a function giving the latest :class:`DepthFrame` or None."""
+    from . import _ros2
+
+    st = _Latest()
+
+    def on_info(m: Any) -> None:
+        with st.lock:
+            st.info = (m.k[0], m.k[4], m.k[2], m.k[5])
+
+    def on_image(m: Any) -> None:
+        with st.lock:
+            info = st.info
+        if info is None:
+            return
+        d = depth_from_image(m.encoding, m.height, m.width, m.step, bytes(m.data), bool(m.is_bigendian))
+        with st.lock:
+            st.frame = DepthFrame(d, *info, m.header.frame_id, m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)
+
+    st.subs = [_ros2.reader(domain_id, info_topic, _ros2.CameraInfo, on_info, reliable=True),
+               _ros2.reader(domain_id, depth_topic, _ros2.Image, on_image, reliable=True)]
+    return lambda: st.frame
+
+
 class SimCamera:
     """A pinhole depth camera in a pybullet world (TinyRenderer), as the stand-in publishes it."""
 
@@ -139,6 +164,19 @@ def ros1_messages(cam: SimCamera, depth: np.ndarray, R: Any, rospy: Any) -> tupl
                                     K=[cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1], R=[1, 0, 0, 0, 1, 0, 0, 0, 1],
                                     P=[cam.fx, 0, cam.cx, 0, 0, cam.fy, cam.cy, 0, 0, 0, 1, 0])
     info.header = img.header
+    return img, info
+
+
+def ros2_messages(cam: SimCamera, depth: np.ndarray) -> tuple[Any, Any]:
+    """``(Image, CameraInfo)`` ROS 2 messages (Cyclone DDS structs) of a depth image (32FC1, metres)."""
+    from . import _ros2
+
+    h = _ros2.Header(_ros2.stamp(), "camera_depth_optical_frame")
+    img = _ros2.Image(h, cam.height, cam.width, "32FC1", 0, cam.width * 4,
+                      np.nan_to_num(depth, nan=0.0).astype("<f4").tobytes())
+    info = _ros2.CameraInfo(h, cam.height, cam.width, "plumb_bob", [0.0] * 5,
+                            [cam.fx, 0.0, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0], [1.0, 0, 0, 0, 1, 0, 0, 0, 1],
+                            [cam.fx, 0.0, cam.cx, 0.0, 0.0, cam.fy, cam.cy, 0.0, 0.0, 0.0, 1.0, 0.0])
     return img, info
 
 

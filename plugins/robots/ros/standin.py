@@ -336,7 +336,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--domain-id", type=int, default=0, help="ROS 2 domain")
     ap.add_argument("--joint-states", default=None, help="joint-state topic (default: the driver's)")
     ap.add_argument("--action", default=None, help="FollowJointTrajectory action (default: the driver's)")
-    ap.add_argument("--camera", action="store_true", help="publish a simulated depth camera (ROS 1: "
+    ap.add_argument("--camera", action="store_true", help="publish a simulated depth camera (ROS 1 or 2: "
                     "/camera/depth/image_rect, /camera/depth/camera_info; camera.SimCamera's default pose)")
     args = ap.parse_args(argv)
 
