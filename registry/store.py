@@ -202,36 +202,61 @@ class Store:
         both, a *conflict* between two keys otherwise; the messages say which."""
         result = AddResult()
         items = list(signed)
+        if not items:
+            return result
         now = _now()
         with self._tx():
-            held = {r[0] for r in self._db.execute("SELECT id FROM signed_skills")} if len(items) > 64 else None
+            held = self._held_of(items)
+            # (name, vnorm) -> [[id, author, reason-or-None]] of the rows held and those added here
+            groups = self._groups_of(items)
+            rows: list[list] = []  # to insert, in order; a row's reason may still be set by a later item
             for s in items:
-                if held is not None:
-                    if s.id in held:
-                        continue
-                elif self._db.execute("SELECT 1 FROM signed_skills WHERE id=?", (s.id,)).fetchone():
+                if s.id in held:
                     continue
+                held.add(s.id)
                 vnorm = normal_version(s.version)
-                others = self._db.execute(
-                    "SELECT id, author FROM signed_skills WHERE name=? AND vnorm=?", (s.name, vnorm)
-                ).fetchall()
+                group = groups.setdefault((s.name, vnorm), [])
                 reason = None
-                if others:
-                    kind = "equivocation" if any(a == s.author for _, a in others) else "conflict"
-                    ids = ", ".join(i[:19] + "..." for i, _ in others)
+                if group:
+                    kind = "equivocation" if any(g[1] == s.author for g in group) else "conflict"
+                    ids = ", ".join(g[0][:19] + "..." for g in group)
                     reason = (f"{kind}: {s.name}@{s.version} has two contents ({ids} and {s.id[:19]}...)"
                               f"{' signed by one key ' + s.author[:24] + '...' if kind == 'equivocation' else ' from different keys'}; both quarantined")
                     self._db.execute("UPDATE signed_skills SET quarantined=? WHERE name=? AND vnorm=?", (reason, s.name, vnorm))
+                    for g in group:
+                        g[2] = reason  # the rows of this batch not yet inserted
                     result.quarantined.append(reason)
-                self._db.execute(
-                    "INSERT INTO signed_skills (id, name, version, vnorm, ns, author, envelope, stored_at, origin, quarantined)"
-                    " VALUES (?,?,?,?,?,?,?,?,?,?)",
-                    (s.id, s.name, s.version, vnorm, s.namespace, s.author, s.envelope, now, origin, reason),
-                )
-                if held is not None:
-                    held.add(s.id)
-                result.added += 1
+                entry = [s.id, s.author, reason]
+                group.append(entry)
+                rows.append([entry, s, vnorm])
+            self._db.executemany(
+                "INSERT INTO signed_skills (id, name, version, vnorm, ns, author, envelope, stored_at, origin, quarantined)"
+                " VALUES (?,?,?,?,?,?,?,?,?,?)",
+                ((s.id, s.name, s.version, vnorm, s.namespace, s.author, s.envelope, now, origin, entry[2]) for entry, s, vnorm in rows),
+            )
+            result.added = len(rows)
         return result
+
+    #: SQLite's bound on the parameters of one statement is 32766 (3.32+); stay far below it
+    _CHUNK = 500
+
+    def _held_of(self, items: list[SignedSkill]) -> set[str]:
+        ids = list({s.id for s in items})
+        held: set[str] = set()
+        for i in range(0, len(ids), self._CHUNK):
+            part = ids[i:i + self._CHUNK]
+            held.update(r[0] for r in self._db.execute(f"SELECT id FROM signed_skills WHERE id IN ({','.join('?' * len(part))})", part))
+        return held
+
+    def _groups_of(self, items: list[SignedSkill]) -> dict[tuple[str, str], list[list]]:
+        names = list({s.name for s in items})
+        groups: dict[tuple[str, str], list[list]] = {}
+        for i in range(0, len(names), self._CHUNK):
+            part = names[i:i + self._CHUNK]
+            for id_, name, vnorm, author in self._db.execute(
+                    f"SELECT id, name, vnorm, author FROM signed_skills WHERE name IN ({','.join('?' * len(part))}) ORDER BY seq", part):
+                groups.setdefault((name, vnorm), []).append([id_, author, None])
+        return groups
 
     # -- trust --------------------------------------------------------------------------------
     def trust(self, key: str, label: str | None = None, names: Iterable[str] | None = None) -> bool:
