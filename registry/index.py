@@ -42,6 +42,9 @@ _KEYS = {"format", "namespace", "author", "seq", "issued", "expires", "skills", 
 
 #: sha256 of an index envelope -> (envelope, document) whose signature verified (bounded)
 _VERIFIED: dict[bytes, tuple[Envelope, dict[str, Any]]] = {}
+#: (sha256 of an index envelope, its author's patterns) -> the Index verified under them (bounded):
+#: the result depends on the trust only through those patterns
+_INDEXES: dict[tuple[bytes, tuple[str, ...]], "Index"] = {}
 
 
 class IndexFrozen(SkillNotFound):
@@ -84,6 +87,11 @@ def verify_index(data: bytes | Envelope, trust: Trust, source: str = "<index>") 
     cached = _VERIFIED.get(digest) if digest is not None else None
     if cached is not None:  # the same bytes were parsed and their signature checked before
         env, doc = cached
+        author = doc.get("author")
+        if isinstance(author, str) and trust.known(author):
+            hit = _INDEXES.get((digest, trust.patterns(author)))
+            if hit is not None:  # and checked under the same patterns of its author
+                return hit
     else:
         env = data if isinstance(data, Envelope) else open_envelope(data, source)
         if env.payload_type != INDEX_TYPE:
@@ -126,7 +134,12 @@ def verify_index(data: bytes | Envelope, trust: Trust, source: str = "<index>") 
     skills = tuple(e for e in skills if mine(e[0]))
     yanked = {i: e for i, e in yanked.items() if mine(e[0])}
     envelope = raw if raw is not None else b""
-    return Index(ns, author, seq, expires, skills, yanked, envelope)
+    index = Index(ns, author, seq, expires, skills, yanked, envelope)
+    if digest is not None:
+        if len(_INDEXES) >= 256:
+            _INDEXES.clear()
+        _INDEXES[(digest, trust.patterns(author))] = index
+    return index
 
 
 def accept_index(store: Store, index: Index) -> str:
