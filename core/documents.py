@@ -309,10 +309,10 @@ def canonical_json(doc: BaseModel | dict[str, Any], exclude: set[str] | None = N
 
 def _drop_none(obj: Any) -> Any:
     """``obj`` with every None-valued key of every nested object removed (as pydantic's exclude_none)."""
-    if isinstance(obj, dict):
-        return {k: _drop_none(v) for k, v in obj.items() if v is not None}
+    if isinstance(obj, dict):  # (scalars are kept without a call each: a skill has ~80 numbers)
+        return {k: _drop_none(v) if isinstance(v, (dict, list)) else v for k, v in obj.items() if v is not None}
     if isinstance(obj, list):
-        return [_drop_none(v) for v in obj]
+        return [_drop_none(v) if isinstance(v, (dict, list)) else v for v in obj]
     return obj
 
 

@@ -23,8 +23,11 @@ from __future__ import annotations
 
 import base64
 import binascii
+import gc
 import hashlib
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -32,6 +35,7 @@ from typing import Any
 from packaging.version import InvalidVersion, Version
 
 from pydantic import TypeAdapter, ValidationError
+from pydantic_core import from_json
 
 from tooluse.core.documents import Skill, canonical_json
 
@@ -97,9 +101,22 @@ def _reject_constant(name: str) -> float:
     raise ValueError(f"numbers must be finite, got {name}")
 
 
+#: one decoder for every document (``json.loads`` with ``parse_constant`` builds a new one per call)
+_DECODER = json.JSONDecoder(parse_constant=_reject_constant)
+
+
+def _json(raw: bytes | str) -> Any:
+    """``json.loads(raw, parse_constant=_reject_constant)``, step by step, with the shared decoder."""
+    if isinstance(raw, str):
+        if raw.startswith("\ufeff"):
+            raise json.JSONDecodeError("Unexpected UTF-8 BOM (decode using utf-8-sig)", raw, 0)
+        return _DECODER.decode(raw)
+    return _DECODER.decode(bytes(raw).decode(json.detect_encoding(raw), "surrogatepass"))
+
+
 def _loads(raw: bytes, source: str) -> dict[str, Any]:
     try:
-        doc = json.loads(raw, parse_constant=_reject_constant)
+        doc = _json(raw)
     except RecursionError:
         raise VerificationError("refused: not valid JSON (nested too deeply)", source=source) from None
     except (ValueError, UnicodeDecodeError) as exc:  # JSONDecodeError is a ValueError
@@ -184,6 +201,24 @@ class SignedSkill:
 _SKILLS = TypeAdapter(list[Skill])
 
 
+@contextmanager
+def paused_gc() -> Iterator[None]:
+    """Python's cyclic garbage collector off for the block (on again after, if it was on).
+
+    Validating a batch of skills allocates tens of thousands of container objects (about 17
+    models per skill, their lists and dicts), which triggers collections that traverse the whole
+    heap again and again: measured, they took more than half of the validation's time. Reference
+    counting still frees everything without cycles at once; cycles wait for the next collection.
+    Callers keep the block to one bounded batch."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 def validate_payloads(payloads: list[bytes]) -> list[Skill] | None:
     """Validate many skill payloads in one pydantic call (about twice as fast as one by one);
     None if any of them is invalid (then validate them one by one to say which)."""
@@ -218,13 +253,13 @@ def verify_envelope(data: bytes | str, trusted: Trust | Any, source: str = "<dat
 
 
 def verify_skill(env: Envelope, data: bytes | str, trust: Trust, source: str = "<data>",
-                 covered: "dict[str, tuple[str, str, str]] | None" = None, skill: Skill | None = None) -> SignedSkill:
+                 covered: "dict[str, tuple[str, str, str]] | None" = None, skill: Skill | None = None,
+                 sid: str | None = None) -> SignedSkill:
     """:func:`verify_envelope` on an opened envelope. ``covered`` maps ids to (author, name, version)
     as listed by verified namespace indexes: a payload whose id is listed there by its signer is
-    authentic by that one index signature (TUF's snapshot idea), so its own signature and the
-    core's content hash are not recomputed; its schema, name, version and the signer's right to
-    the name still are."""
-    sid = skill_id(env.payload)
+    authentic by that one index signature (TUF's snapshot idea), so its own signature is not
+    checked; its schema, name, version, content hash and the signer's right to the name still are. ``sid``: :func:`skill_id` of ``env.payload``, if the caller has it."""
+    sid = sid or skill_id(env.payload)
     entry = covered.get(sid) if covered else None
     by_index = entry is not None and entry[0] == env.keyid
     if env.payload_type != SKILL_TYPE:
@@ -244,11 +279,9 @@ def verify_skill(env: Envelope, data: bytes | str, trust: Trust, source: str = "
     except RegistryError as exc:
         raise VerificationError(f"refused: {exc.message}", source=source) from None
     parse_version(skill.version)
-    if by_index:
-        if (entry[1], entry[2]) != (skill.name, skill.version):
-            raise VerificationError(f"refused: the index lists {sid[:19]}... as {entry[1]}@{entry[2]}, not {what}", source=source)
-    else:
-        _check_content_hash(env.document(source), skill, source, what)
+    if by_index and (entry[1], entry[2]) != (skill.name, skill.version):
+        raise VerificationError(f"refused: the index lists {sid[:19]}... as {entry[1]}@{entry[2]}, not {what}", source=source)
+    _check_content_hash(_payload_dict(env.payload, source), skill, source, what)
     if not trust.known(env.keyid):
         raise VerificationError(f"refused: signed by an unknown key {env.keyid[:24]}...; trust it with `tooluse registry trust KEYFILE --names 'NS/*'`", source=source, skill=what)
     if not trust.allows(env.keyid, skill.name):
@@ -260,6 +293,19 @@ def verify_skill(env: Envelope, data: bytes | str, trust: Trust, source: str = "
         raise VerificationError("refused: the signature does not verify", source=source, skill=what)
     envelope = data.encode() if isinstance(data, str) else bytes(data)
     return SignedSkill(sid, skill.name, skill.version, env.keyid, envelope, payload=env.payload)
+
+
+def _payload_dict(payload: bytes, source: str) -> dict[str, Any]:
+    """The payload as a dict, for its content hash: parsed by pydantic's JSON parser, which has
+    just validated the same bytes (its numbers and strings are those ``json.loads`` gives, at a
+    third of the time; NaN and Infinity refused)."""
+    try:
+        doc = from_json(payload, allow_inf_nan=False)
+    except ValueError as exc:
+        raise VerificationError(f"refused: not valid JSON ({exc})", source=source) from None
+    if not isinstance(doc, dict):
+        raise VerificationError(f"refused: expected a JSON object, got {type(doc).__name__}", source=source)
+    return doc
 
 
 def _check_content_hash(raw: dict[str, Any], skill: Skill, source: str, what: str) -> None:
