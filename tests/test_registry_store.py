@@ -198,3 +198,27 @@ def test_key_expressions_encode_names():
         assert decode_chunk(encode_chunk(name)) == name
     with pytest.raises(RegistryError, match="namespace"):
         skill_key("bad/ns", "a", "1")
+
+
+def test_a_wrong_content_hash_is_refused_on_the_index_path_too(tmp_path, ident):
+    """A skill its author signed with a wrong content_hash is refused by a sync's batched check (its id
+    listed by the author's verified index, no per-skill signature) as it is by import and pull."""
+    from tooluse.registry import client
+    from tooluse.registry.index import covered_ids, sign_index
+    from tooluse.registry.signing import SKILL_TYPE, SignedSkill, canonical, seal, skill_id
+
+    raw = make_skill("push", "1.0.0").model_dump(mode="json")
+    raw["effect"]["theta_mean"] = 0.123456  # after hashing: the hash no longer matches the content
+    payload = canonical(raw)
+    bad = seal(SKILL_TYPE, payload, ident)
+    good = sign_skill(make_skill("pull", "1.0.0"), ident)
+    trust = {ident.key_id: ("*",)}
+    with Store(tmp_path) as store:
+        store.add_many([good, SignedSkill(skill_id(payload), "push", "1.0.0", ident.key_id, bad)])  # the author's own store
+        covered = covered_ids([sign_index(store, ident, "default")])
+    assert skill_id(payload) in covered and good.id in covered
+    verified, refused, refused_ids = client.verify_batch([("k1", bad), ("k2", good.envelope)], client.as_trust(trust), set(), covered)
+    assert [s.id for s in verified] == [good.id] and refused_ids == {skill_id(payload)}
+    assert "wrong content hash" in refused[0]
+    with pytest.raises(VerificationError, match="wrong content hash"):
+        verify_envelope(bad, trust)
