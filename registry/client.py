@@ -11,12 +11,13 @@ slow puller slows the sender instead of buffering without limit.
 from __future__ import annotations
 
 import json
+import queue
 import secrets
+import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-
-import zenoh
+from typing import TYPE_CHECKING
 
 from .errors import Equivocation, PeerUnavailable, RegistryError, SkillNotFound, StoreConflict, VerificationError
 from .identity import Identity
@@ -24,9 +25,12 @@ from .index import accept_index, covered_ids, held_indexes, resolve_latest, veri
 from .names import split_name
 from .network import INDEX_CHUNK, RECEIPT_CHUNK, encode_chunk, index_key, node_key, parse_node_key, receipt_key, skill_key, skills_prefix
 from .receipts import Receipt, verify_receipt
-from .signing import SKILL_TYPE, SignedSkill, open_envelope, skill_id, validate_payloads, verify_envelope, verify_skill
+from .signing import SKILL_TYPE, SignedSkill, open_envelope, paused_gc, skill_id, validate_payloads, verify_envelope, verify_skill
 from .store import DEFAULT_PATTERNS, Store, normal_version
 from .trust import Trust, as_trust
+
+if TYPE_CHECKING:  # zenoh is imported where a network call is made, so local commands never load it
+    import zenoh
 
 
 def trusted_keys(store: Store, identity: Identity) -> Trust:
@@ -48,6 +52,8 @@ def iter_replies(
     capacity: int = 64,
 ) -> Iterator[tuple[str, bytes]]:
     """``(key, payload)`` of each successful reply to a query on ``selector`` from remote queryables."""
+    import zenoh
+
     handler = session.get(
         selector,
         zenoh.handlers.FifoChannel(capacity),
@@ -76,27 +82,40 @@ def iter_replies(
             yield str(sample.key_expr), sample.payload.to_bytes()
 
 
+#: a sync's two liveliness answers (which must agree) are at least this far apart (s)
+SETTLE_S = 0.1
+
+
+def ask_nodes(session: zenoh.Session, namespace: str) -> dict[str, str]:
+    """zid -> key of the registry nodes in one liveliness answer (from their tokens)."""
+    import zenoh
+
+    handler = session.liveliness().get(node_key(namespace), zenoh.handlers.FifoChannel(256), timeout=0.5)
+    nodes: dict[str, str] = {}
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end:
+        try:
+            reply = handler.try_recv()
+        except zenoh.ZError:
+            break
+        if reply is None:
+            time.sleep(1e-3)
+        elif reply.ok is not None:
+            parsed = parse_node_key(str(reply.ok.key_expr))
+            if parsed is not None:
+                nodes[parsed[0]] = parsed[1]
+    return nodes
+
+
 def wait_for_nodes(session: zenoh.Session, namespace: str, timeout: float = 5.0, settle: bool = False) -> dict[str, str]:
     """zid -> key of the registry nodes visible (from their liveliness tokens), waiting up to
-    ``timeout`` s for one to appear while routes form; ``{}`` if none did. With ``settle`` (a
-    sync, which must hear from every node) it asks until two answers in a row agree."""
+    ``timeout`` s for one to appear while routes form; ``{}`` if none did. With ``settle`` it
+    asks until two answers in a row, :data:`SETTLE_S` apart, agree (:func:`sync` does the
+    same, with its transfer between the two answers)."""
     deadline = time.monotonic() + timeout
     last: dict[str, str] | None = None
     while True:
-        handler = session.liveliness().get(node_key(namespace), zenoh.handlers.FifoChannel(256), timeout=0.5)
-        nodes: dict[str, str] = {}
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end:
-            try:
-                reply = handler.try_recv()
-            except zenoh.ZError:
-                break
-            if reply is None:
-                time.sleep(1e-3)
-            elif reply.ok is not None:
-                parsed = parse_node_key(str(reply.ok.key_expr))
-                if parsed is not None:
-                    nodes[parsed[0]] = parsed[1]
+        nodes = ask_nodes(session, namespace)
         if time.monotonic() >= deadline:
             return nodes or (last or {})
         if nodes and not settle:
@@ -105,7 +124,24 @@ def wait_for_nodes(session: zenoh.Session, namespace: str, timeout: float = 5.0,
             return {**last, **nodes}  # the same nodes twice in a row: routes have settled
         if nodes:
             last = {**(last or {}), **nodes}
-        time.sleep(0.1)
+        time.sleep(SETTLE_S)
+
+
+def _new_nodes(session: zenoh.Session, namespace: str, known: dict[str, str], since: float, deadline: float) -> dict[str, str]:
+    """The nodes of a second liveliness answer (at least :data:`SETTLE_S` after ``since``) that
+    ``known`` lacks; ``{}`` once an answer adds none (the routes have settled). An empty answer
+    (every node gone, or a lost answer) is asked again once, :data:`SETTLE_S` later; past
+    ``deadline`` the first answer is taken."""
+    empty = 0
+    while True:
+        wait = since + SETTLE_S - time.monotonic()
+        if wait > 0:
+            time.sleep(wait)
+        nodes = ask_nodes(session, namespace)
+        if nodes or time.monotonic() >= deadline or empty >= 1:
+            return {z: k for z, k in nodes.items() if z not in known}
+        empty += 1
+        since = time.monotonic()
 
 
 def fetch_indexes(session: zenoh.Session, store: Store, trust: Trust, namespace: str, owner: str = "*", timeout: float = 5.0,
@@ -285,6 +321,12 @@ def verify_batch(payloads: list[tuple[str, bytes]], trust: Trust, held: set[str]
     in ``covered`` by its signer's verified index needs no signature of its own (one signature per
     index instead of one per skill), any other is checked on its own signature.
     Returns (verified, refusals, ids of refused payloads)."""
+    with paused_gc():  # one bounded batch: see paused_gc
+        return _verify_batch(payloads, trust, held, covered)
+
+
+def _verify_batch(payloads: list[tuple[str, bytes]], trust: Trust, held: set[str],
+                  covered: dict[str, tuple[str, str, str]] | None) -> tuple[list[SignedSkill], list[str], set[str]]:
     good, refused, refused_ids = [], [], set()
     seen: set[str] = set()
     opened = []
@@ -303,7 +345,7 @@ def verify_batch(payloads: list[tuple[str, bytes]], trust: Trust, held: set[str]
     models = validate_payloads(typed) if len(typed) == len(opened) else None
     for i, (key, data, env, sid) in enumerate(opened):
         try:
-            good.append(verify_skill(env, data, trust, key, covered, models[i] if models is not None else None))
+            good.append(verify_skill(env, data, trust, key, covered, models[i] if models is not None else None, sid))
         except VerificationError as exc:
             refused.append(str(exc))
             refused_ids.add(sid)
@@ -317,20 +359,48 @@ def sync(
     namespace: str,
     timeout: float = 30.0,
     wait: float = 5.0,
-    batch: int = 500,
+    batch: int = 128,
     on_progress: Callable[[SyncResult], None] | None = None,
 ) -> SyncResult:
     """Pull every skill and index the visible nodes hold and this store lacks. Verified skills are
-    committed in batches of ``batch`` (whole skills only), so an interrupted sync keeps what it
-    verified. Complete only with a valid signed receipt from every node seen."""
+    committed in batches of ``batch`` (whole skills only, one transaction each, by a writer thread
+    while the next batch arrives), so an interrupted sync keeps what it verified. Complete only
+    with a valid signed receipt from every node seen. ``on_progress`` is called (in the writer
+    thread) after each committed batch."""
     trusted = as_trust(trusted)
-    nodes = wait_for_nodes(session, namespace, wait, settle=True)
+    deadline = time.monotonic() + wait
+    nodes = wait_for_nodes(session, namespace, wait)
     if not nodes:
         raise PeerUnavailable(f"no registry node is reachable in namespace {namespace!r}")
+    asked = time.monotonic()
     result = SyncResult(nodes_seen=len(nodes))
-    start, pause = time.monotonic(), 0.05
     receipts: dict[str, Receipt] = {}
     refused_ids: set[str] = set()
+    final = False
+    while True:
+        _sync_round(session, store, trusted, namespace, nodes, timeout, wait, batch, on_progress, result, receipts, refused_ids)
+        # the routes have settled when a second liveliness answer, taken after this round's
+        # transfer (and at least SETTLE_S after the first), names no node more; new nodes get
+        # a round of their own, which asks only for what is still missing (past ``wait``, one last)
+        more = {} if final else _new_nodes(session, namespace, nodes, asked, deadline)
+        if not more:
+            break
+        nodes.update(more)
+        result.nodes_seen = len(nodes)
+        asked = time.monotonic()
+        final = asked >= deadline
+    result.nodes_finished = len(receipts)
+    now_held = store.ids()
+    listed = set().union(*(set(r.ids) for r in receipts.values())) if receipts else set()
+    result.missing = len(listed - now_held - refused_ids)
+    return result
+
+
+def _sync_round(session: zenoh.Session, store: Store, trusted: Trust, namespace: str, nodes: dict[str, str], timeout: float,
+                wait: float, batch: int, on_progress: Callable[[SyncResult], None] | None, result: SyncResult,
+                receipts: dict[str, Receipt], refused_ids: set[str]) -> None:
+    """One query of every node for what this store lacks (asked again while nobody answers)."""
+    start, pause = time.monotonic(), 0.05
     while True:
         nonce = secrets.token_hex(16)
         held = store.ids()
@@ -338,39 +408,36 @@ def sync(
         pending: list[tuple[str, bytes]] = []
         replied = False
         cover = _Cover(store, trusted)
-        for key, payload in iter_replies(session, f"{skills_prefix(namespace)}/**", payload=query, timeout=timeout):
-            replied = True
-            if f"/{RECEIPT_CHUNK}/" in key:
-                try:
-                    r = verify_receipt(payload, nonce, key)
-                except VerificationError:
-                    result.bad_receipts += 1
+        writer = _Writer(store, result, on_progress)
+        try:
+            for key, payload in iter_replies(session, f"{skills_prefix(namespace)}/**", payload=query, timeout=timeout):
+                replied = True
+                if f"/{RECEIPT_CHUNK}/" in key:
+                    try:
+                        r = verify_receipt(payload, nonce, key)
+                    except VerificationError:
+                        result.bad_receipts += 1
+                        continue
+                    if r.kind == "sync" and nodes.get(r.zid) == r.key:
+                        receipts[r.zid] = r
+                    else:
+                        result.bad_receipts += 1
                     continue
-                if r.kind == "sync" and nodes.get(r.zid) == r.key:
-                    receipts[r.zid] = r
-                else:
-                    result.bad_receipts += 1
-                continue
-            if f"/{INDEX_CHUNK}/" in key:
-                result.index_notes += take_index(store, trusted, payload, key)
-                cover.stale = True
-                continue
-            result.received += 1
-            pending.append((key, payload))
-            if len(pending) >= batch:
-                _commit(store, trusted, pending, held, result, refused_ids, cover.get())
-                if on_progress is not None:
-                    on_progress(result)
-        _commit(store, trusted, pending, held, result, refused_ids, cover.get())
+                if f"/{INDEX_CHUNK}/" in key:
+                    result.index_notes += take_index(store, trusted, payload, key)
+                    cover.stale = True
+                    continue
+                result.received += 1
+                pending.append((key, payload))
+                if len(pending) >= batch:
+                    _commit(writer, trusted, pending, held, result, refused_ids, cover.get())
+            _commit(writer, trusted, pending, held, result, refused_ids, cover.get())
+        finally:
+            writer.close()
         if replied or time.monotonic() - start > min(wait, 2.0):
-            break
+            return
         time.sleep(pause)  # nobody answered yet: routes may still be forming
         pause *= 2
-    result.nodes_finished = len(receipts)
-    now_held = store.ids()
-    listed = set().union(*(set(r.ids) for r in receipts.values())) if receipts else set()
-    result.missing = len(listed - now_held - refused_ids)
-    return result
 
 
 class _Cover:
@@ -385,7 +452,53 @@ class _Cover:
         return self.ids
 
 
-def _commit(store: Store, trust: Trust, pending: list[tuple[str, bytes]], held: set[str], result: SyncResult, refused_ids: set[str],
+class _Writer:
+    """Commits verified batches to the store in a thread of its own, in order, one transaction
+    each, so that SQLite's writing (which releases the GIL) overlaps the transfer and the
+    verification of the next batch. At most ``depth`` verified batches wait (bounded memory).
+    :meth:`close` waits for every batch and re-raises a failed write."""
+
+    def __init__(self, store: Store, result: SyncResult, on_progress: Callable[[SyncResult], None] | None = None,
+                 depth: int = 2) -> None:
+        self.store, self.result, self.on_progress = store, result, on_progress
+        self.queue: queue.Queue[list[SignedSkill] | None] = queue.Queue(maxsize=depth)
+        self.error: BaseException | None = None
+        self.committed = 0  # batches written so far
+        self.thread = threading.Thread(target=self._run, daemon=True, name="registry-sync-writer")
+        self.thread.start()
+
+    def _run(self) -> None:
+        while True:
+            good = self.queue.get()
+            if good is None:
+                return
+            if self.error is not None:
+                continue  # a write failed: drain, close() raises it
+            try:
+                added = self.store.add_many(good, origin="sync")
+                self.result.added += added.added
+                self.result.conflicts += added.quarantined
+                self.committed += 1
+                if self.on_progress is not None:
+                    self.on_progress(self.result)
+            except BaseException as exc:  # re-raised by put() or close() in the syncing thread
+                self.error = exc
+
+    def put(self, good: list[SignedSkill]) -> None:
+        """Queue a verified batch (waits while ``depth`` batches wait)."""
+        if self.error is not None:
+            raise self.error
+        self.queue.put(good)
+
+    def close(self) -> None:
+        """Wait until every queued batch is committed; re-raise a failed write."""
+        self.queue.put(None)
+        self.thread.join()
+        if self.error is not None:
+            raise self.error
+
+
+def _commit(writer: _Writer, trust: Trust, pending: list[tuple[str, bytes]], held: set[str], result: SyncResult, refused_ids: set[str],
             covered: dict[str, tuple[str, str, str]] | None = None) -> None:
     if not pending:
         return
@@ -393,9 +506,7 @@ def _commit(store: Store, trust: Trust, pending: list[tuple[str, bytes]], held: 
     result.refused += refused
     refused_ids |= bad
     if good:
-        added = store.add_many(good, origin="sync")
-        result.added += added.added
-        result.conflicts += added.quarantined
+        writer.put(good)
         held |= {g.id for g in good}
     pending.clear()
 
@@ -407,6 +518,8 @@ def announce(
     """Announce ``signed`` (and the index envelopes ``indexes``) and return the receipt of a node
     that now holds it, signed by a key in ``trusted`` (the node's key must be trusted here); None
     if no such receipt came within ``confirm`` s; :class:`PeerUnavailable` if no node is visible."""
+    import zenoh
+
     nodes = wait_for_nodes(session, namespace, wait)
     if not nodes:
         raise PeerUnavailable(f"no registry node is reachable in namespace {namespace!r}")
