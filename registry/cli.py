@@ -29,7 +29,6 @@ from .identity import ENV_PASSPHRASE, _KEY_RE, encrypt_identity, load_identity, 
 from .index import DEFAULT_TTL_S, IndexFrozen, held_indexes, publish, resolve_latest, sign_index, yanked_ids
 from .names import split_name
 from .network import DEFAULT_NAMESPACE, NetworkConfig, open_session
-from .node import RegistryNode, running_node, write_node_file
 from .signing import MAX_ENVELOPE_BYTES, open_envelope, sign_skill, verify_envelope
 from .store import Store, StoredSkill
 from .trust import Trust
@@ -53,6 +52,8 @@ TtlOpt = typer.Option(DEFAULT_TTL_S / 86400, "--index-days", help="Days the re-s
 
 def _client_net(connect: list[str] | None, listen: list[str], ns: str, ca: str | None, user: str | None, pw: str | None, zc: str | None,
                 mode: str = "peer") -> NetworkConfig:
+    from .node import running_node  # (node and zenoh are imported only by commands that use the network)
+
     endpoints = list(connect or [])
     if not endpoints:
         info = running_node()
@@ -232,6 +233,8 @@ def push_cmd(
         trust = client.trusted_keys(store, ident)
         indexes = [i.envelope for i in store.indexes(signed.namespace) if i.author == ident.key_id]
     typer.echo(f"{'stored' if added else 'already stored'} {signed.name}@{signed.version} ({signed.id[:19]}) signed by {signed.author[:24]}...")
+    from .node import running_node
+
     local = running_node()
     if local is not None:
         typer.echo(f"the local node (pid {local['pid']}) announces it to its peers")
@@ -373,6 +376,8 @@ def serve_cmd(
     announced ones, re-sign its own indexes before they expire."""
     net = _net_options(listen if mode == "peer" else [], connect, namespace, tls_cert, tls_key, tls_ca, auth_file, user, password,
                        zenoh_config, mode)
+    from .node import RegistryNode, write_node_file
+
     stop = _wait_for_signal()
     with Store() as store:
         identity = load_identity()

@@ -22,10 +22,12 @@ import socket
 from urllib.parse import quote, unquote
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import zenoh
+from typing import TYPE_CHECKING
 
 from .errors import RegistryError
+
+if TYPE_CHECKING:  # imported on first use (NetworkConfig.zenoh, open_session): local commands never load zenoh
+    import zenoh
 
 DEFAULT_NAMESPACE = "default"
 _NS_RE = re.compile(r"[A-Za-z0-9_\-]{1,64}")
@@ -125,6 +127,8 @@ class NetworkConfig:
 
     def zenoh(self) -> zenoh.Config:
         """The :class:`zenoh.Config` of this configuration; :class:`RegistryError` if invalid."""
+        import zenoh
+
         check_namespace(self.namespace)
         if self.mode not in ("peer", "client", "router"):
             raise RegistryError(f"mode is peer, client or router, got {self.mode!r}")
@@ -161,6 +165,8 @@ class NetworkConfig:
 
 def open_session(net: NetworkConfig) -> zenoh.Session:
     """Open a Zenoh session for ``net``; :class:`RegistryError` with a one-line reason on failure."""
+    import zenoh
+
     cfg = net.zenoh()
     try:
         return zenoh.open(cfg)

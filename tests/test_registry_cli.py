@@ -85,6 +85,28 @@ def test_push_list_show_export_import(tmp_path, skill_file):
     assert run(b, "skills", "import", str(out)).stdout.startswith("already stored")
 
 
+#: runs `tooluse ARGS` in this process; prints at exit whether zenoh was imported
+_ZENOH_PROBE = (
+    "import atexit, sys\n"
+    "atexit.register(lambda: print('ZENOH', 'zenoh' in sys.modules, file=sys.stderr))\n"
+    "sys.argv = ['tooluse'] + sys.argv[1:]\n"
+    "from tooluse.core.cli import main\n"
+    "main()\n"
+)
+
+
+def test_skills_list_does_not_import_zenoh(tmp_path, skill_file):
+    """`skills list` on a local store never loads zenoh (about 0.3 s of start-up): it is imported
+    only where a network call is made."""
+    home = tmp_path / "home"
+    assert run(home, "skills", "push", str(skill_file)).exit_code == 0
+    r = subprocess.run([sys.executable, "-c", _ZENOH_PROBE, "skills", "list"], capture_output=True, text=True, timeout=60,
+                       cwd=tmp_path, env={**os.environ, "TOOLUSE_HOME": str(home)})
+    assert r.returncode == 0, r.stderr
+    assert "push" in r.stdout
+    assert "ZENOH False" in r.stderr, r.stderr
+
+
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, skill_file):
     home = tmp_path / "h"
     bad = tmp_path / "bad.json"
