@@ -355,8 +355,25 @@ def test_a_forged_push_confirmation_is_not_accepted(tmp_path):
 
 
 # -- 6. safe files --------------------------------------------------------------------------------
-_FIRST_USE = textwrap.dedent("""
-    import os, sys, time
+#: every file created with O_CREAT|O_EXCL is held empty for PAUSE s before it is written, as when a
+#: process is descheduled or the disk stalls right after the create: the window in which an older
+#: version's key file existed but was empty (the issue saw 26 of 200 concurrent first uses fail and
+#: 4 of 200 kill -9 leave a 0-byte key). Without it the window is microseconds and neither test can
+#: catch a non-atomic creation at the scale a default test run can afford.
+_SLOW_CREATE = textwrap.dedent("""
+    import os, time
+    PAUSE = float(os.environ["TOOLUSE_TEST_CREATE_PAUSE"])
+    _open = os.open
+    def _slow_open(path, flags, *args, **kwargs):
+        fd = _open(path, flags, *args, **kwargs)
+        if flags & os.O_CREAT and flags & os.O_EXCL:
+            time.sleep(PAUSE)
+        return fd
+    os.open = _slow_open
+""")
+
+_FIRST_USE = _SLOW_CREATE + textwrap.dedent("""
+    import sys
     from pathlib import Path
     home, go = sys.argv[1], Path(sys.argv[2])
     from tooluse.registry.identity import load_identity
@@ -368,21 +385,24 @@ _FIRST_USE = textwrap.dedent("""
 
 
 def test_concurrent_first_use_makes_one_key(tmp_path):
+    """16 processes create the first key at once, each held 0.3 s after creating a file: all get the
+    same complete key (red with the key written in place with O_EXCL: 15 of 16 read it empty)."""
     home, go = tmp_path / "h", tmp_path / "go"
+    env = {**os.environ, "TOOLUSE_TEST_CREATE_PAUSE": "0.3"}
     procs = [subprocess.Popen([sys.executable, "-c", _FIRST_USE, str(home), str(go)], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True) for _ in range(16)]
+                              stderr=subprocess.PIPE, text=True, env=env) for _ in range(16)]
     for p in procs:  # every interpreter has imported and waits at the start line
         assert p.stdout.readline().strip() == "ready"
     go.touch()
     results = [p.communicate(timeout=60) for p in procs]
     codes = [p.returncode for p in procs]
     keys = {out.strip() for out, _ in results}
-    assert len(list((home / "identity").iterdir())) == 1  # no temporary file left behind
-    assert codes == [0] * len(procs), [err for _, err in results if err][:2]
-    assert len(keys) == 1 and keys.pop().startswith("ed25519:")
+    assert codes == [0] * len(procs), [err.strip().splitlines()[-1] for _, err in results if err][:2]
+    assert len(keys) == 1 and keys.pop().startswith("ed25519:"), keys
+    assert len(list((home / "identity").iterdir())) == 1  # no temporary file (or key moved aside) left behind
 
 
-_CREATOR = textwrap.dedent("""
+_CREATOR = _SLOW_CREATE + textwrap.dedent("""
     import sys
     from pathlib import Path
     from tooluse.registry.identity import load_identity
@@ -396,20 +416,33 @@ _CREATOR = textwrap.dedent("""
 
 
 def test_kill9_during_key_creation_never_leaves_a_broken_home(tmp_path):
+    """A process creating keys (each file held 0.2 s after its create) is killed 6 times at random
+    moments: no home is left with an empty or partial key file; each loads (red with the key written
+    in place: the kill lands while it is empty, which the recovery of an empty key would then hide,
+    so the file itself is checked first)."""
     import random
     import signal
 
+    from cryptography.hazmat.primitives.serialization import load_pem_private_key
+
+    from tooluse.registry.home import key_path
+
     rng = random.Random(0)
+    env = {**os.environ, "TOOLUSE_TEST_CREATE_PAUSE": "0.2"}
     for k in range(6):
         root = tmp_path / f"run{k}"
         root.mkdir()
-        p = subprocess.Popen([sys.executable, "-c", _CREATOR, str(root)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        p = subprocess.Popen([sys.executable, "-c", _CREATOR, str(root)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                             text=True, env=env)
         assert p.stdout.readline().strip() == "ready"
-        time.sleep(rng.uniform(0.05, 0.3))
+        time.sleep(rng.uniform(0.05, 0.5))
         os.kill(p.pid, signal.SIGKILL)
         p.wait(10)
         p.stdout.close()
         for home in root.iterdir():
+            key = key_path(home)
+            if key.exists():  # a key file is there only complete
+                load_pem_private_key(key.read_bytes(), password=None)
             load_identity(home)  # raises if a key file is empty or partial
 
 
