@@ -62,11 +62,14 @@ def _start_node(ctx, home: Path, net: NetworkConfig):
     return proc, stop
 
 
-def bare_get(session, n_expected: int) -> tuple[float, int]:
-    """Seconds for one Zenoh get of every skill (the sync's selector and payload), replies only collected."""
+def bare_get(session, n_expected: int, cpu: list[float] | None = None) -> tuple[float, int]:
+    """Seconds for one Zenoh get of every skill (the sync's selector and payload), replies only
+    collected; the CPU seconds this process spent are appended to ``cpu``."""
     query = json.dumps({"have": [], "nonce": secrets.token_hex(16)}).encode()
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     got = sum(len(p) for _, p in client.iter_replies(session, "tooluse/default/skills/**", payload=query, timeout=60))
+    if cpu is not None:
+        cpu.append(time.process_time() - c)
     return time.perf_counter() - t, got
 
 
@@ -91,23 +94,26 @@ def bench_pull_and_sync(ctx, root: Path, args) -> None:
                 lat.append(1000 * (time.perf_counter() - t))
             print(f"pull one skill {label}: p50 {percentile(lat, 0.5):.2f} ms, p95 {percentile(lat, 0.95):.2f} ms, "
                   f"p99 {percentile(lat, 0.99):.2f} ms over {len(lat)} pulls")
-        bare, syncs, sizes = [], [], set()
+        bare, syncs, sizes, bare_cpu, sync_cpu = [], [], set(), [], []
         for k in range(args.trials):
-            dt, size = bare_get(session, args.skills)
+            dt, size = bare_get(session, args.skills, bare_cpu)
             bare.append(dt)
             sizes.add(size)
             store_c = Store(root / f"c{k}")
             store_c.trust(author)
             trusted_c = client.trusted_keys(store_c, load_identity(root / f"c{k}"))
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             r = client.sync(session, store_c, trusted_c, "default")
             syncs.append(time.perf_counter() - t)
+            sync_cpu.append(time.process_time() - c)
             assert r.complete and r.added == args.skills, (r.added, r.nodes_finished, r.missing)
             store_c.close()
         ratio = [s / b for s, b in zip(syncs, bare)]
         print(f"bare Zenoh get of the same {args.skills} skills ({max(sizes) / 1e6:.1f} MB): {_spread(bare)}")
         print(f"sync of {args.skills} skills (verified, stored, signed receipt checked): {_spread(syncs)}")
-        print(f"sync / bare get: median {statistics.median(ratio):.1f}x (min {min(ratio):.1f}, max {max(ratio):.1f}); aim < 10x")
+        print(f"sync / bare get: median {statistics.median(ratio):.1f}x (min {min(ratio):.1f}, max {max(ratio):.1f}); "
+              f"median sync / median bare {statistics.median(syncs) / statistics.median(bare):.1f}x; aim < 10x")
+        print(f"CPU of this process (all its threads): bare get {_spread(bare_cpu)}; sync {_spread(sync_cpu)}")
     finally:
         session.close()
         stop.set()
