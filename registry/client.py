@@ -317,9 +317,9 @@ class SyncResult:
 def verify_batch(payloads: list[tuple[str, bytes]], trust: Trust, held: set[str],
                  covered: dict[str, tuple[str, str, str]] | None = None) -> tuple[list[SignedSkill], list[str], set[str]]:
     """Verify many received skill envelopes at once: envelopes already held (by id) are skipped
-    before any parsing, each one is parsed once, its id is the sha256 of its payload; an id listed
-    in ``covered`` by its signer's verified index needs no signature of its own (one signature per
-    index instead of one per skill), any other is checked on its own signature.
+    before any parsing, each one is parsed once, its id is the sha256 of its payload and its own
+    signature is checked; an id listed in ``covered`` by its signer's verified index must carry
+    the name and version listed there.
     Returns (verified, refusals, ids of refused payloads)."""
     with paused_gc():  # one bounded batch: see paused_gc
         return _verify_batch(payloads, trust, held, covered)

@@ -37,11 +37,23 @@ def check_key_id(key: str) -> str:
     return key
 
 
+_PUBLIC: dict[str, Ed25519PublicKey] = {}
+
+
+def _public(key: str) -> Ed25519PublicKey:
+    """``key``'s public key object, parsed once per process (a sync checks 1,000 signatures of a few keys)."""
+    public = _PUBLIC.get(key)
+    if public is None:
+        public = Ed25519PublicKey.from_public_bytes(bytes.fromhex(check_key_id(key)[len(KEY_PREFIX):]))
+        if len(_PUBLIC) < 4096:
+            _PUBLIC[key] = public
+    return public
+
+
 def verify_signature(key: str, signature: bytes, data: bytes) -> bool:
     """True when ``signature`` is ``key``'s ed25519 signature of ``data``."""
     try:
-        public = Ed25519PublicKey.from_public_bytes(bytes.fromhex(check_key_id(key)[len(KEY_PREFIX):]))
-        public.verify(signature, data)
+        _public(key).verify(signature, data)
     except (InvalidSignature, ValueError, RegistryError):
         return False
     return True

@@ -256,9 +256,11 @@ def verify_skill(env: Envelope, data: bytes | str, trust: Trust, source: str = "
                  covered: "dict[str, tuple[str, str, str]] | None" = None, skill: Skill | None = None,
                  sid: str | None = None) -> SignedSkill:
     """:func:`verify_envelope` on an opened envelope. ``covered`` maps ids to (author, name, version)
-    as listed by verified namespace indexes: a payload whose id is listed there by its signer is
-    authentic by that one index signature (TUF's snapshot idea), so its own signature is not
-    checked; its schema, name, version, content hash and the signer's right to the name still are. ``sid``: :func:`skill_id` of ``env.payload``, if the caller has it."""
+    as listed by verified namespace indexes (TUF's snapshot idea): a payload whose id is listed there
+    by its signer must also have the listed name and version. Its own signature is checked all the
+    same: the envelope is stored and served as it came, and a relay that swapped in a garbage
+    signature would otherwise leave a copy nobody can verify from this node (a stored version that
+    can never be replaced by the good one). ``sid``: :func:`skill_id` of ``env.payload``, if the caller has it."""
     sid = sid or skill_id(env.payload)
     entry = covered.get(sid) if covered else None
     by_index = entry is not None and entry[0] == env.keyid
@@ -289,7 +291,7 @@ def verify_skill(env: Envelope, data: bytes | str, trust: Trust, source: str = "
             f"refused: key {env.keyid[:24]}... may not publish {qualified_name(skill.name)} (trusted for {', '.join(trust.patterns(env.keyid)) or 'nothing'})",
             source=source, skill=what,
         )
-    if not by_index and not env.signature_ok():
+    if not env.signature_ok():
         raise VerificationError("refused: the signature does not verify", source=source, skill=what)
     envelope = data.encode() if isinstance(data, str) else bytes(data)
     return SignedSkill(sid, skill.name, skill.version, env.keyid, envelope, payload=env.payload)

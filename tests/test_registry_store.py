@@ -222,3 +222,29 @@ def test_a_wrong_content_hash_is_refused_on_the_index_path_too(tmp_path, ident):
     assert "wrong content hash" in refused[0]
     with pytest.raises(VerificationError, match="wrong content hash"):
         verify_envelope(bad, trust)
+
+
+def test_a_relayed_garbage_signature_is_refused_on_the_index_path_too(tmp_path, ident):
+    """A real skill listed by its author's verified index but relayed with another signature is refused
+    by a sync's batched check: stored as it came, the copy could be verified by nobody pulling from here."""
+    import base64
+    import json as _json
+
+    from tooluse.registry import client
+    from tooluse.registry.index import covered_ids, sign_index
+
+    good = sign_skill(make_skill("push", "1.0.0"), ident)
+    env = _json.loads(good.envelope)
+    sig = bytearray(base64.b64decode(env["signatures"][0]["sig"]))
+    sig[0] ^= 0xFF
+    env["signatures"][0]["sig"] = base64.b64encode(bytes(sig)).decode()
+    relayed = _json.dumps(env).encode()
+    trust = {ident.key_id: ("*",)}
+    with Store(tmp_path) as store:
+        store.add_many([good])
+        covered = covered_ids([sign_index(store, ident, "default")])
+    assert good.id in covered
+    verified, refused, refused_ids = client.verify_batch([("k1", relayed)], client.as_trust(trust), set(), covered)
+    assert verified == [] and refused_ids == {good.id} and "signature does not verify" in refused[0]
+    verified, _, _ = client.verify_batch([("k1", good.envelope)], client.as_trust(trust), set(), covered)
+    assert [s.id for s in verified] == [good.id]
