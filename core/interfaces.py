@@ -49,6 +49,36 @@ class TrialResult:
             self.success = False
 
 
+@dataclass
+class GoalShape:
+    """A piece of a task's goal in the world frame, for pictures and recordings (``Task.goal_geometry``).
+
+    ``kind``: ``line`` (a polyline ``points`` (N, 3): a cut line, one stroke of a letter), ``points``
+    (a set of points (N, 3)), ``region`` (a closed outline (N, 3) on a surface: a goal area) or
+    ``pose`` (a target frame ``pose`` (4, 4), drawn as axes of ``size_m``; ``points`` may add an outline).
+    """
+
+    kind: str
+    name: str = ""
+    points: np.ndarray | None = None
+    pose: np.ndarray | None = None
+    size_m: float = 0.03
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("line", "points", "region", "pose"):
+            raise ValueError(f"GoalShape.kind: expected line, points, region or pose, got {self.kind!r}")
+        if self.points is not None:
+            self.points = np.asarray(self.points, dtype=float).reshape(-1, 3)
+        if self.pose is not None:
+            self.pose = np.asarray(self.pose, dtype=float)
+            if self.pose.shape != (4, 4):
+                raise ValueError(f"GoalShape.pose: expected a (4, 4) transform, got shape {self.pose.shape}")
+        if self.kind == "pose" and self.pose is None:
+            raise ValueError("GoalShape of kind pose needs a pose")
+        if self.kind != "pose" and (self.points is None or len(self.points) == 0):
+            raise ValueError(f"GoalShape of kind {self.kind} needs points (N, 3)")
+
+
 #: simulation settings a task may override through ``Task.sim_params`` (see :class:`Task`)
 DEFAULT_SIM_PARAMS: dict[str, Any] = {
     "time_step": 1.0 / 240.0,  # s per physics step
@@ -86,6 +116,9 @@ class Task(Protocol):
       :attr:`manipulandum` when the scene dict names it, else the scene dict's only body name.
     * ``tool_mesh() -> trimesh.Trimesh | None`` -- the tool's model mesh in the tool frame, for
       perceiving the grasp (default None: the tool body's own shapes).
+    * ``goal_geometry(config) -> list[GoalShape]`` -- the goal in world coordinates (target pose,
+      cut line, the letter's strokes, a goal region), drawn on the trial's pictures and recordings
+      (``TaskBase``'s default: the manipulandum's goal pose when it differs from its start).
     """
 
     #: task name, e.g. "push"

@@ -26,7 +26,8 @@ if TYPE_CHECKING:  # trimesh and pybullet are imported where they are used (both
     import trimesh
 
 __all__ = ["NOISE_DEG", "NOISE_M", "Part", "ToolModel", "TaskBase", "Rx", "Rz", "Tr", "add_noise", "grasp",
-           "noisy_demo", "sample_xy", "contact_points", "flange_box", "shape_arrays"]
+           "noisy_demo", "sample_xy", "contact_points", "flange_box", "shape_arrays", "goal_square",
+           "default_goal_geometry"]
 
 #: noise of kinesthetic teaching on every keyframe (RMS position offset, RMS rotation)
 NOISE_M = 0.001
@@ -151,6 +152,24 @@ def contact_points(world: Any, a: str, b: str) -> list[tuple]:
     return world.client.getContactPoints(world.body(a), world.body(b))
 
 
+def goal_square(T_world_goal: np.ndarray, size_m: float = 0.03) -> np.ndarray:
+    """The closed square outline (5, 3), half-size ``size_m``, of a goal frame in its x-y plane (world points)."""
+    s = size_m
+    sq = np.array([[s, s, 0], [-s, s, 0], [-s, -s, 0], [s, -s, 0], [s, s, 0]])
+    return (T_world_goal[:3, :3] @ sq.T).T + T_world_goal[:3, 3]
+
+
+def default_goal_geometry(config: Any) -> list[Any]:
+    """The goal of a task configuration that moves its manipulandum: the goal pose (axes) with its
+    square outline (:func:`goal_square`); ``[]`` when goal equals start (or there is none)."""
+    from .interfaces import GoalShape
+
+    g, s = config.manipulandum_goal, config.manipulandum_start
+    if g is None or np.allclose(g.matrix(), s.matrix(), atol=1e-6):
+        return []
+    return [GoalShape("pose", "target", pose=g.matrix(), points=goal_square(g.matrix()), size_m=0.06)]
+
+
 class TaskBase:
     """Defaults shared by the built-in tasks: object references, grasps, the tool body."""
 
@@ -188,6 +207,12 @@ class TaskBase:
     def tool_mesh(self) -> trimesh.Trimesh:
         """The tool's model (tool frame) for perceiving the grasp (``Task.tool_mesh``)."""
         return self.tool_model.mesh()
+
+    def goal_geometry(self, config: Any) -> list[Any]:
+        """The goal in world coordinates (:class:`~tooluse.core.interfaces.GoalShape` list), for the
+        trial's pictures and recordings. Default (:func:`default_goal_geometry`): the manipulandum's goal
+        pose when it differs from its start, else nothing; tasks add their lines (a cut line, a letter)."""
+        return default_goal_geometry(config)
 
     def _document(self, demos: list[Demonstration]) -> Demonstrations:
         return Demonstrations(task=self.name, tool=self.tool, manipulandum=self.manipulandum, demonstrations=demos)

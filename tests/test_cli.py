@@ -260,7 +260,7 @@ def test_old_module_paths_are_the_moved_modules():
 #: runs `tooluse ARGS` in this process and prints which heavy libraries it imported, at exit
 _PROBE = (
     "import atexit, sys\n"
-    "heavy = {'open3d', 'pybullet', 'sklearn', 'trimesh', 'scipy'}\n"
+    "heavy = {'open3d', 'pybullet', 'sklearn', 'trimesh', 'scipy', 'viser'}\n"
     "atexit.register(lambda: print('HEAVY', sorted({m.split('.')[0] for m in sys.modules} & heavy), file=sys.stderr))\n"
     "sys.argv = ['tooluse'] + sys.argv[1:]\n"
     "from tooluse.core.cli import main\n"
@@ -271,7 +271,7 @@ _PROBE = (
 @pytest.mark.parametrize("args", [["--help"], ["skills", "list"], ["robots"]])
 def test_light_commands_import_no_heavy_library(args, tmp_path):
     """`tooluse --help`, `tooluse skills list` and `tooluse robots` in a fresh process: none of open3d, pybullet,
-    scikit-learn, trimesh or scipy is imported (they made every start take seconds)."""
+    scikit-learn, trimesh, scipy or viser is imported (they made every start take seconds)."""
     env = {**__import__("os").environ, "TOOLUSE_HOME": str(tmp_path / "home")}
     r = subprocess.run([sys.executable, "-c", _PROBE, *args], capture_output=True, text=True, timeout=60,
                        cwd=tmp_path, env=env)

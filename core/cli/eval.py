@@ -15,7 +15,13 @@ interval. ``--realism paper`` perceives with the rgbd cameras and teaches with t
   of each trial: approach, contact, middle, end, with the goal drawn);
 * ``<task>/bars.png`` (method vs baseline per robot) and ``bars.png`` (every task, like the
   dissertation's figure 3.7; with several robots, grouped per robot like figure 3.11);
-* ``summary.json`` and ``table.md`` (the printed table).
+* ``summary.json`` and ``table.md`` (the printed table);
+* ``report.html``: the table, the charts and per trial its strip and, with ``--record FILE``, a link to
+  its recording (``tooluse view FILE``; ``--player`` adds a self-contained 3-D player page beside each).
+
+``--record FILE`` records every trial's physics (every body's mesh once and its pose ``--record-rate``
+times a second, the commanded and reached tool paths, the goal, contact points with their forces, the
+strip's camera images, the figures); one trial goes to FILE, several to FILE-task-robot-condition-NN.
 
 ``--perception NAME`` (a perception plugin): method trials plan with the manipulandum pose and the
 grasp that back-end perceives in a copy of the scene, physics runs the true ones; each trial's
@@ -177,6 +183,9 @@ def write_outputs(runs: list[Any], out: Path, total_s: float) -> dict[str, Any]:
                                **aggregate([r for r in runs if (r.task, r.robot, r.condition) == (t, rb, c)])}
                               for t, rb, c in cells]}
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    from .report import write_html_report
+
+    write_html_report(runs, out)
     return summary
 
 
@@ -242,12 +251,17 @@ def resolve_baseline(baseline: Any) -> tuple[str, ...]:
 def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int = 0, baseline: Any = None,
              out: Path = Path("tooluse-eval"), skill_path: Optional[Path] = None, console: Any = None,
              perception: Optional[str] = None, seeds: int = 1, realism: str = "ideal",
-             strips: bool = True, force: bool = False) -> tuple[list, dict]:
+             strips: bool = True, force: bool = False, record: Optional[Path] = None,
+             record_rate_hz: Optional[float] = 30.0, players: bool = False) -> tuple[list, dict]:
     """The command's work (also used by the demo and the benchmark): returns the runs and the summary.
     ``baseline``: ``paper``, ``retargeted`` or ``all`` (True: ``paper``), run on every robot.
     ``seeds``: the run repeated on seeds ``seed .. seed + seeds - 1``. ``realism``: a profile of
     :mod:`tooluse.core.evaluation.realism` (``paper``: rgbd perception and teaching noise);
-    ``perception``: a perception plugin's name overriding the profile's (None: the profile's)."""
+    ``perception``: a perception plugin's name overriding the profile's (None: the profile's).
+    ``record``: every trial's physics is recorded (:mod:`tooluse.core.recording`, poses at
+    ``record_rate_hz``, None: every physics step) to ``record`` itself when there is one trial, else to
+    ``record`` with ``-task-robot-condition[-sS]-NN`` before its suffix; ``players``: a self-contained
+    HTML player of each recording beside it (for the report)."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -272,6 +286,8 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
         if note:
             console.print(note, highlight=False, markup=False)
     jobs = [(s, t, n, c) for s in range(seed, seed + seeds) for t in tasks for n in robot_names for c in conds]
+    if record is not None and Path(record).is_dir():
+        raise DocumentError(f"--record: expected a file name, got the folder {record}")
     t0 = time.perf_counter()
     runs = []
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
@@ -291,11 +307,49 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
             img = out / tname / rname / cond / (f"seed_{sd}" if seeds > 1 else "")
             runs.append(evaluate_task(tk, robots[rname], skill, trials, sd, cond, img, demos,
                                       on_trial=lambda _t: progress.advance(bar), perception=per, taught=taught,
-                                      perceived=seen.setdefault((sd, tname, rname), {}), strips=strips))
+                                      perceived=seen.setdefault((sd, tname, rname), {}), strips=strips,
+                                      record=_record_to(record, len(jobs) * trials == 1, tname, rname, cond,
+                                                        sd if seeds > 1 else None),
+                                      record_rate_hz=record_rate_hz))
+    if players:
+        write_players(runs)
     summary = write_outputs(runs, out, time.perf_counter() - t0)
     summary["realism"] = prof.name
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     return runs, summary
+
+
+def _record_to(record: Optional[Path], single: bool, task: str, robot: str, cond: str, seed: Optional[int]) -> Any:
+    """Trial index -> recording file for ``--record`` (None: not recording; see :func:`run_eval`)."""
+    if record is None:
+        return None
+    from ..recording import recording_path
+
+    def path(i: int) -> Path:
+        parts = [task, robot, cond] + ([f"s{seed}"] if seed is not None else []) + [f"{i:02d}"]
+        return Path(record) if single else Path(recording_path(str(record), *parts))
+
+    return path
+
+
+def player_path(recording: str | Path) -> Path:
+    """Where the self-contained HTML player of a recording file goes: beside it, ``.html`` added."""
+    return Path(str(recording) + ".html")
+
+
+def write_players(runs: list[Any]) -> int:
+    """A self-contained HTML player (:func:`tooluse.core.recording.viewer.export_html`) beside every
+    recorded trial's recording; returns how many were written."""
+    from ..recording import load_recording
+    from ..recording.viewer import export_html
+
+    n = 0
+    for r in runs:
+        for t in r.trials:
+            if t.recording:
+                export_html(load_recording(t.recording), player_path(t.recording))
+                n += 1
+    return n
 
 
 def register(app: typer.Typer) -> None:
@@ -318,6 +372,10 @@ def register(app: typer.Typer) -> None:
         perception: Optional[str] = typer.Option(
             None, "--perception", help="perception plugin the method plans with (ground_truth, rgbd); default: true poses"),
         force: bool = typer.Option(False, "--force", help="run a --skill learned with another tool or manipulandum"),
+        record: Optional[Path] = typer.Option(
+            None, "--record", help="record each trial for tooluse view (FILE; several trials: FILE-task-robot-condition-NN)"),
+        record_rate: float = typer.Option(30.0, "--record-rate", min=0.0, help="poses per second in recordings (0: every physics step)"),
+        player: bool = typer.Option(False, "--player", help="with --record: a self-contained HTML player beside each recording"),
     ) -> None:
         """Measure task plugins in physics: the method against the baseline, on one robot or all."""
         from rich.console import Console
@@ -327,13 +385,16 @@ def register(app: typer.Typer) -> None:
             if tool is not None or manipulandum is not None:
                 if perception is not None:
                     raise DocumentError("--perception is not supported with --tool/--manipulandum yet")
+                if record is not None:
+                    raise DocumentError("--record is not supported with --tool/--manipulandum yet")
                 if resolve_baseline(baseline) not in ((), BASELINES["paper"]) or seeds != 1 or realism != "ideal":
                     raise DocumentError("--tool/--manipulandum support --baseline paper only, one seed, --realism ideal")
                 runs, summary = run_substitute_eval(task, robot, trials, seed, baseline is not None, out, skill, tool,
                                                     manipulandum)
             else:
                 runs, summary = run_eval(task, robot, trials, seed, baseline, out, skill, perception=perception,
-                                         seeds=seeds, realism=realism, force=force)
+                                         seeds=seeds, realism=realism, force=force, record=record,
+                                         record_rate_hz=record_rate or None, players=player)
         except ToolUseError as exc:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(exc.exit_code)

@@ -31,6 +31,7 @@ CORE_COMMANDS: dict[str, tuple[str, str]] = {
     "substitute": ("substitute", "Adapt a learned skill to a substitute tool (and manipulandum) by aligning them "
                                  "to the source's."),
     "show-alignment": ("substitute", "Draw source and substitute point clouds, aligned, to a PNG (like figure 3.9)."),
+    "view": ("view", "Watch a recording of a run in the browser: 3-D scene, timeline with components, figures."),
     "examples": ("examples", "Write example files (demonstrations, task configurations, meshes, a URDF arm, skills) "
                              "to try every command on."),
 }

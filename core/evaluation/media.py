@@ -1,9 +1,9 @@
 """Trial media: a strip of four frames of a trial (approach, contact, middle, end) with the goal drawn.
 
 The frames are taken while the trial runs (:func:`strip_moments` says after which waypoints); the
-goal is drawn over each: the manipulandum's goal pose when it differs from its start (push: the
-target pose, its outline and axes projected), and the polylines of the task's optional
-``goal_lines(config) -> list of (N, 3) world points`` (the intended cut line, the target R ...).
+goal is drawn over each: the task's ``goal_geometry(config)`` (:func:`goal_shapes`): the manipulandum's
+goal pose when it differs from its start (push: the target pose, its outline and axes projected) and
+the task's lines (the intended cut line, the target R ...).
 """
 
 from __future__ import annotations
@@ -57,23 +57,41 @@ def project(points: np.ndarray, view: np.ndarray, proj: np.ndarray, width: int, 
     return px
 
 
-def goal_polylines(task: Any, config: TaskConfig, size_m: float = 0.03) -> list[tuple[np.ndarray, tuple[int, int, int]]]:
-    """What to draw as the goal: ``[(points (N, 3), RGB colour)]`` in the world frame. The goal pose's
-    square outline (``size_m``) and its x (red) and y (green) axes when the manipulandum's goal
-    differs from its start; the task's ``goal_lines(config)`` in magenta."""
+def goal_shapes(task: Any, config: TaskConfig) -> list[Any]:
+    """The task's goal in world coordinates: its ``goal_geometry(config)``
+    (:class:`~tooluse.core.interfaces.GoalShape` list; default
+    :func:`~tooluse.core.taskkit.default_goal_geometry`) and, for older plugins, the polylines of its
+    ``goal_lines(config)`` as lines."""
+    from ..interfaces import GoalShape
+    from ..taskkit import default_goal_geometry
+
+    own = getattr(task, "goal_geometry", None)
+    shapes = list(own(config) or []) if callable(own) else default_goal_geometry(config)
+    legacy = getattr(task, "goal_lines", None)
+    if callable(legacy):
+        shapes += [GoalShape("line", f"line {i}", points=ln) for i, ln in enumerate(legacy(config) or [])]
+    return shapes
+
+
+def goal_polylines(task: Any, config: TaskConfig, size_m: float | None = None) -> list[tuple[np.ndarray, tuple[int, int, int]]]:
+    """What to draw as the goal: ``[(points (N, 3), RGB colour)]`` in the world frame, from
+    :func:`goal_shapes`: a goal pose's outline (yellow) and its x (red) and y (green) axes (``size_m``,
+    default the shape's), lines, regions (closed) and points (small crosses) in magenta."""
     out: list[tuple[np.ndarray, tuple[int, int, int]]] = []
-    g = config.manipulandum_goal
-    if g is not None and not np.allclose(g.matrix(), config.manipulandum_start.matrix(), atol=1e-6):
-        T = g.matrix()
-        s = size_m
-        sq = np.array([[s, s, 0], [-s, s, 0], [-s, -s, 0], [s, -s, 0], [s, s, 0]])
-        out.append(((T[:3, :3] @ sq.T).T + T[:3, 3], (255, 200, 0)))
-        out.append((np.array([T[:3, 3], T[:3, 3] + 2 * s * T[:3, 0]]), (230, 30, 30)))
-        out.append((np.array([T[:3, 3], T[:3, 3] + 2 * s * T[:3, 1]]), (30, 180, 30)))
-    own = getattr(task, "goal_lines", None)
-    if callable(own):
-        for line in own(config) or []:
-            out.append((np.asarray(line, dtype=float).reshape(-1, 3), (220, 0, 220)))
+    for g in goal_shapes(task, config):
+        if g.pose is not None:
+            T, s = g.pose, (size_m if size_m is not None else g.size_m)
+            if g.points is not None:
+                out.append((g.points, (255, 200, 0)))
+            out.append((np.array([T[:3, 3], T[:3, 3] + s * T[:3, 0]]), (230, 30, 30)))
+            out.append((np.array([T[:3, 3], T[:3, 3] + s * T[:3, 1]]), (30, 180, 30)))
+        elif g.kind == "points":
+            for q in g.points:
+                out.append((np.array([q - [0.004, 0, 0], q + [0.004, 0, 0]]), (220, 0, 220)))
+                out.append((np.array([q - [0, 0.004, 0], q + [0, 0.004, 0]]), (220, 0, 220)))
+        else:
+            pts = np.vstack([g.points, g.points[:1]]) if g.kind == "region" else g.points
+            out.append((pts, (220, 0, 220)))
     return out
 
 
@@ -116,4 +134,4 @@ def write_strip(frames: dict[str, np.ndarray], path: str | Path, title: str = ""
     return out
 
 
-__all__ = ["MOMENTS", "camera_matrices", "draw_goal", "goal_polylines", "project", "strip_moments", "write_strip"]
+__all__ = ["MOMENTS", "camera_matrices", "draw_goal", "goal_polylines", "goal_shapes", "project", "strip_moments", "write_strip"]

@@ -82,14 +82,16 @@ SLIP_DETAILS = ("grasp_slip_mm", "grasp_slip_deg", "grasp_slip_path_mm", "grasp_
 def run_trajectory(task: Task, robot: Robot, config: TaskConfig, T_flange_tool: np.ndarray,
                    joints: list[np.ndarray], labels: list[str], commanded: np.ndarray | None = None,
                    report: Any = None, condition: str = "method", image: str | Path | None = None,
-                   gripper: Gripper | None = ROBOTIQ_2F85, strip: bool = False) -> TrialResult:
+                   gripper: Gripper | None = ROBOTIQ_2F85, strip: bool = False, recorder: Any = None) -> TrialResult:
     """Run joint waypoints (each (dof,)) with component ``labels`` in a fresh physics world built by
     ``task`` for ``config``, the tool held at ``T_flange_tool`` (4, 4) by ``gripper``'s friction
     (:class:`~tooluse.core.sim.Gripper`, default the Robotiq 2F-85; None: welded to the flange),
     and return the task's measurement with the tool's slip in the hand added to its details
     (:data:`SLIP_DETAILS`). ``commanded`` (N, 4, 4) are the tool poses the waypoints stand for
     (default: FK). Writes the last frame to ``image`` (PNG) when given, or with ``strip`` four
-    frames side by side with the goal drawn (:mod:`.media`)."""
+    frames side by side with the goal drawn (:mod:`.media`). ``recorder`` (a
+    :class:`tooluse.core.recording.Recorder`): the world is sampled after every physics step (at the
+    recorder's rate), with the commanded and reached tool paths, the goal and the strip's frames."""
     prm = sim_params(task)
     if not joints:
         raise DocumentError("run_trajectory: no joint waypoints given")
@@ -114,15 +116,22 @@ def run_trajectory(task: Task, robot: Robot, config: TaskConfig, T_flange_tool: 
         def shoot(k: int) -> None:
             if k in moments:
                 frames[moments[k]] = world.render(**cam)
+                if recorder is not None:
+                    recorder.image(f"camera/{moments[k]}", log["t"], frames[moments[k]])
 
-        reached = _drive(world, arm, joints, list(labels), prm, getattr(task, "monitor", None), log,
-                         shoot if moments else None)
+        monitor = getattr(task, "monitor", None)
+        if recorder is not None:
+            recorder.sample(world, 0.0, labels[0], force=True)
+            monitor = _recording_monitor(recorder, monitor)
+        reached = _drive(world, arm, joints, list(labels), prm, monitor, log, shoot if moments else None)
         log["tool_poses"] = np.array(reached)
         slip = arm.grip_slip()
         log["grasp_slip"] = slip
         result = task.evaluate(world, config, log)
         result.details.update({f"grasp_{k}": round(float(slip[k]), 3) for k in
                                ("slip_mm", "slip_deg", "slip_path_mm", "slip_path_deg")})
+        if recorder is not None:
+            _record_paths(recorder, world, log, task, config)
         if image is not None and strip:
             frames["end"] = world.render(**cam)
             lines = media.goal_polylines(task, config)
@@ -133,6 +142,24 @@ def run_trajectory(task: Task, robot: Robot, config: TaskConfig, T_flange_tool: 
         return result
     finally:
         world.close()
+
+
+def _recording_monitor(recorder: Any, monitor: Callable[[World, dict], None] | None) -> Callable[[World, dict], None]:
+    """The task's ``monitor`` followed by a sample of the world for ``recorder``."""
+    def both(world: World, log: dict) -> None:
+        if monitor is not None:
+            monitor(world, log)
+        recorder.sample(world, log["t"], log["component"])
+
+    return both
+
+
+def _record_paths(recorder: Any, world: World, log: dict[str, Any], task: Task, config: TaskConfig) -> None:
+    """The last sample, the commanded and reached tool paths and the goal."""
+    recorder.sample(world, log["t"], None, force=True)
+    recorder.line("tool path commanded", "commanded", np.asarray(log["commanded"])[:, :3, 3])
+    recorder.line("tool path reached", "reached", np.asarray(log["tool_poses"])[:, :3, 3])
+    recorder.goal(media.goal_shapes(task, config))
 
 
 @contextlib.contextmanager

@@ -25,6 +25,8 @@ class Trial:
     config: dict[str, Any] = field(default_factory=dict)
     #: what perception saw (see :func:`perceive_trial`), None when the trial used the true poses
     perception: dict[str, Any] | None = None
+    #: the trial's recording file (``tooluse eval --record``), None when not recorded
+    recording: str | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The trial as results.json holds it."""
@@ -32,7 +34,7 @@ class Trial:
         out = {"index": self.index, "value": _num(r.value), "success": bool(r.success), "reachable": bool(r.reachable),
                "grasp": self.grasp, "time_s": round(self.time_s, 3),
                "details": {k: _num(v) for k, v in r.details.items()}, "config": self.config}
-        for k in ("candidate", "reason", "image"):
+        for k in ("candidate", "reason", "image", "recording"):
             if getattr(self, k) is not None:
                 out[k] = getattr(self, k)
         if self.perception is not None:

@@ -33,7 +33,8 @@ def evaluate_task(task: Task, robot: Robot, skill: Skill | None = None, trials: 
                   condition: str = "method", image_dir: str | Path | None = None, demos: Any = None,
                   on_trial: Callable[[Trial], None] | None = None, perception: Any = None,
                   taught: Any = None, perceived: dict[Any, Any] | None = None, strips: bool = False,
-                  gripper: Any = ROBOTIQ_2F85) -> RunResult:
+                  gripper: Any = ROBOTIQ_2F85, record: Callable[[int], str | Path] | None = None,
+                  record_rate_hz: float | None = 30.0) -> RunResult:
     """Run ``trials`` trials of ``task`` on ``robot`` in one condition (:data:`CONDITIONS`).
 
     ``skill`` is learned from ``taught`` (default ``demos``, default ``task.demonstrate(20, seed)``)
@@ -52,6 +53,9 @@ def evaluate_task(task: Task, robot: Robot, skill: Skill | None = None, trials: 
     The paper's baseline does not look at the manipulandum. ``strips``: each trial's picture is a
     strip of four frames (:mod:`.media`) instead of the last frame. ``gripper``: what holds the tool
     (:func:`.physics.run_trajectory`; None welds it to the flange, as before the gripper existed).
+    ``record``: trial index -> file; each trial's physics is recorded there
+    (:mod:`tooluse.core.recording`, poses at ``record_rate_hz``, None: every physics step) with its
+    figures (value, success, reason), and ``Trial.recording`` names the file.
     """
     if condition not in CONDITIONS:
         raise DocumentError(f"condition: expected one of {', '.join(CONDITIONS)}, got {condition!r}")
@@ -79,6 +83,11 @@ def evaluate_task(task: Task, robot: Robot, skill: Skill | None = None, trials: 
         grasp = grasps[g]
         image = str(img_dir / f"trial_{i:02d}.png") if img_dir is not None else None
         trial = Trial(i, g, TrialResult(float("nan"), False, False), 0.0, config=config_json(cfg))
+        rec = None
+        if record is not None:
+            from ..recording import Recorder
+
+            rec = Recorder("trial", f"{task.name} on {robot.name} ({condition}), seed {seed}, trial {i}", record_rate_hz)
         try:
             plan_cfg, plan_grasp = cfg, grasp
             if use_perception:
@@ -98,18 +107,31 @@ def evaluate_task(task: Task, robot: Robot, skill: Skill | None = None, trials: 
                 joints, labels, commanded, rep, cand = plan_baseline(task, robot, keys, grasp)
             trial.candidate = cand
             trial.result = run_trajectory(task, robot, cfg, grasp, joints, labels, commanded, rep, condition, image,
-                                          gripper=gripper, strip=strips)
+                                          gripper=gripper, strip=strips, recorder=rec)
             if trial.perception is not None:
                 trial.result.details.update({k: trial.perception[k] for k in PERCEPTION_DETAILS})
             trial.image = Path(image).name if image else None
         except TaskFailed as exc:
             trial.reason = str(exc)
+        if rec is not None:
+            trial.recording = str(_save_trial_recording(rec, record(i), task, trial, condition))
         trial.time_s = time.perf_counter() - t0
         out.trials.append(trial)
         if on_trial is not None:
             on_trial(trial)
     out.time_s = time.perf_counter() - t_run
     return out
+
+
+def _save_trial_recording(rec: Any, path: str | Path, task: Task, trial: Trial, condition: str) -> Path:
+    """Write a trial's recording with its figures: metric and value, success, reachable, reason, details."""
+    r = trial.result
+    rec.figures.update({"task": task.name, "condition": condition, "trial": trial.index, "grasp": trial.grasp,
+                        "metric": f"{task.metric} ({task.unit})", "value": float(r.value),
+                        "success": bool(r.success), "reachable": bool(r.reachable),
+                        "reason": trial.reason or ("" if r.success else "criterion not met")})
+    rec.figures.update({k: v for k, v in r.details.items() if isinstance(v, (int, float))})
+    return rec.save(path)
 
 
 def _perceived(cache: dict[Any, Any], i: int, task: Task, robot: Robot, cfg: Any, grasp: np.ndarray,

@@ -40,6 +40,9 @@ class World:
         self.bodies: dict[str, int] = {}
         self.robots: dict[str, Any] = {}
         self._T_com_frame: dict[int, np.ndarray] = {}
+        #: body id -> (vertices (V, 3), faces (F, 3)) of bodies made from triangles (pybullet cannot
+        #: give them back), for recordings (:mod:`tooluse.core.recording`)
+        self.visual_meshes: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     # ------------------------------------------------------------------ bodies
     def _register(self, name: str, body: int) -> int:
@@ -100,6 +103,7 @@ class World:
         info = c.getDynamicsInfo(body, -1)
         self._T_com_frame[body] = se3.inv(se3.transform_from_pq(info[3], info[4]))
         self._set_frame(body, se3.check_transform(T_world_body))
+        self.visual_meshes[body] = (np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=int))
         return self._register(name, body)
 
     def _set_frame(self, body: int, T_world_body: np.ndarray) -> None:

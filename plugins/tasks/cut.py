@@ -212,6 +212,16 @@ class Cut(TaskBase):
                             "max_depth_mm": st["depth"] * 1000.0, "putty_moved_mm": moved,
                             "peak_edge_force_N": m.peak_edge_force_n, "peak_other_force_N": m.peak_other_force_n})
 
+    # ------------------------------------------------------------------ pictures
+    def goal_geometry(self, config: TaskConfig) -> list[Any]:
+        """The intended cut line: across the top face through the block's middle (world points)."""
+        from tooluse.core.interfaces import GoalShape
+
+        T = config.manipulandum_start.matrix()
+        ys = np.array([-PUTTY[1] / 2, PUTTY[1] / 2])
+        local = np.c_[np.zeros(2), ys, np.full(2, PUTTY[2] / 2 + 0.0005), np.ones(2)]
+        return [GoalShape("line", "cut line", points=(T @ local.T).T[:, :3])]
+
 
 TASK = Cut()
 

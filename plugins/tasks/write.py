@@ -188,6 +188,12 @@ class Write(TaskBase):
         ok = m["mean_mm"] < SUCCESS_MM and m["share_within_2mm"] >= SUCCESS_SHARE and m["coverage_max_mm"] < 5.0
         return TrialResult(m["mean_mm"], bool(ok), True, {**base, **{k: v for k, v in m.items() if k != "mean_mm"}})
 
+    def goal_geometry(self, config: TaskConfig) -> list[Any]:
+        """The R asked for (:func:`target_trace`, one stroke) on the sheet, in world points."""
+        from tooluse.core.interfaces import GoalShape
+
+        return [GoalShape("line", "target R", points=target_trace(config, 0.002) + [0.0, 0.0, 0.0005])]
+
 
 def split_strokes(steps: np.ndarray) -> list[np.ndarray]:
     """The strokes (each (k, 3), k >= 2) of per-step pen points ``steps`` (N, 3), NaN rows being lifts."""
