@@ -141,8 +141,17 @@ def figures_markdown(rec: Recording) -> str:
     return "\n".join(lines)
 
 
-def _marks(rec: Recording) -> tuple[tuple[float, str], ...] | None:
-    marks = [(round(s.t0, 3), SPAN_NAMES.get(s.label, s.label)) for s in rec.spans]
+def _marks(rec: Recording) -> tuple[float | tuple[float, str], ...] | None:
+    """The timeline's marks: where each component starts, labelled unless too close to the last label."""
+    gap = 0.09 * max(rec.duration_s(), 1e-6)
+    marks: list[float | tuple[float, str]] = []
+    last = -np.inf
+    for s in rec.spans:
+        if s.t0 - last >= gap:
+            marks.append((round(s.t0, 3), SPAN_NAMES.get(s.label, s.label)))
+            last = s.t0
+        else:
+            marks.append(round(s.t0, 3))
     return tuple(marks) or None
 
 

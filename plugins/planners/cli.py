@@ -1,4 +1,11 @@
-"""``tooluse plan SCENE --planner taamp|tamp|portfolio --timeout S [--seed N] [--json] [--robot R] [--render OUT.png]``."""
+"""``tooluse plan SCENE --planner taamp|tamp|portfolio --timeout S [--seed N] [--json] [--robot R] [--render OUT.png]
+[--record FILE]``.
+
+``--record FILE`` (taamp or tamp) writes a recording for ``tooluse view``: the plan replayed waypoint by
+waypoint (each labelled with its action), the goal regions (the sink the celery is washed in, the
+stove it is cooked on) and the affordances the planner tested: along each axis the stretches found
+feasible (green, "sampled") and those rejected (red).
+"""
 
 from __future__ import annotations
 
@@ -19,7 +26,8 @@ def plan(scene: str = typer.Argument(..., help=f"one of {', '.join(SCENES)}"),
          timeout: float = typer.Option(60.0, help="seconds"), seed: int = typer.Option(0),
          as_json: bool = typer.Option(False, "--json", help="print one JSON object"),
          robot: str = typer.Option("iiwa", help="iiwa or youbot"),
-         render: str = typer.Option(None, help="replay the plan and render the final scene to this PNG")) -> None:
+         render: str = typer.Option(None, help="replay the plan and render the final scene to this PNG"),
+         record: str = typer.Option(None, "--record", help="record the replayed plan and the tested affordances for tooluse view (FILE)")) -> None:
     """Plan SCENE; print the plan or why there is none (exit 0 solved/infeasible, 1 timeout, 2 bad input)."""
     if scene not in SCENES or planner not in ("taamp", "tamp", "portfolio") or robot not in ("iiwa", "youbot"):
         typer.echo(f"error: expected SCENE in {', '.join(SCENES)}, --planner taamp|tamp|portfolio, "
@@ -28,9 +36,18 @@ def plan(scene: str = typer.Argument(..., help=f"one of {', '.join(SCENES)}"),
     from ._planner import KitchenPlanner, PortfolioPlanner
     from .scenes import make_scene
 
+    if record and planner == "portfolio":
+        typer.echo("error: --record needs --planner taamp or tamp", err=True)
+        raise typer.Exit(2)
     if planner == "portfolio":
         out = PortfolioPlanner().plan(scene, timeout, seed, robot)
         result = None
+    elif record:
+        from .record import plan_and_record
+
+        result = plan_and_record(make_scene(scene, robot), planner, timeout, seed, record)
+        out = {"status": result.status, "time_s": result.time_s, "plan": result.plan_json(), "reason": result.reason,
+               "recording": record}
     else:
         result = KitchenPlanner(planner).plan(make_scene(scene, robot), timeout, seed)
         out = {"status": result.status, "time_s": result.time_s, "plan": result.plan_json(), "reason": result.reason}
@@ -41,7 +58,7 @@ def plan(scene: str = typer.Argument(..., help=f"one of {', '.join(SCENES)}"),
         out["replay"] = {"ok": rep.ok, "reason": rep.reason}
     if as_json:
         typer.echo(json.dumps({k: out.get(k) for k in ("status", "time_s", "plan", "reason")} | {
-            k: out[k] for k in ("replay", "winner") if k in out}))
+            k: out[k] for k in ("replay", "winner", "recording") if k in out}))
     else:
         typer.echo(f"{out['status']} in {out['time_s']:.2f} s")
         for i, a in enumerate(out["plan"], 1):
@@ -50,5 +67,7 @@ def plan(scene: str = typer.Argument(..., help=f"one of {', '.join(SCENES)}"),
             typer.echo(f"infeasible: {out['reason']}")
         elif out["status"] == "timeout":
             typer.echo(f"timeout: {out['reason']}")
+        if record:
+            typer.echo(f"recording -> {record} (tooluse view {record})")
     sys.stdout.flush()
     raise typer.Exit(0 if out["status"] in ("solved", "infeasible") else 1)

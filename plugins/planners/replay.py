@@ -9,6 +9,7 @@ the stove at the end.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from .scenes import Scene
 from .streams import check_waypoint
@@ -24,9 +25,17 @@ class ReplayReport:
     waypoints: int
 
 
-def replay(scene: Scene, steps: list, render_png: str | None = None) -> ReplayReport:
-    """Execute ``steps`` (``StepResult`` list) in a new world for ``scene``."""
+#: simulated seconds per waypoint in a recording of a replay (the world is kinematic)
+RECORD_DT_S = 0.05
+
+
+def replay(scene: Scene, steps: list, render_png: str | None = None, recorder: Any = None) -> ReplayReport:
+    """Execute ``steps`` (``StepResult`` list) in a new world for ``scene``; ``recorder`` (a
+    ``tooluse.core.recording.Recorder``) samples the world after every waypoint, :data:`RECORD_DT_S`
+    apart, each labelled with its action (``push celery`` ...)."""
     sw = SceneWorld(scene)
+    if recorder is not None:
+        recorder.sample(sw.world, 0.0, "start", force=True)
     n = 0
     washed = False
     try:
@@ -49,6 +58,8 @@ def replay(scene: Scene, steps: list, render_png: str | None = None) -> ReplayRe
                 ex = sw.arm.execute([w.q], check_collisions=True, allowed=set(w.allowed))
                 hits = check_waypoint(sw, w, {})
                 n += 1
+                if recorder is not None:
+                    recorder.sample(sw.world, n * RECORD_DT_S, " ".join(s.action[:2]), force=True)
                 if not ex.ok or hits:
                     return ReplayReport(False, f"{s.action}: waypoint {n}: {ex.reason or hits}", n)
         goal = scene.goal_object
