@@ -121,6 +121,7 @@ class Recorder:
         self._contacts: list[tuple[int, list[float], list[float], float]] = []
         self._t_offset = 0.0
         self._last_t = -np.inf
+        self._clients: list[Any] = []  # every client seen, kept so that id() stays unique while recording
 
     # ------------------------------------------------------------------ time
     def sample(self, world: Any, t: float, label: str | None = None, force: bool = False) -> bool:
@@ -152,6 +153,8 @@ class Recorder:
         c = world.client
         names = {b: n for n, b in getattr(world, "bodies", {}).items()}
         known = getattr(world, "visual_meshes", None)
+        if not any(x is c for x in self._clients):
+            self._clients.append(c)
         cid = id(c)
         for i in range(c.getNumBodies()):
             body = c.getBodyUniqueId(i)

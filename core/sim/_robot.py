@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import pybullet as p
@@ -197,13 +197,15 @@ class SimRobot:
 
     # ------------------------------------------------------------------ execution
     def execute(self, joint_path: list[ArrayLike], dt: float = 0.05, check_collisions: bool = True,
-                allowed: set[str] | frozenset[str] = frozenset(), settle_steps: int = 0) -> SimExecution:
+                allowed: set[str] | frozenset[str] = frozenset(), settle_steps: int = 0,
+                on_step: Callable[[float], None] | None = None) -> SimExecution:
         """Move through joint waypoints (each (dof,)), respecting joint and velocity limits.
 
         Segments faster than the velocity limits allow in ``dt`` seconds are slowed down (split into
         more steps of ``dt``). Kinematic worlds set the joints; physics worlds drive position motors
         and simulate. Execution stops at the first waypoint outside the limits or in collision
         (bodies in ``allowed``, e.g. the manipulandum the tool should touch, are not collisions).
+        ``on_step(dt_s)`` is called after every step with the seconds it stood for (a recorder's clock).
         """
         r, c = self.robot, self.world.client
         vel = np.where(np.isfinite(r.velocity_limits) & (r.velocity_limits > 0), r.velocity_limits, 1e9)
@@ -226,6 +228,8 @@ class SimRobot:
                     for _ in range(per_dt):
                         c.stepSimulation()
                 res.steps += 1
+                if on_step is not None:
+                    on_step(dt)
                 if check_collisions:
                     hits = self.collisions(allowed=allowed)
                     if hits:

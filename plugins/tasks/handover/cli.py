@@ -29,7 +29,7 @@ class HandoverInputError(DocumentError):
 
 
 def _run(task: str, tool: str, robot: str, manipulandum_pose: Optional[Path], xylophone: Optional[str],
-         as_json: bool, out: Path, method: str, use: bool = True) -> None:
+         as_json: bool, out: Path, method: str, use: bool = True, record: Optional[Path] = None) -> None:
     from .alignment import METHODS
     from .run import run_handover, summary
 
@@ -43,7 +43,7 @@ def _run(task: str, tool: str, robot: str, manipulandum_pose: Optional[Path], xy
         raise HandoverInputError(f"--alignment: expected one of {', '.join(METHODS)}, got {method!r}")
     T_world_man = load_document(manipulandum_pose, Pose).matrix() if manipulandum_pose is not None else None
     with quiet_fd(1):  # pybullet writes "argv[0]=" to file descriptor 1 on every connection
-        plan = run_handover(task, tool, robot, T_world_man, xylophone, out_dir=out, method=method, use=use)
+        plan = run_handover(task, tool, robot, T_world_man, xylophone, out_dir=out, method=method, use=use, record=record)
     result = summary(plan)
     if as_json:
         typer.echo(json.dumps(result, sort_keys=True))
@@ -65,6 +65,10 @@ def _run(task: str, tool: str, robot: str, manipulandum_pose: Optional[Path], xy
         typer.echo(f"{c.name:10s} {cell(d['wrist_rotation_deg'], '17.1f')} {cell(d['wrist_translation_m'], '18.3f')} "
                    f"{cell(d['rula_take'], '10d')} {cell(d['rula_task'], '10d')} {ok:>5s}  {c.picture}{exact}"
                    + (f"\n{'':10s} {d['reason']}" if d["reason"] else ""))
+    if record is not None:
+        from tooluse.core.recording import recording_path
+
+        typer.echo("recordings -> " + ", ".join(recording_path(str(record), c.name) for c in (plan.ours, plan.baseline)))
 
 
 @app.callback(invoke_without_command=True)
@@ -79,10 +83,11 @@ def handover(
     out: Path = typer.Option(Path("handover-out"), "--out", help="folder for the receiver's-view pictures"),
     alignment: str = typer.Option("star2", "--alignment", help="tool alignment: star2 or stand-in"),
     use: bool = typer.Option(True, "--use/--no-use", help="let the simulated person take the tool and do the task"),
+    record: Optional[Path] = typer.Option(None, "--record", help="record each condition for tooluse view (FILE-ours, FILE-baseline)"),
 ) -> None:
     """Grasp the tool, present it for the task, render the receiver's view; then a simulated person
     takes it and does the task in physics: their wrist's motion from taking to the task's contact
     pose, RULA, and whether the task succeeded, ours against the baseline."""
     from tooluse.core.clitools import guarded
 
-    guarded(_run)(task, tool, robot, manipulandum_pose, xylophone, as_json, out, alignment, use)
+    guarded(_run)(task, tool, robot, manipulandum_pose, xylophone, as_json, out, alignment, use, record)

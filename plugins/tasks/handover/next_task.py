@@ -194,10 +194,11 @@ def _plan_use(plan: Any, arm: Any, cfg: Any, T_grip_src: np.ndarray, q_take: np.
 
 
 def receive(plan: Any, T_world_tool: np.ndarray, s_gripper_m: float, run_task: bool = True,
-            config: Any = None, look_ahead: bool = True) -> ReceiverResult:
+            config: Any = None, look_ahead: bool = True, recorder: Any = None) -> ReceiverResult:
     """The receiver of ``plan`` (a :class:`.run.HandoverPlan`) takes the tool presented at
     ``T_world_tool`` (4, 4), held by the robot at ``s_gripper_m`` (box frame), and does the task
-    (``config``: default the plan's); see the module docstring."""
+    (``config``: default the plan's); see the module docstring. ``recorder``: the task's physics is
+    recorded (``tooluse.core.recording.Recorder``)."""
     from tooluse.core.evaluation import run_trajectory
     from tooluse.core.substitution.evaluate import SubstituteTask
 
@@ -237,7 +238,7 @@ def receive(plan: Any, T_world_tool: np.ndarray, s_gripper_m: float, run_task: b
     parts = [m.copy().apply_transform(A) for m in mesh.split(only_watertight=False)]
     task = SubstituteTask(plan.source.task, parts, [T_grip_src])
     try:
-        out = run_trajectory(task, arm, cfg, T_grip_src, joints, labels, commanded, rep, "receiver")
+        out = run_trajectory(task, arm, cfg, T_grip_src, joints, labels, commanded, rep, "receiver", recorder=recorder)
     except TaskFailed as exc:
         res.reason = f"the task failed to run: {exc}"
         return res

@@ -179,10 +179,13 @@ def _add_gripper(world: World, T_world_flange: np.ndarray, opening_m: float) -> 
 
 
 def simulate(plan: HandoverPlan, cond: Condition, out_dir: Path | None = None, size: tuple[int, int] = (480, 360),
-             use: bool = False) -> Condition:
+             use: bool = False, recorder: Any = None) -> Condition:
     """Run one condition in a kinematic world (see the module docstring); fills in the presented pose,
     the adjustment, collisions at the presentation and, with ``out_dir``, the receiver's-view PNG;
-    with ``use`` the receiver then takes the tool and does the task (``cond.receiver``)."""
+    with ``use`` the receiver then takes the tool and does the task (``cond.receiver``). ``recorder``
+    (a ``tooluse.core.recording.Recorder``) records the robot grasping and presenting the tool (every
+    step of ``SimRobot.execute``, 0.05 s each), the receiver's eye and handover point, then the
+    receiver doing the task in physics."""
     robot, g = plan.robot, cond.grasp
     G = cond.presentation.T_flange_tool  # the table grasp, perhaps with the fingers the other way round
     T_world_flange_grasp = plan.T_world_tool_table @ se3.inv(G)
@@ -195,9 +198,15 @@ def simulate(plan: HandoverPlan, cond: Condition, out_dir: Path | None = None, s
         above = se3.transform_from(p=[0.0, 0.0, ABOVE_M]) @ T_world_flange_grasp
         q_above = _reach(robot, above, robot.home, "pose above the tool")
         q_grasp = _reach(robot, T_world_flange_grasp, q_above, "grasp")
-        arm.execute(_path(robot.home, q_above) + _path(q_above, q_grasp, 5), check_collisions=False)
+        clock = _Clock(recorder, world)
+        clock.label = "grasp"
+        arm.execute(_path(robot.home, q_above) + _path(q_above, q_grasp, 5), check_collisions=False, on_step=clock)
         arm.attach_tool("tool", G)
-        arm.execute(_path(q_grasp, q_above, 5) + _path(q_above, cond.presentation.q, 20), check_collisions=False)
+        clock.label = "present"
+        arm.execute(_path(q_grasp, q_above, 5) + _path(q_above, cond.presentation.q, 20), check_collisions=False,
+                    on_step=clock)
+        if recorder is not None:
+            _record_receiver(recorder, plan, world, clock)
         cond.T_world_tool_presented = world.pose("tool")
         allowed = {"xylophone"} if plan.T_world_xylophone is not None else set()
         cond.collisions = sorted({f"{c.body_a}/{c.link_a}-{c.body_b}" for c in arm.collisions(allowed=allowed)})
@@ -214,8 +223,34 @@ def simulate(plan: HandoverPlan, cond: Condition, out_dir: Path | None = None, s
     cond.adjustment = adjustment(plan.tool.mesh, plan.alignment.contact_points, cond.T_world_tool_presented,
                                  plan.usage[:, :3, :3], g.s_m)
     if use:
-        cond.receiver = receive(plan, cond.T_world_tool_presented, g.s_m)
+        if recorder is not None:
+            recorder.new_phase()
+        cond.receiver = receive(plan, cond.T_world_tool_presented, g.s_m, recorder=recorder)
     return cond
+
+
+class _Clock:
+    """``SimRobot.execute``'s ``on_step``: advances a recorder's clock and samples ``world``."""
+
+    def __init__(self, recorder: Any, world: World) -> None:
+        self.recorder, self.world, self.t, self.label = recorder, world, 0.0, ""
+        if recorder is not None:
+            recorder.sample(world, 0.0, "grasp", force=True)
+
+    def __call__(self, dt: float) -> None:
+        self.t += dt
+        if self.recorder is not None:
+            self.recorder.sample(self.world, self.t, self.label)
+
+
+def _record_receiver(recorder: Any, plan: HandoverPlan, world: World, clock: _Clock) -> None:
+    """The presented tool's last sample, the receiver's eye and the handover point (markers, the line of sight)."""
+    recorder.sample(world, clock.t + 0.05, "present", force=True)
+    eye, point = np.asarray(plan.setup.eye, dtype=float), np.asarray(plan.setup.handover, dtype=float)
+    recorder.marker("receiver/eye", "receiver", se3.transform_from(p=eye), 0.08)
+    recorder.marker("receiver/handover point", "receiver", se3.transform_from(p=point), 0.05)
+    recorder.line("receiver/line of sight", "receiver", np.array([eye, point]))
+    recorder.line("presented tool path", "reached", np.array([plan.T_world_tool_table[:3, 3], world.pose("tool")[:3, 3]]))
 
 
 #: how a tool is presented wrongly on purpose, per task: end over end (a bowl-up spoon, a blade-up
@@ -237,13 +272,26 @@ def flipped_condition(plan: HandoverPlan, cond: Condition, use: bool = True) -> 
 
 def run_handover(task: str, tool: HandoverTool | str, robot: Robot | str, T_world_man: np.ndarray | None = None,
                  xylophone: str | None = None, out_dir: Path | None = None, method: str = "star2",
-                 use: bool = True, seed: int = CONFIG_SEED) -> HandoverPlan:
+                 use: bool = True, seed: int = CONFIG_SEED, record: str | Path | None = None) -> HandoverPlan:
     """Plan and simulate both conditions (and with ``use`` let the receiver do the task after each);
-    returns the plan with results filled in."""
+    returns the plan with results filled in. ``record``: each condition recorded (see :func:`simulate`)
+    to ``record`` with ``-ours`` / ``-baseline`` before its suffix."""
+    from tooluse.core.recording import Recorder, recording_path
+
     plan = plan_handover(task, tool, robot, T_world_man, xylophone, method, seed)
     for cond in (plan.ours, plan.baseline):
-        simulate(plan, cond, out_dir, use=use)
+        rec = None if record is None else Recorder("handover", f"handover of {plan.tool.name} for {task} on "
+                                                               f"{plan.robot.name}: {cond.name}")
+        simulate(plan, cond, out_dir, use=use, recorder=rec)
+        if rec is not None:
+            rec.figures.update(_figures(summary(plan).get(cond.name, {})))
+            rec.save(recording_path(str(record), cond.name))
     return plan
+
+
+def _figures(d: dict[str, Any]) -> dict[str, Any]:
+    """The plain figures of one condition's summary (numbers, flags, text)."""
+    return {k: v for k, v in d.items() if v is None or isinstance(v, (bool, int, float, str))}
 
 
 def summary(plan: HandoverPlan, extra: tuple[Condition, ...] = ()) -> dict[str, Any]:
