@@ -73,8 +73,10 @@ def bbox_mismatch(x: np.ndarray, views: list[np.ndarray], thetas: np.ndarray) ->
 
 def scan_once(mesh: Any, robot: Any, T_flange_obj: np.ndarray, steps: int = 12, noise: DepthNoise | None = None,
               axis_error_deg: float = 1.5, axis_offset_m: float = 0.002, rng: np.random.Generator | None = None,
-              refine_axis: bool = True) -> tuple[np.ndarray, dict[str, float]]:
-    """One scan with grasp ``T_flange_obj``: the merged cloud (N, 3) in the first flange frame and figures."""
+              refine_axis: bool = True, recorder: Any = None, label: str = "scan") -> tuple[np.ndarray, dict[str, float]]:
+    """One scan with grasp ``T_flange_obj``: the merged cloud (N, 3) in the first flange frame and figures.
+    ``recorder`` (a ``tooluse.core.recording.Recorder``): every view recorded (the arm turning the
+    object, the camera, its colour image and the object's points it kept, 0.5 s a view, ``label``)."""
     rng = rng or np.random.default_rng(0)
     noise = noise or DepthNoise()
     tilt = rng.normal(size=2)
@@ -93,7 +95,9 @@ def scan_once(mesh: Any, robot: Any, T_flange_obj: np.ndarray, steps: int = 12, 
         cam = DepthCamera("scan", tuple(center + [0.05, -0.42, 0.12]), tuple(center), width=320, height=240,
                           fov_deg=45.0)
         q = arm.joints()
-        for th in thetas:
+        if recorder is not None:
+            recorder.marker(f"{label}/camera", "camera", cam.T_world_cam, 0.05)
+        for k, th in enumerate(thetas):
             ik = robot.ik_world(T0 @ se3.se3_exp(S_true, th), q)
             q = ik.q
             arm.set_joints(q)
@@ -103,6 +107,12 @@ def scan_once(mesh: Any, robot: Any, T_flange_obj: np.ndarray, steps: int = 12, 
             pts = pts[np.linalg.norm(pts - center, axis=1) < 0.25]
             pts = R.largest_cluster(R.subtract(pts, expected, 0.008))
             views.append((pts - T0[:3, 3]) @ T0[:3, :3])  # in the first flange frame
+            if recorder is not None:
+                t = 0.5 * k
+                recorder.sample(world, t, label, force=True)
+                recorder.cloud(f"{label}/view", t, pts)
+                recorder.image(f"{label}/camera", t, world.render(width=cam.width, height=cam.height, eye=cam.eye,
+                                                                  target=cam.target, fov_deg=cam.fov_deg))
     views_k = views
     x0 = np.zeros(4)
     f0 = bbox_mismatch(x0, views_k, thetas)
@@ -135,15 +145,20 @@ def register_clouds(src: np.ndarray, tgt: np.ndarray, s: R.Settings = R.SETTINGS
 
 
 def scan_object(mesh: Any, robot: Any, grasps: tuple[np.ndarray, np.ndarray] | None = None, steps: int = 12,
-                seed: int = 0, noise: DepthNoise | None = None, refine_axis: bool = True) -> ScanResult:
-    """Two scans of ``mesh`` held by ``robot`` (a core ``Robot``) with two grasps, registered, meshed."""
+                seed: int = 0, noise: DepthNoise | None = None, refine_axis: bool = True, recorder: Any = None) -> ScanResult:
+    """Two scans of ``mesh`` held by ``robot`` (a core ``Robot``) with two grasps, registered, meshed;
+    ``recorder``: both scans recorded one after the other (see :func:`scan_once`)."""
     from ._mesh import mesh_from_cloud
 
     rng = np.random.default_rng(seed)
     if grasps is None:
         grasps = default_grasps(mesh)
-    c1, d1 = scan_once(mesh, robot, grasps[0], steps, noise, rng=rng, refine_axis=refine_axis)
-    c2, d2 = scan_once(mesh, robot, grasps[1], steps, noise, rng=rng, refine_axis=refine_axis)
+    c1, d1 = scan_once(mesh, robot, grasps[0], steps, noise, rng=rng, refine_axis=refine_axis, recorder=recorder,
+                       label="scan 1")
+    if recorder is not None:
+        recorder.new_phase()
+    c2, d2 = scan_once(mesh, robot, grasps[1], steps, noise, rng=rng, refine_axis=refine_axis, recorder=recorder,
+                       label="scan 2")
     T_1_2 = register_clouds(c2, c1, seed=seed)
     cloud = np.concatenate([c1, c2 @ T_1_2[:3, :3].T + T_1_2[:3, 3]])
     out, T_model_flange = mesh_from_cloud(cloud)

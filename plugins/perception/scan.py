@@ -1,9 +1,11 @@
 """``tooluse scan``: the robot scans an object into a 3-D model (see :mod:`._scan`).
 
-``tooluse scan --object MESH --robot ur5e -o MODEL.ply [--steps 12 --seed 0 --no-refine-axis]``
+``tooluse scan --object MESH --robot ur5e -o MODEL.ply [--steps 12 --seed 0 --no-refine-axis] [--record FILE]``
 
 The object (any mesh trimesh reads, metres) is simulated in the robot's grasp; the command
-writes the scanned, meshed model and prints its Chamfer distance to the true mesh.
+writes the scanned, meshed model and prints its Chamfer distance to the true mesh. ``--record FILE``
+writes a recording for ``tooluse view``: both scans view by view (the arm turning the object, the
+camera, its colour images and the points kept from each view) with the figures.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ def scan(
     steps: int = typer.Option(12, "--steps", help="views per turn (each of the two scans)"),
     seed: int = typer.Option(0, "--seed", help="random seed (sensor noise, axis error)"),
     refine_axis: bool = typer.Option(True, "--refine-axis/--no-refine-axis", help="refine the turning axis (BFGS)"),
+    record: Path = typer.Option(None, "--record", help="record both scans for tooluse view (FILE)"),
 ) -> None:
     """Two turns of the held object before a depth camera, registered and meshed."""
     import trimesh
@@ -52,7 +55,12 @@ def scan(
             raise ToolUseError(f"object size {max(mesh.extents):.3f} m: expected 0.01 to 0.4 m (metres?)",
                                file=str(object_mesh))
         rb = get_plugin_manager().get("robots", robot).create()
-        res = scan_object(mesh, rb, steps=steps, seed=seed, refine_axis=refine_axis)
+        rec = None
+        if record is not None:
+            from tooluse.core.recording import Recorder
+
+            rec = Recorder("scan", f"scan of {object_mesh.name} by {robot}", rate_hz=None, contacts=False)
+        res = scan_object(mesh, rb, steps=steps, seed=seed, refine_axis=refine_axis, recorder=rec)
     except ToolUseError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(exc.exit_code)
@@ -60,10 +68,15 @@ def scan(
     res.mesh.export(str(out))
     true = mesh.copy()
     true.apply_transform(res.T_model_flange @ default_grasps(mesh)[0])
+    chamfer = chamfer_mm(res.mesh, true)
+    if rec is not None:
+        rec.figures.update({"object": object_mesh.name, "robot": robot, "chamfer_mm": chamfer,
+                            "vertices": len(res.mesh.vertices), **res.details})
+        rec.save(record)
     typer.echo(f"wrote {out}: {len(res.mesh.vertices)} vertices, {len(res.mesh.faces)} faces; "
-               f"Chamfer distance to the true mesh {chamfer_mm(res.mesh, true):.2f} mm; "
+               f"Chamfer distance to the true mesh {chamfer:.2f} mm; "
                f"scan registration error {res.details['registration_error_mm']:.1f} mm, "
-               f"{res.details['registration_error_deg']:.1f} deg")
+               f"{res.details['registration_error_deg']:.1f} deg" + (f"; recording -> {record}" if record else ""))
 
 
 @hookimpl
