@@ -2,7 +2,8 @@
 ``tooluse eval``.
 
 * ``tooluse substitute SKILL.json --tool MESH [--manipulandum MESH] -o SKILL2.json`` writes the
-  skill adapted to the substitutes, with its alignment and contact area (``Skill.substitution``).
+  skill adapted to the substitutes, with its alignment and contact area (``Skill.substitution``);
+  ``--record FILE`` a recording of the alignment for ``tooluse view`` (the clouds and contact areas).
 * ``tooluse show-alignment SKILL.json --tool MESH [--manipulandum MESH] -o OUT.png`` draws source
   and substitute point clouds, aligned (figure 3.9).
 
@@ -106,6 +107,31 @@ def run_substitute(skill_path: Path, tool: Path, manipulandum: Optional[Path], s
     return substitute_skill(sk, src_tool, sub_tool, src_man, sub_man, tool_ref, man_ref, seed=seed)
 
 
+def record_alignment(res: Any, path: Path, title: str = "") -> Path:
+    """A recording (``tooluse view``) of a substitution: the source tool's points (green) and the
+    substitute's, aligned as they will be used (blue), their contact areas (dark green, red), the same
+    for the manipulandum 0.4 m along +x when it was aligned, and the alignment's figures."""
+    from ..recording import Recorder
+
+    rec = Recorder("substitute", title or f"{res.skill.tool.name} for {res.source.tool.name}", rate_hz=None, contacts=False)
+    panels = [("tool", res.clouds["src_tool"].points, res.clouds["sub_tool"].points, res.T_srctool_subtool,
+               res.src_tool_contact, res.tool)]
+    if res.manipulandum is not None:
+        panels.append(("manipulandum", res.clouds["src_man"].points * res.functional_scale, res.clouds["sub_man"].points,
+                       res.T_srcman_subman, res.src_man_contact, res.manipulandum))
+    for k, (name, src, sub, T, s_idx, al) in enumerate(panels):
+        off = np.array([0.4 * k, 0.0, 0.0])
+        moved = sub @ T[:3, :3].T + T[:3, 3]
+        for what, pts, rgb in (("source", src, (40, 170, 40)), ("substitute", moved, (40, 90, 230)),
+                               ("source contact", src[s_idx], (0, 90, 0)), ("substitute contact", moved[al.sub_contact], (220, 0, 0))):
+            if len(pts):
+                rec.cloud(f"{name}/{what}", 0.0, pts + off, np.tile(rgb, (len(pts), 1)))
+        rec.figures.update({f"{name}_step": al.step, f"{name}_score_mm": round(al.score * 1000, 2),
+                            f"{name}_time_ms": round(al.time_s * 1000, 1)})
+    rec.figures["functional_scale"] = round(float(res.functional_scale), 4)
+    return rec.save(path)
+
+
 def _name(path: Path) -> str:
     import re
 
@@ -126,10 +152,13 @@ def register(app: typer.Typer) -> None:
         source_man: Optional[Path] = typer.Option(None, "--source-manipulandum", help="source manipulandum mesh"),
         partial_view: bool = typer.Option(False, "--partial-view", help="align from one simulated depth view of the tool"),
         seed: int = typer.Option(0, "--seed", help="random seed"),
+        record: Optional[Path] = typer.Option(None, "--record", help="record the alignment for tooluse view (FILE)"),
     ) -> None:
         """Adapt a learned skill to a substitute tool (and manipulandum) by aligning them to the source's."""
         res = run_substitute(skill, tool, manipulandum, source_tool, source_man, partial_view, seed)
         dump_document(res.skill, output)
+        if record is not None:
+            record_alignment(res, record)
         s = res.skill.substitution
         man = f"; manipulandum {s.manipulandum.method}" + (f" ({s.manipulandum.step})" if s.manipulandum.step else "")
         typer.echo(f"{s.tool.name}: {s.tool.step} step, score {s.tool.score_m * 1000:.1f} mm{man}; functional scale "

@@ -40,6 +40,7 @@ def look_at(rec: Recording) -> tuple[np.ndarray, np.ndarray]:
     goal when recorded, else the bodies that moved."""
     pts = [ln.points.array() for ln in rec.lines]
     pts += [np.array([m.pose[:3]]) for m in rec.markers]
+    pts += [c.points.array() for c in rec.clouds]
     if not pts:
         pts = [b.poses.array()[:, :3] for b in rec.bodies if b.poses.shape[0] > 1] or [np.zeros((1, 3))]
     P = np.concatenate(pts)
