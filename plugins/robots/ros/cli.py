@@ -72,10 +72,11 @@ def run_cmd(
     yes: bool = typer.Option(False, "--yes", help="do not ask for confirmation"),
     dry_run: bool = typer.Option(False, "--dry-run", help="stop after the preview and the checks"),
     learner: str = typer.Option("tristar", "--learner", help="learner plugin"),
+    record: Optional[Path] = typer.Option(None, "--record", help="record the run (joint states received) for tooluse view (FILE)"),
 ) -> None:
     """Preview, check, confirm, move to the start slowly and run a skill on a real arm."""
     from .profiles import resolve
-    from .run import Refused, RunOptions, RunReport, execute_run, plan_run
+    from .run import Refused, RunOptions, RunReport, execute_run, plan_run, record_run
 
     opts = RunOptions(speed=speed, start_speed=start_speed, max_flange_speed=max_flange_speed,
                       workspace_margin=workspace_margin, max_tracking_error_rad=float(np.deg2rad(max_tracking_error_deg)),
@@ -106,6 +107,9 @@ def run_cmd(
             execute_run(plan, opts, report)
         finally:
             _write_report(preview_dir, rb, report)
+            if record is not None:
+                record_run(plan, report, record)
+                typer.echo(f"recording -> {record}")
         m = report.motion
         typer.echo(f"done on {rb.name}: largest tracking error {np.rad2deg(m.max_tracking_error_rad):.2f} deg, "
                    f"first motion {1000 * ((m.first_motion_at or m.sent_at) - m.sent_at):.0f} ms after sending")

@@ -321,3 +321,63 @@ def execute_run(plan: Plan, options: RunOptions, report: RunReport | None = None
     rep.approach = plan.robot.follow(plan.approach, start_tolerance=options.start_tolerance_rad, **kw)
     rep.motion = plan.robot.follow(plan.motion, start_tolerance=options.start_tolerance_rad, **kw)
     return rep
+
+
+# ----------------------------------------------------------------------------- recording
+
+
+def record_run(plan: Plan, report: RunReport, path: Path) -> Path:
+    """A recording (``tooluse view``) of a run on the real arm: the joint states it received (the
+    move to the start, then the skill), replayed in a kinematic world with the task's scene when
+    known; the commanded and reached flange (or tool) paths; the stop and the figures."""
+    from tooluse.core.quiet import quiet_fd
+    from tooluse.core.recording import Recorder
+    from tooluse.core.sim import World
+
+    robot = plan.robot
+    lim = robot.limits
+    rec = Recorder("run", f"{robot.name}: run of {plan.task.name if plan.task is not None else 'a trajectory'}",
+                   rate_hz=30.0, contacts=False)
+    with quiet_fd(1):
+        world = World(kinematic=True)
+    try:
+        if plan.task is not None and plan.config is not None:
+            plan.task.build_scene(world, plan.config)
+        else:
+            world.add_table()
+        arm = world.add_robot(robot.model)
+        arm.set_joints(np.clip(plan.q_now, lim.lower, lim.upper))
+        if plan.task is not None:
+            plan.task.add_tool(world, arm.flange_pose() @ plan.grasp, "tool")
+            arm.attach_tool("tool", plan.grasp)
+        rec.sample(world, 0.0, "move to start", force=True)
+        reached = []
+        t0 = 0.0
+        for name, follow, timed in (("move to start", report.approach, plan.approach), ("skill", report.motion, plan.motion)):
+            if follow is None:
+                continue
+            labels = plan.labels if name == "skill" and len(plan.labels) == len(timed.t) else None
+            for t, q in follow.samples:
+                arm.set_joints(np.clip(np.asarray(q, dtype=float), lim.lower, lim.upper))
+                label = name if labels is None else labels[int(np.clip(np.searchsorted(timed.t, t), 0, len(labels) - 1))]
+                if rec.sample(world, t0 + float(t), label):
+                    reached.append(arm.tool_pose()[:3, 3] if plan.task is not None else arm.flange_pose()[:3, 3])
+            t0 = rec.times[-1] if rec.times else t0
+        commanded = []
+        for q in np.concatenate([plan.approach.q, plan.motion.q]):
+            arm.set_joints(np.clip(q, lim.lower, lim.upper))
+            commanded.append(arm.tool_pose()[:3, 3] if plan.task is not None else arm.flange_pose()[:3, 3])
+        rec.line("commanded path", "commanded", np.array(commanded))
+        rec.line("reached path", "reached", np.array(reached))
+        if plan.task is not None and plan.config is not None:
+            goal = getattr(plan.task, "goal_geometry", None)
+            if callable(goal):
+                rec.goal(goal(plan.config))
+    finally:
+        world.close()
+    m = report.motion
+    rec.figures.update({"robot": robot.name, "stop_reason": report.stop_reason or "",
+                        "approach_s": round(plan.approach.duration, 3), "skill_s": round(plan.motion.duration, 3),
+                        "max_tracking_error_deg": None if m is None else round(float(np.rad2deg(m.max_tracking_error_rad)), 3),
+                        "joint_state_samples": sum(len(f.samples) for f in (report.approach, report.motion) if f is not None)})
+    return rec.save(path)
