@@ -1,0 +1,271 @@
+"""Recordings (issue 20): the document, the recorder's meshes and frames, a recorded trial, the
+tasks' goal geometry (on strips and in recordings), ``tooluse eval --record`` and ``tooluse view``."""
+
+from __future__ import annotations
+
+import gzip
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from tooluse.core.cli import app, root
+from tooluse.core.errors import DocumentError
+from tooluse.core.plugins import get_plugin_manager
+from tooluse.core.recording import Blob, Recorder, Recording, load_recording, recording_path, save_recording
+from tooluse.core.sim import World
+
+runner = CliRunner()
+root._mount_subcommands()  # the lazy commands (eval, view) as `tooluse` lists them
+TASKS = get_plugin_manager().objects("tasks")
+
+
+# ----------------------------------------------------------------------------- the document
+
+
+def test_blob_round_trip_and_its_checks():
+    a = np.arange(12, dtype=float).reshape(4, 3) / 7
+    b = Blob.of(a)
+    assert b.shape == [4, 3] and np.allclose(b.array(), a, atol=1e-6)
+    assert np.array_equal(Blob.of([[1, 2, 3]], "int32").array(), [[1, 2, 3]])
+    with pytest.raises(ValueError, match="finite"):
+        Blob.of([0.0, np.nan])
+    with pytest.raises(ValueError, match=r"needs 24 bytes, got 12"):
+        Blob(dtype="float32", shape=[2, 3], data=Blob.of(np.zeros(3)).data)
+
+
+def test_recording_file_round_trip_and_bad_files(tmp_path):
+    rec = Recording(kind="trial", rate_hz=30, times=Blob.of([0.0, 0.1]), figures={"value": 1.5, "success": True})
+    p = save_recording(rec, tmp_path / "a.rec")
+    assert p.read_bytes()[:2] == b"\x1f\x8b"  # gzip
+    assert load_recording(p) == rec
+    (tmp_path / "plain.rec").write_text(rec.model_dump_json())
+    assert load_recording(tmp_path / "plain.rec") == rec
+    with pytest.raises(DocumentError, match="cannot read"):
+        load_recording(tmp_path / "missing.rec")
+    (tmp_path / "bad.rec").write_bytes(gzip.compress(b'{"format": "tooluse.recording/1", "kind": "trial"}'))
+    with pytest.raises(DocumentError, match="rate_hz"):
+        load_recording(tmp_path / "bad.rec")
+    d = json.loads(rec.model_dump_json())
+    d["times"] = Blob.of([0.2, 0.1]).model_dump()
+    (tmp_path / "desc.rec").write_text(json.dumps(d))
+    with pytest.raises(DocumentError, match="ascending"):
+        load_recording(tmp_path / "desc.rec")
+
+
+def test_recording_path_names_each_of_several():
+    assert recording_path("out/run.rec", "push", "ur5e", "00") == "out/run-push-ur5e-00.rec"
+    assert recording_path("run", "ours") == "run-ours.rec"
+    assert recording_path("a/b.rec.gz", 3) == "a/b-3.rec.gz"
+
+
+# ----------------------------------------------------------------------------- the recorder
+
+
+def _world_aabb(part, pose):
+    from tooluse.core import se3
+
+    T = se3.transform_from_pq(pose[:3], pose[3:])
+    V = part.vertices.array() @ T[:3, :3].T + T[:3, 3]
+    return V.min(axis=0), V.max(axis=0)
+
+
+def test_meshes_in_their_link_frames_match_pybullets_boxes():
+    """Every recorded link's triangles, put at its recorded pose, lie in the world box pybullet reports
+    for it and share its centre: a box, a triangle mesh, a tool of two parts, a URDF arm (links placed
+    by joints) and the cut task's putty (a body of many links)."""
+    import trimesh
+
+    from tooluse.core.taskkit import Part, ToolModel, Tr
+
+    robot = get_plugin_manager().objects("robots")["ur5e"].create()
+    cut = TASKS["cut"]
+    w = World(kinematic=False)
+    try:
+        w.add_box("box", (0.02, 0.03, 0.04), Tr(0.5, 0.1, 0.04) @ np.diag([1.0, 1, 1, 1]))
+        w.add_mesh("mesh", trimesh.creation.box((0.05, 0.02, 0.01)), Tr(0.3, -0.2, 0.1))
+        ToolModel("t", (Part("box", (0.1, 0.02, 0.02), Tr(0.05, 0, 0)), Part("cylinder", (0.01, 0.1), Tr(0, 0, 0.05)))
+                  ).add_to(w, Tr(0.6, 0.3, 0.3), "tool")
+        import pybullet as pb
+
+        c = w.client  # a body whose centre of mass is off its frame (pybullet reports the COM's pose)
+        col = c.createCollisionShape(pb.GEOM_BOX, halfExtents=[0.02, 0.01, 0.01], collisionFramePosition=[0.05, 0, 0])
+        vis = c.createVisualShape(pb.GEOM_BOX, halfExtents=[0.02, 0.01, 0.01], visualFramePosition=[0.05, 0, 0])
+        w.bodies["offset"] = c.createMultiBody(0.3, col, vis, [0.4, 0.4, 0.2], [0, 0, 0.38268343, 0.92387953],
+                                               baseInertialFramePosition=[0.03, 0.01, 0])
+        arm = w.add_robot(robot)
+        arm.set_joints(robot.home + 0.3)
+        cut.build_scene(w, cut.sample_config(np.random.default_rng(1)))
+        rec = Recorder("trial", rate_hz=None)
+        rec.sample(w, 0.0, "preparation")
+        got = {(b.name): b for b in rec.recording().bodies}
+        body_of = {n: b for n, b in w.bodies.items()}
+        checked = 0
+        for name, track in got.items():
+            if not track.parts:
+                continue
+            base, _, link = name.partition("/")
+            bid = body_of.get(base)
+            if bid is None:
+                continue
+            li = -1
+            if link and link != "base":
+                li = next(j for j in range(c.getNumJoints(bid)) if c.getJointInfo(bid, j)[12].decode() == link)
+            lo = np.min([_world_aabb(p, track.poses.array()[0])[0] for p in track.parts], axis=0)
+            hi = np.max([_world_aabb(p, track.poses.array()[0])[1] for p in track.parts], axis=0)
+            a_lo, a_hi = (np.array(v) for v in c.getAABB(bid, li))
+            margin = 0.006  # pybullet pads its boxes by a collision margin; cylinders are 20-gons here
+            assert np.all(lo >= a_lo - margin) and np.all(hi <= a_hi + margin), (name, lo, hi, a_lo, a_hi)
+            # pybullet's box of a turned shape is loose, but centred on it like ours (symmetric shapes)
+            assert np.allclose((lo + hi) / 2, (a_lo + a_hi) / 2, atol=0.003), (name, lo, hi, a_lo, a_hi)
+            checked += 1
+        assert checked >= 12, sorted(got)
+    finally:
+        w.close()
+
+
+def test_the_recorder_samples_at_its_rate_holds_still_bodies_once_and_marks_spans():
+    w = World(kinematic=False)
+    try:
+        w.add_table()
+        w.add_box("falling", (0.02, 0.02, 0.02), np.array([[1, 0, 0, 0.5], [0, 1, 0, 0], [0, 0, 1, 0.2], [0, 0, 0, 1.0]]))
+        every, at30 = Recorder("trial", rate_hz=None), Recorder("trial", rate_hz=30.0)
+        for k in range(240):
+            w.step()
+            label = "preparation" if k < 120 else "contact"
+            every.sample(w, (k + 1) / 240, label)
+            at30.sample(w, (k + 1) / 240, label)
+        a, b = every.recording(), at30.recording()
+        assert len(a.times.array()) == 240 and 29 <= len(b.times.array()) <= 31
+        tracks = {t.name: t for t in b.bodies}
+        assert tracks["table"].poses.shape == [1, 7]  # static: one pose
+        z = tracks["falling"].poses.array()[:, 2]
+        assert z[0] > z[-1] + 0.05  # it fell
+        assert [s.label for s in b.spans] == ["preparation", "contact"]
+        assert abs(b.spans[0].t1 - 0.5) < 0.01 and abs(b.spans[1].t1 - 1.0) < 1e-6
+        assert b.contacts is not None and b.contacts.force.array().max() > 0  # it landed on the table
+    finally:
+        w.close()
+
+
+def test_a_body_added_late_and_removed_is_shown_only_meanwhile():
+    w = World(kinematic=True)
+    try:
+        rec = Recorder("plan", rate_hz=None, contacts=False)
+        rec.sample(w, 0.0)
+        w.add_box("late", (0.01, 0.01, 0.01), np.eye(4))
+        rec.sample(w, 0.1)
+        w.remove("late")
+        rec.sample(w, 0.2)
+        (late,) = [b for b in rec.recording().bodies if b.name == "late"]
+        assert late.first == 1 and late.last == 1
+    finally:
+        w.close()
+
+
+# ----------------------------------------------------------------------------- goal geometry
+
+
+def test_goal_geometry_of_push_cut_and_write_is_where_their_goals_are():
+    from tooluse.plugins.tasks import cut, write
+
+    rng = np.random.default_rng(3)
+    cfg = TASKS["push"].sample_config(rng)
+    (g,) = TASKS["push"].goal_geometry(cfg)
+    assert g.kind == "pose" and np.allclose(g.pose, cfg.manipulandum_goal.matrix())
+    cfg = TASKS["cut"].sample_config(rng)
+    (line,) = TASKS["cut"].goal_geometry(cfg)
+    T = cfg.manipulandum_start.matrix()
+    local = (line.points - T[:3, 3]) @ T[:3, :3]  # in the block's frame
+    assert np.allclose(local[:, 0], 0.0, atol=1e-9) and np.allclose(local[:, 2], cut.PUTTY[2] / 2, atol=1e-3)
+    assert np.isclose(np.ptp(local[:, 1]), cut.PUTTY[1])
+    cfg = TASKS["write"].sample_config(rng)
+    (r,) = TASKS["write"].goal_geometry(cfg)
+    assert r.kind == "line" and len(r.points) > 50
+    d = np.linalg.norm(r.points[:, None, :2] - write.target_trace(cfg)[None, ::20, :2], axis=2).min(axis=0)
+    assert d.max() < 0.003  # the drawn R follows the target trace
+
+
+def test_the_cut_line_is_drawn_on_the_strip_frames():
+    """Issue 13's item: cut's line is on the pictures (magenta pixels where the line projects)."""
+    from tooluse.core.evaluation import media
+
+    cut = TASKS["cut"]
+    cfg = cut.sample_config(np.random.default_rng(0))
+    lines = media.goal_polylines(cut, cfg)
+    assert any(c == (220, 0, 220) for _, c in lines)
+    w = World(kinematic=True)
+    try:
+        c = np.array(cfg.manipulandum_start.position)
+        cam = {"eye": tuple(c + [0.3, -0.3, 0.3]), "target": tuple(c), "width": 160, "height": 120}
+        img = np.zeros((120, 160, 3), np.uint8)
+        drawn = media.draw_goal(img, lines, w.client, cam)
+        assert ((drawn[..., 0] == 220) & (drawn[..., 1] == 0)).sum() >= 10
+    finally:
+        w.close()
+
+
+# ----------------------------------------------------------------------------- a recorded trial, eval --record, view
+
+
+@pytest.fixture(scope="module")
+def push_trial(tmp_path_factory):
+    """``tooluse eval --task push --trials 1 --record push.rec --out OUT`` (about 4 s)."""
+    d = tmp_path_factory.mktemp("rec")
+    r = runner.invoke(app, ["eval", "--task", "push", "--trials", "1", "--out", str(d / "out"), "--record",
+                            str(d / "push.rec")])
+    assert r.exit_code == 0, r.output
+    return d
+
+
+def test_eval_record_writes_a_recording_of_the_trial_linked_from_results_and_report(push_trial):
+    rec = load_recording(push_trial / "push.rec")
+    res = json.loads((push_trial / "out" / "push" / "ur5e" / "method" / "results.json").read_text())
+    trial = res["trials"][0]
+    assert trial["recording"] == str(push_trial / "push.rec")
+    assert rec.kind == "trial" and rec.figures["value"] == pytest.approx(trial["value"], abs=1e-6)
+    assert rec.figures["success"] is trial["success"] and "metric" in rec.figures
+    assert [s.label for s in rec.spans][:4] == ["preparation", "contact", "functional", "finishing"]
+    names = {b.name for b in rec.bodies}
+    assert {"block", "tool", "table"} <= names and any(n.startswith("ur5e/") for n in names)
+    block = next(b for b in rec.bodies if b.name == "block").poses.array()
+    assert np.linalg.norm(block[-1, :2] - block[0, :2]) > 0.05  # the block was pushed
+    goal = np.array(res["trials"][0]["config"]["manipulandum_goal"]["position"])
+    assert np.linalg.norm(block[-1, :2] - goal[:2]) < 0.02
+    assert {ln.kind for ln in rec.lines} >= {"commanded", "reached", "goal"}
+    assert rec.markers and np.allclose(rec.markers[0].pose[:3], goal, atol=1e-6)
+    assert rec.contacts is not None and rec.images  # the tool touched the block; the strip's frames
+    assert 28 <= len(rec.times.array()) / rec.duration_s() <= 32  # 30 Hz by default
+    page = (push_trial / "out" / "report.html").read_text()
+    assert 'href="../push.rec"' in page and "trial_00.png" in page and "tooluse view" in page
+
+
+def test_view_writes_a_self_contained_player_and_refuses_bad_files(push_trial, tmp_path):
+    out = tmp_path / "p.html"
+    r = runner.invoke(app, ["view", str(push_trial / "push.rec"), "--html", str(out)])
+    assert r.exit_code == 0, r.output
+    page = out.read_text()
+    assert "__VISER_EMBED_DATA__" in page and "https://" not in page.split("__VISER_EMBED_DATA__")[0][-2000:]
+    r = runner.invoke(app, ["view", str(tmp_path / "none.rec")])
+    assert r.exit_code == 2 and "cannot read" in r.output
+    (tmp_path / "junk.rec").write_bytes(b"\x1f\x8bnot gzip")
+    r = runner.invoke(app, ["view", str(tmp_path / "junk.rec")])
+    assert r.exit_code == 2 and "gzip" in r.output
+
+
+def test_the_viewer_puts_bodies_where_the_recording_has_them_at_each_time(push_trial):
+    from tooluse.core.recording.viewer import _free_port, serve
+
+    rec = load_recording(push_trial / "push.rec")
+    v = serve(rec, port=_free_port())
+    try:
+        i = next(k for k, b in enumerate(rec.bodies) if b.name == "block")
+        frame, P, first, _ = v.scene._bodies[i]
+        for t in (0.0, rec.duration_s() / 2, rec.duration_s()):
+            k = v.set_time(t)
+            assert np.allclose(frame.position, P[k - first, :3], atol=1e-6)
+            assert np.allclose(frame.wxyz, P[k - first, [6, 3, 4, 5]], atol=1e-6)
+        assert v.slider.value == pytest.approx(rec.duration_s(), abs=1e-5)
+    finally:
+        v.close()
