@@ -43,6 +43,7 @@ SCRIPTS: dict[str, list[str] | None] = {
     "bench_causal.py": ["--seeds", "3"],
     "bench_handover.py": None,
     "bench_ros.py": ["--seeds", "1"],
+    "bench_recording.py": ["--seeds", "2", "--browser"],
     "bench_startup.py": None,
 }
 

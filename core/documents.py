@@ -327,6 +327,15 @@ DOCUMENTS: dict[str, type[BaseModel]] = {
 }
 
 
+def _add_recording() -> None:
+    from .recording._document import Recording  # its own module (a run's 3-D replay, tooluse view)
+
+    DOCUMENTS["tooluse.recording/1"] = Recording
+
+
+_add_recording()
+
+
 def _first_error(exc: ValidationError) -> str:
     err = exc.errors()[0]
     loc = ".".join(str(x) for x in err.get("loc", ())) or "document"

@@ -6,3 +6,22 @@ happens to be the first use does not spend its deadline on the import.
 """
 
 import scipy.spatial.transform  # noqa: F401
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def recorded_push(tmp_path_factory):
+    """``tooluse eval --task push --trials 1 --out OUT --record push.rec`` once for the session (about
+    4 s): the folder holding ``push.rec`` and ``out/`` (tests/test_recording.py, test_viewer_browser.py)."""
+    from typer.testing import CliRunner
+
+    from tooluse.core.cli import app, root
+
+    root._mount_subcommands()
+    d = tmp_path_factory.mktemp("recorded-push")
+    r = CliRunner().invoke(app, ["eval", "--task", "push", "--trials", "1", "--out", str(d / "out"), "--record",
+                                 str(d / "push.rec")])
+    assert r.exit_code == 0, r.output
+    return d

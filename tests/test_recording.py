@@ -210,13 +210,9 @@ def test_the_cut_line_is_drawn_on_the_strip_frames():
 
 
 @pytest.fixture(scope="module")
-def push_trial(tmp_path_factory):
-    """``tooluse eval --task push --trials 1 --record push.rec --out OUT`` (about 4 s)."""
-    d = tmp_path_factory.mktemp("rec")
-    r = runner.invoke(app, ["eval", "--task", "push", "--trials", "1", "--out", str(d / "out"), "--record",
-                            str(d / "push.rec")])
-    assert r.exit_code == 0, r.output
-    return d
+def push_trial(recorded_push):
+    """``tooluse eval --task push --trials 1 --record push.rec --out OUT`` (conftest.py, once a session)."""
+    return recorded_push
 
 
 def test_eval_record_writes_a_recording_of_the_trial_linked_from_results_and_report(push_trial):
@@ -269,3 +265,61 @@ def test_the_viewer_puts_bodies_where_the_recording_has_them_at_each_time(push_t
         assert v.slider.value == pytest.approx(rec.duration_s(), abs=1e-5)
     finally:
         v.close()
+
+
+def test_view_serves_on_the_given_port_for_a_while(push_trial):
+    from tooluse.core.recording.viewer import _free_port
+
+    port = _free_port()
+    r = runner.invoke(app, ["view", str(push_trial / "push.rec"), "--port", str(port), "--for", "0.3"])
+    assert r.exit_code == 0, r.output
+    assert f"http://127.0.0.1:{port}/" in r.output
+
+
+# ----------------------------------------------------------------------------- plugins' recordings
+
+
+def test_a_ros_run_is_recorded_from_the_joint_states_it_received(tmp_path):
+    """``tooluse run --record``: the arm in the recording follows the joint states the driver sent
+    back (here made up: the commanded path with a lag), with the task's scene and its goal."""
+    from tooluse.plugins.robots.ros.backend import FollowReport
+    from tooluse.plugins.robots.ros.motion import joint_move, time_trajectory
+    from tooluse.plugins.robots.ros.profiles import resolve
+    from tooluse.plugins.robots.ros.run import Plan, RunReport, record_run
+
+    rb = resolve("ros1:ur5e")
+    push = TASKS["push"]
+    cfg = push.sample_config(np.random.default_rng(0), rb.model.workspace)
+    q0 = rb.model.home
+    q = np.array([q0 + [0.0, 0.01 * k, -0.01 * k, 0.0, 0.0, 0.0] for k in range(20)])
+    motion = time_trajectory(q, rb.limits, 0.2)
+    approach = joint_move(q0, q[0], rb.limits, 0.1)
+    plan = Plan(rb, q0, approach, motion, ["functional"] * len(motion.t), push.training_grasp(), task=push, config=cfg)
+    samples = [(float(t), q[max(0, k - 1)]) for k, t in enumerate(motion.t)]  # one waypoint behind
+    report = RunReport(FollowReport(0.0, 0.0, 0.1, 0.0, [(0.0, q0)]), FollowReport(0.0, 0.01, motion.duration, 0.001, samples))
+    rec = load_recording(record_run(plan, report, tmp_path / "run.rec"))
+    assert rec.kind == "run" and rec.figures["joint_state_samples"] == len(samples) + 1
+    assert {"block", "tool"} <= {b.name for b in rec.bodies} and rec.markers  # the task's scene and its goal
+    wrist = next(b for b in rec.bodies if b.name == "ur5e/wrist_3_link").poses.array()
+    assert len(wrist) > 3 and np.linalg.norm(wrist[-1, :3] - wrist[0, :3]) > 0.02  # the arm moved
+    assert {ln.kind for ln in rec.lines} >= {"commanded", "reached"}
+
+
+def test_the_planners_tested_affordances_are_drawn_feasible_and_rejected():
+    from types import SimpleNamespace
+
+    from tooluse.plugins.planners.affordance import AffordanceResult, Axis
+    from tooluse.plugins.planners.record import record_affordances
+
+    S = np.array([0, 0, 0, 1.0, 0, 0])  # translation along world x
+    ax = Axis(S, "world", np.eye(4), 0.0, 0.1)
+    res = AffordanceResult(True, True, [ax], [[(0.0, 0.04)]])
+    planner = SimpleNamespace(scene=SimpleNamespace(s=1.0), cache={("push", "celery", "table", ()): (res, False)})
+    rec = Recorder("plan", rate_hz=None)
+    assert record_affordances(rec, planner) == 1
+    lines = rec.recording().lines
+    assert [ln.kind for ln in lines] == ["sampled", "rejected"]
+    ok, bad = (ln.points.array() for ln in lines)
+    # feasible up to 0.04 on the 1 cm grid; the green run reaches the first rejected point (0.05), red goes on to 0.1
+    assert ok[:, 0].max() == pytest.approx(0.05, abs=1e-6) and bad[:, 0].min() == pytest.approx(0.05, abs=1e-6)
+    assert bad[:, 0].max() == pytest.approx(0.1, abs=1e-6)

@@ -54,7 +54,7 @@ def _dismiss_notifications(browser: Browser) -> None:
                      ".forEach(b => b.click())")
 
 
-def shoot(rec, times: list[float], names: list[str] | None = None, settle_s: float = 1.5) -> list[np.ndarray]:
+def shoot(rec, times: list[float], names: list[str] | None = None, settle_s: float = 1.0) -> list[np.ndarray]:
     """Serve ``rec`` (:func:`tooluse.core.recording.viewer.serve`), open it in headless Chromium and
     take a screenshot at each of ``times`` (moving the timeline as its slider does); saved as
     ``names`` under ``$TOOLUSE_VIEWER_SHOTS`` when that is set."""
@@ -87,18 +87,13 @@ def shoot(rec, times: list[float], names: list[str] | None = None, settle_s: flo
 
 
 @pytest.fixture(scope="module")
-def push_recording(tmp_path_factory):
-    """One recorded push trial on the UR5e (a fresh learning of the push skill, about 3 s)."""
-    from tooluse.core.evaluation import evaluate_task
-    from tooluse.core.plugins import get_plugin_manager
+def push_recording(recorded_push):
+    """The recorded push trial of conftest.py (``tooluse eval --task push --trials 1 --record``)."""
     from tooluse.core.recording import load_recording
 
-    d = tmp_path_factory.mktemp("view")
-    pm = get_plugin_manager()
-    robot = pm.objects("robots")["ur5e"].create()
-    run = evaluate_task(pm.objects("tasks")["push"], robot, None, 1, 0, "method", record=lambda i: d / "push.rec")
-    assert run.trials[0].result.success
-    return load_recording(d / "push.rec")
+    rec = load_recording(recorded_push / "push.rec")
+    assert rec.figures["success"] is True
+    return rec
 
 
 def test_the_viewer_page_renders_the_push_trial_and_the_timeline_moves_it(push_recording):

@@ -107,7 +107,7 @@ def _tasks_at_paper_realism(ctx: DemoContext, trials: int) -> list[str]:
     ctx.console.rule("tasks at the paper's realism (rgbd perception, teaching noise) on the UR5e")
     t0 = time.perf_counter()
     runs, _ = run_eval(",".join(have), "ur5e", trials, ctx.seed, "all", ctx.out_dir / "eval-paper", console=ctx.console,
-                       realism="paper")
+                       realism="paper", record=ctx.out_dir / "eval-paper" / "recordings" / "trial.rec", players="first")
     ctx.results["eval_paper"] = runs
     ctx.console.print(markdown_table(runs))
     return ["## Tasks in physics at the paper's realism (UR5e)", "",
@@ -116,7 +116,9 @@ def _tasks_at_paper_realism(ctx: DemoContext, trials: int) -> list[str]:
             f"by a Robotiq 2F-85's friction; method, paper baseline and retargeted baseline, {trials} trials, seed "
             f"{ctx.seed} ({time.perf_counter() - t0:.0f} s; details in `eval-paper/`; one seed only, for speed: "
             f"docs/tasks.md quotes several).", "", markdown_table(runs), "",
-            "![method vs baselines at paper realism](eval-paper/bars.png)", ""]
+            "![method vs baselines at paper realism](eval-paper/bars.png)", "",
+            "Every trial's four-frame strip and its 3-D recording (`tooluse view FILE`; a self-contained player page "
+            "for the first method trial of each cell): [eval-paper/report.html](eval-paper/report.html).", ""]
 
 
 def _tasks_in_physics(ctx: DemoContext, trials: int) -> list[str]:
@@ -133,7 +135,8 @@ def _tasks_in_physics(ctx: DemoContext, trials: int) -> list[str]:
         if task not in have:
             continue
         ctx.console.rule(f"{task}: physics trials on {'the UR5e (--quick)' if ctx.quick else 'three robots'}")
-        got, _ = run_eval(task, "ur5e" if ctx.quick else "all", trials, ctx.seed, "paper", out, console=ctx.console)
+        got, _ = run_eval(task, "ur5e" if ctx.quick else "all", trials, ctx.seed, "paper", out, console=ctx.console,
+                          record=out / "recordings" / f"{task}.rec", players="first")
         runs += got
     lines = [f"## Tasks in physics on {'the UR5e (--quick)' if ctx.quick else 'three robots (Stars 1 and 3)'}", ""]
     if not runs:
@@ -146,7 +149,9 @@ def _tasks_in_physics(ctx: DemoContext, trials: int) -> list[str]:
               f"a different grasp per trial, true poses (`--realism ideal`); the paper baseline repeats a demonstrated "
               f"end-effector path, on every robot (the retargeted baseline is in the section above) "
               f"({time.perf_counter() - t0:.0f} s; details in `eval/`, the command is `tooluse eval`).", "",
-              markdown_table(runs), "", "![method vs baseline](eval/bars.png)", ""]
+              markdown_table(runs), "", "![method vs baseline](eval/bars.png)", "",
+              "Every trial's four-frame strip and its 3-D recording (`tooluse view FILE`; a self-contained player "
+              "page for the first method trial of each cell): [eval/report.html](eval/report.html).", ""]
     for r in runs:
         if r.condition == "method" and r.trials and r.trials[0].image:
             lines.append(f"![{r.task} on {r.robot}](eval/{r.task}/{r.robot}/method/{r.trials[0].image})")
@@ -222,4 +227,24 @@ def run_demo(out_dir: Path, seed: int = 0, quick: bool = False, console: Console
             lines += [res["markdown"], ""]
     report = out_dir / "report.md"
     report.write_text(re.sub(r"\n{3,}", "\n\n", "\n".join(lines)).rstrip("\n") + "\n")  # no runs of blank lines
+    _html_report(ctx, out_dir)
     return report
+
+
+def _html_report(ctx: DemoContext, out_dir: Path) -> Path:
+    """``report.html``: the physics trials of the demo (table, chart, strips, recordings) on one page,
+    linking ``report.md`` for the rest."""
+    from .report import write_html_report
+
+    runs = list(ctx.results.get("eval", []))
+    intro = ('<p>The whole report, with Star 1 and the plugins\' steps: <a href="../report.md">report.md</a>. '
+             'Below: the tasks the demo ran in physics; at the paper\'s realism: '
+             '<a href="../eval-paper/report.html">eval-paper/report.html</a>.</p>'
+             '<p><img src="../trajectories.png" alt="tool paths" width="900"></p>')
+    charts = ["bars.png"] if (out_dir / "eval" / "bars.png").exists() else []
+    page = write_html_report(runs, out_dir / "eval", "tooluse demo: tasks in physics", intro, charts)
+    top = out_dir / "report.html"
+    top.write_text(f'<!doctype html><meta charset="utf-8"><meta http-equiv="refresh" content="0; url=eval/report.html">'
+                   f'<title>tooluse demo</title><p><a href="eval/report.html">tooluse demo report</a> '
+                   f'(<a href="report.md">report.md</a>)</p>\n')
+    return page

@@ -252,7 +252,7 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
              out: Path = Path("tooluse-eval"), skill_path: Optional[Path] = None, console: Any = None,
              perception: Optional[str] = None, seeds: int = 1, realism: str = "ideal",
              strips: bool = True, force: bool = False, record: Optional[Path] = None,
-             record_rate_hz: Optional[float] = 30.0, players: bool = False) -> tuple[list, dict]:
+             record_rate_hz: Optional[float] = 30.0, players: Any = False) -> tuple[list, dict]:
     """The command's work (also used by the demo and the benchmark): returns the runs and the summary.
     ``baseline``: ``paper``, ``retargeted`` or ``all`` (True: ``paper``), run on every robot.
     ``seeds``: the run repeated on seeds ``seed .. seed + seeds - 1``. ``realism``: a profile of
@@ -261,7 +261,8 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
     ``record``: every trial's physics is recorded (:mod:`tooluse.core.recording`, poses at
     ``record_rate_hz``, None: every physics step) to ``record`` itself when there is one trial, else to
     ``record`` with ``-task-robot-condition[-sS]-NN`` before its suffix; ``players``: a self-contained
-    HTML player of each recording beside it (for the report)."""
+    HTML player of each recording beside it (for the report; ``"first"``: of the first trial of each
+    method run only)."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -312,7 +313,7 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
                                                         sd if seeds > 1 else None),
                                       record_rate_hz=record_rate_hz))
     if players:
-        write_players(runs)
+        write_players(runs, first_method_only=players == "first")
     summary = write_outputs(runs, out, time.perf_counter() - t0)
     summary["realism"] = prof.name
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
@@ -337,15 +338,18 @@ def player_path(recording: str | Path) -> Path:
     return Path(str(recording) + ".html")
 
 
-def write_players(runs: list[Any]) -> int:
-    """A self-contained HTML player (:func:`tooluse.core.recording.viewer.export_html`) beside every
-    recorded trial's recording; returns how many were written."""
+def write_players(runs: list[Any], first_method_only: bool = False) -> int:
+    """A self-contained HTML player (:func:`tooluse.core.recording.viewer.export_html`, about 0.9 MB)
+    beside every recorded trial's recording (``first_method_only``: the first trial of each method
+    run only); returns how many were written."""
     from ..recording import load_recording
     from ..recording.viewer import export_html
 
     n = 0
     for r in runs:
-        for t in r.trials:
+        if first_method_only and r.condition != "method":
+            continue
+        for t in r.trials[:1] if first_method_only else r.trials:
             if t.recording:
                 export_html(load_recording(t.recording), player_path(t.recording))
                 n += 1

@@ -96,6 +96,8 @@ def evaluate_task(task: Task, robot: Robot, skill: Skill | None = None, trials: 
                     trial.perception = got
                     raise TaskFailed(got["error"])
                 plan_cfg, plan_grasp, trial.perception = got
+                if rec is not None:  # where perception put the object (the physics runs the true pose)
+                    rec.marker("perceived manipulandum", "perceived", plan_cfg.manipulandum_start.matrix(), 0.04)
                 trial.result.details.update({k: trial.perception[k] for k in PERCEPTION_DETAILS})
             if condition == "method":
                 joints, labels, commanded, rep, cand = plan_method(skill, robot, plan_cfg, plan_grasp)

@@ -44,9 +44,9 @@ def look_at(rec: Recording) -> tuple[np.ndarray, np.ndarray]:
     if not pts:
         pts = [b.poses.array()[:, :3] for b in rec.bodies if b.poses.shape[0] > 1] or [np.zeros((1, 3))]
     P = np.concatenate(pts)
-    lo, hi = P.min(axis=0), P.max(axis=0)
+    lo, hi = np.percentile(P, 5, axis=0), np.percentile(P, 95, axis=0)  # a few far points do not zoom out
     target = (lo + hi) / 2
-    r = max(0.45, 1.3 * float(np.linalg.norm(hi - lo)))
+    r = max(0.45, 1.1 * float(np.linalg.norm(hi - lo)))
     return target + r * np.array([1.1, -1.1, 0.9]), target
 
 
