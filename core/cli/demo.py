@@ -234,6 +234,7 @@ def run_demo(out_dir: Path, seed: int = 0, quick: bool = False, console: Console
 def _html_report(ctx: DemoContext, out_dir: Path) -> Path:
     """``report.html``: the physics trials of the demo (table, chart, strips, recordings) on one page,
     linking ``report.md`` for the rest."""
+    from .eval import CONDITION_NAMES, table_rows
     from .report import write_html_report
 
     runs = list(ctx.results.get("eval", []))
@@ -242,7 +243,8 @@ def _html_report(ctx: DemoContext, out_dir: Path) -> Path:
              '<a href="../eval-paper/report.html">eval-paper/report.html</a>.</p>'
              '<p><img src="../trajectories.png" alt="tool paths" width="900"></p>')
     charts = ["bars.png"] if (out_dir / "eval" / "bars.png").exists() else []
-    page = write_html_report(runs, out_dir / "eval", "tooluse demo: tasks in physics", intro, charts)
+    page = write_html_report(runs, out_dir / "eval", table_rows(runs), "tooluse demo: tasks in physics", intro, charts,
+                             CONDITION_NAMES)
     top = out_dir / "report.html"
     top.write_text(f'<!doctype html><meta charset="utf-8"><meta http-equiv="refresh" content="0; url=eval/report.html">'
                    f'<title>tooluse demo</title><p><a href="eval/report.html">tooluse demo report</a> '

@@ -185,7 +185,7 @@ def write_outputs(runs: list[Any], out: Path, total_s: float) -> dict[str, Any]:
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     from .report import write_html_report
 
-    write_html_report(runs, out)
+    write_html_report(runs, out, table_rows(runs), names=CONDITION_NAMES)
     return summary
 
 
@@ -333,17 +333,13 @@ def _record_to(record: Optional[Path], single: bool, task: str, robot: str, cond
     return path
 
 
-def player_path(recording: str | Path) -> Path:
-    """Where the self-contained HTML player of a recording file goes: beside it, ``.html`` added."""
-    return Path(str(recording) + ".html")
-
-
 def write_players(runs: list[Any], first_method_only: bool = False) -> int:
     """A self-contained HTML player (:func:`tooluse.core.recording.viewer.export_html`, about 0.9 MB)
     beside every recorded trial's recording (``first_method_only``: the first trial of each method
     run only); returns how many were written."""
     from ..recording import load_recording
     from ..recording.viewer import export_html
+    from .report import player_path
 
     n = 0
     for r in runs:
@@ -429,7 +425,7 @@ def register(app: typer.Typer) -> None:
             raise typer.Exit(1)
 
 
-__all__ = ["BASELINES", "CONDITION_NAMES", "ROBOTS", "bar_chart", "markdown_table", "register", "resolve", "resolve_baseline", "resolve_perception", "run_eval", "table_rows",
+__all__ = ["BASELINES", "CONDITION_NAMES", "ROBOTS", "bar_chart", "markdown_table", "register", "resolve", "resolve_baseline", "resolve_perception", "run_eval", "table_rows", "write_players",
            "write_outputs"]
 
 

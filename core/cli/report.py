@@ -10,13 +10,16 @@ from pathlib import Path
 from typing import Any
 
 
+def player_path(recording: str | Path) -> Path:
+    """Where the self-contained HTML player of a recording file goes: beside it, ``.html`` added."""
+    return Path(str(recording) + ".html")
+
+
 def _rel(path: str | Path, base: Path) -> str:
     return Path(os.path.relpath(Path(path).resolve(), base.resolve())).as_posix()
 
 
 def _trial_rows(r: Any, base: Path, img_dir: Path) -> list[str]:
-    from .eval import player_path
-
     rows = []
     for t in r.trials:
         res = t.result
@@ -36,16 +39,16 @@ def _trial_rows(r: Any, base: Path, img_dir: Path) -> list[str]:
     return rows
 
 
-def write_html_report(runs: list[Any], out: Path, title: str = "tooluse eval", intro: str = "",
-                      charts: list[str] | None = None) -> Path:
-    """``out/report.html``: ``intro`` (HTML), the table of :func:`.eval.table_rows`, the ``charts`` (image
-    paths relative to ``out``; default ``bars.png`` when it exists) and one section per run with its
-    trials (strip, figures, recording). Returns the page's path."""
-    from .eval import CONDITION_NAMES, table_rows
-
+def write_html_report(runs: list[Any], out: Path, table: tuple[list[str], list[list[str]]], title: str = "tooluse eval",
+                      intro: str = "", charts: list[str] | None = None, names: dict[str, str] | None = None) -> Path:
+    """``out/report.html``: ``intro`` (HTML), the ``table`` (header and rows, :func:`.eval.table_rows`),
+    the ``charts`` (image paths relative to ``out``; default ``bars.png`` when it exists) and one section
+    per run with its trials (strip, figures, recording); ``names`` say how to name the conditions.
+    Returns the page's path."""
     out = Path(out)
     several = len({r.seed for r in runs}) > 1
-    header, rows = table_rows(runs)
+    header, rows = table
+    names = names or {}
     parts = ["<!doctype html>", '<html lang="en"><head><meta charset="utf-8">', f"<title>{html.escape(title)}</title>",
              "<style>body{font-family:sans-serif;margin:1.5em;max-width:1400px}table{border-collapse:collapse;margin:.5em 0}"
              "td,th{border:1px solid #bbb;padding:3px 6px;vertical-align:top;font-size:13px}th{background:#eee}"
@@ -63,7 +66,7 @@ def write_html_report(runs: list[Any], out: Path, title: str = "tooluse eval", i
     for r in runs:
         img_dir = out / r.task / r.robot / r.condition / (f"seed_{r.seed}" if several else "")
         s = r.summary()
-        parts.append(f"<h3>{html.escape(r.task)} on {html.escape(r.robot)}, {html.escape(CONDITION_NAMES.get(r.condition, r.condition))}, "
+        parts.append(f"<h3>{html.escape(r.task)} on {html.escape(r.robot)}, {html.escape(names.get(r.condition, r.condition))}, "
                      f"seed {r.seed}</h3><p>{html.escape(r.metric)} ({html.escape(r.unit)}): {s['successes']}/{s['trials']} "
                      "successes</p>")
         parts.append("<table><tr><th>trial</th><th>grasp</th><th>value</th><th>success</th><th>reason</th><th>s</th>"
@@ -77,4 +80,4 @@ def write_html_report(runs: list[Any], out: Path, title: str = "tooluse eval", i
     return page
 
 
-__all__ = ["write_html_report"]
+__all__ = ["player_path", "write_html_report"]
