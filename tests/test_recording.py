@@ -242,7 +242,10 @@ def test_view_writes_a_self_contained_player_and_refuses_bad_files(push_trial, t
     r = runner.invoke(app, ["view", str(push_trial / "push.rec"), "--html", str(out)])
     assert r.exit_code == 0, r.output
     page = out.read_text()
-    assert "__VISER_EMBED_DATA__" in page and "https://" not in page.split("__VISER_EMBED_DATA__")[0][-2000:]
+    assert "__VISER_EMBED_DATA__" in page  # the scene is in the page
+    import re  # nothing is fetched from the network (only XML namespaces name a host): it works offline
+
+    assert "https://" not in page and set(re.findall(r"http://[\w.]+", page)) <= {"http://www.w3.org"}
     r = runner.invoke(app, ["view", str(tmp_path / "none.rec")])
     assert r.exit_code == 2 and "cannot read" in r.output
     (tmp_path / "junk.rec").write_bytes(b"\x1f\x8bnot gzip")

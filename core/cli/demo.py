@@ -136,7 +136,7 @@ def _tasks_in_physics(ctx: DemoContext, trials: int) -> list[str]:
             continue
         ctx.console.rule(f"{task}: physics trials on {'the UR5e (--quick)' if ctx.quick else 'three robots'}")
         got, _ = run_eval(task, "ur5e" if ctx.quick else "all", trials, ctx.seed, "paper", out, console=ctx.console,
-                          record=out / "recordings" / f"{task}.rec", players="first")
+                          record=out / "recordings" / "trial.rec", players="first")
         runs += got
     lines = [f"## Tasks in physics on {'the UR5e (--quick)' if ctx.quick else 'three robots (Stars 1 and 3)'}", ""]
     if not runs:
