@@ -242,7 +242,8 @@ def test_view_writes_a_self_contained_player_and_refuses_bad_files(push_trial, t
     r = runner.invoke(app, ["view", str(push_trial / "push.rec"), "--html", str(out)])
     assert r.exit_code == 0, r.output
     page = out.read_text()
-    assert "__VISER_EMBED_DATA__" in page  # the scene is in the page
+    assert "__VISER_EMBED_DATA__" in page  # the scene is in the page, with the figures and components beside
+    assert "<td>success</td><td>True</td>" in page and "<td>functional</td>" in page
     import re  # nothing is fetched from the network (only XML namespaces name a host): it works offline
 
     assert "https://" not in page and set(re.findall(r"http://[\w.]+", page)) <= {"http://www.w3.org"}

@@ -259,11 +259,30 @@ def export_html(rec: Recording, path: str | Path, fps: float = 20.0) -> Path:
         html = ser.as_html()
     finally:
         server.stop()
-    note = f"<title>{rec.title or 'tooluse recording'}</title>"
+    import html as _html
+
+    note = f"<title>{_html.escape(rec.title or 'tooluse recording')}</title>"
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(html.replace("<head>", "<head>" + note, 1))
+    page = html.replace("<head>", "<head>" + note, 1)
+    out.write_text(page.replace("</body>", figures_panel(rec) + "</body>", 1) if "</body>" in page else page)
     return out
+
+
+def figures_panel(rec: Recording) -> str:
+    """The figures and the components' times as a small fixed HTML panel (the player pages' stand-in for
+    :func:`serve`'s GUI panel, which viser's scene serializer does not keep)."""
+    import html as _html
+
+    def cell(v: object) -> str:
+        return _html.escape(f"{v:.4g}" if isinstance(v, float) else str(v))
+
+    rows = "".join(f"<tr><td>{_html.escape(k)}</td><td>{cell(v)}</td></tr>" for k, v in rec.figures.items())
+    spans = "".join(f"<tr><td>{_html.escape(sp.label)}</td><td>{sp.t0:.2f}-{sp.t1:.2f} s</td></tr>" for sp in rec.spans)
+    return ('<details open style="position:fixed;top:8px;right:8px;z-index:1000;max-height:60vh;overflow:auto;'
+            'background:rgba(255,255,255,0.92);font:12px sans-serif;padding:4px 8px;border:1px solid #ccc">'
+            f"<summary><b>{_html.escape(rec.title or rec.kind)}</b></summary><table>{rows}</table>"
+            f"<table><tr><th>component</th><th>time</th></tr>{spans}</table></details>")
 
 
 def _free_port() -> int:
@@ -274,4 +293,4 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-__all__ = ["SPAN_NAMES", "Scene", "Viewer", "export_html", "figures_markdown", "look_at", "serve"]
+__all__ = ["SPAN_NAMES", "Scene", "Viewer", "export_html", "figures_markdown", "figures_panel", "look_at", "serve"]
