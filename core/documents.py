@@ -329,12 +329,11 @@ DOCUMENTS: dict[str, type[BaseModel]] = {
 
 
 def _add_recording() -> None:
-    from .recording._document import Recording  # its own module (a run's 3-D replay, tooluse view)
+    """Adds ``tooluse.recording/1`` (its own module: a run's 3-D replay, ``tooluse view``) to
+    :data:`DOCUMENTS`; called where the table is read, not at import (it costs every start ~0.1 s)."""
+    from .recording._document import Recording
 
     DOCUMENTS["tooluse.recording/1"] = Recording
-
-
-_add_recording()
 
 
 def _first_error(exc: ValidationError) -> str:
@@ -413,6 +412,7 @@ def export_schemas(folder: str | Path) -> list[Path]:
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     written = []
+    _add_recording()
     for fmt, model in DOCUMENTS.items():
         name = fmt.replace("tooluse.", "").replace("/", "-v") + ".schema.json"
         path = out / name

@@ -258,14 +258,19 @@ def test_old_module_paths_are_the_moved_modules():
 
 
 #: runs `tooluse ARGS` in this process and prints which heavy libraries it imported, at exit
-_PROBE = (
-    "import atexit, sys\n"
-    "heavy = {'open3d', 'pybullet', 'sklearn', 'trimesh', 'scipy', 'viser'}\n"
-    "atexit.register(lambda: print('HEAVY', sorted({m.split('.')[0] for m in sys.modules} & heavy), file=sys.stderr))\n"
-    "sys.argv = ['tooluse'] + sys.argv[1:]\n"
-    "from tooluse.core.cli import main\n"
-    "main()\n"
-)
+def _probe(heavy: set[str]) -> str:
+    """A program running `tooluse ARGS` in-process that prints, at exit, which of the modules (or
+    packages) ``heavy`` it imported."""
+    return ("import atexit, sys\n"
+            f"heavy = {sorted(heavy)!r}\n"
+            "loaded = lambda: sorted(h for h in heavy if any(m == h or m.startswith(h + '.') for m in sys.modules))\n"
+            "atexit.register(lambda: print('HEAVY', loaded(), file=sys.stderr))\n"
+            "sys.argv = ['tooluse'] + sys.argv[1:]\n"
+            "from tooluse.core.cli import main\n"
+            "main()\n")
+
+
+_PROBE = _probe({"open3d", "pybullet", "sklearn", "trimesh", "scipy", "viser"})
 
 
 @pytest.mark.parametrize("args", [["--help"], ["skills", "list"], ["robots"]])
@@ -285,9 +290,7 @@ def test_light_commands_import_no_heavy_library(args, tmp_path):
 def test_robots_listing_imports_no_robot_plugin_nor_numpy(tmp_path):
     """`tooluse robots` lists the robot plugins from their manifests' robot_info: no robot plugin module
     and not numpy is imported (they cost about half of its start)."""
-    probe = _PROBE.replace("heavy = {'open3d', 'pybullet', 'sklearn', 'trimesh', 'scipy'}",
-                           "heavy = {'numpy', 'tooluse.plugins.robots'}").replace(
-        "{m.split('.')[0] for m in sys.modules}", "{m if m.startswith('tooluse') else m.split('.')[0] for m in sys.modules}")
+    probe = _probe({"numpy", "tooluse.plugins.robots"})
     env = {**__import__("os").environ, "TOOLUSE_HOME": str(tmp_path / "home")}
     r = subprocess.run([sys.executable, "-c", probe, "robots", "--json"], capture_output=True, text=True,
                        timeout=60, cwd=tmp_path, env=env)
@@ -295,6 +298,18 @@ def test_robots_listing_imports_no_robot_plugin_nor_numpy(tmp_path):
     assert "HEAVY []" in r.stderr, r.stderr
     names = {x["name"] for x in json.loads(r.stdout)["robots"]}
     assert {"ur5e", "baxter", "youbot", "urdf", "ros1:ur5e", "iiwa"} <= names
+
+
+@pytest.mark.parametrize("args", [["--help"], ["skills", "list"], ["robots"]])
+def test_light_commands_do_not_load_the_recorder(args, tmp_path):
+    """The recording document and viewer (tooluse.core.recording, viser) load only where a run is recorded
+    or viewed: documents' table of formats adds the recording when schemas are exported."""
+    probe = _probe({"viser", "tooluse.core.recording"})
+    env = {**__import__("os").environ, "TOOLUSE_HOME": str(tmp_path / "home")}
+    r = subprocess.run([sys.executable, "-c", probe, *args], capture_output=True, text=True, timeout=60,
+                       cwd=tmp_path, env=env)
+    assert r.returncode == 0, r.stderr
+    assert "HEAVY []" in r.stderr, r.stderr
 
 
 def test_lazy_commands_help_lines_are_the_commands_own():
