@@ -54,7 +54,9 @@ def test_symmetries_of_box_and_bell_and_the_upright_choice():
     assert len(E.symmetries(trimesh.creation.box((0.08, 0.04, 0.03)))) == 4
     _, bell = KNOCK.manipulandum_body({})
     syms = E.symmetries(bell)
-    assert len(syms) == 8  # quarter turns about the axis, and end over end about the middle
+    # a 32-sided cylinder: its 32 turns about the axis, each also end over end about the middle
+    assert len(syms) == 64
+    assert len(E.symmetries(trimesh.creation.cylinder(0.01, 0.05, sections=7))) == 14  # no quarter turn: 7 x 2
     T_true = se3.transform_from(se3.so3_exp([0, 0, 0.3]), [0.5, 0.1, 0.0])
     flipped = T_true @ next(S for S in syms if S[2, 2] < 0)  # the same cylinder, frame at its top
     T = E.canonical_pose(flipped, syms)
@@ -91,8 +93,16 @@ def test_not_found_fails_the_trial_with_the_reason(push_skill):
     assert len(run.trials) == 2
     for t in run.trials:
         assert not t.result.success and "not found" in t.reason and "not found" in t.perception["error"]
+        assert t.reason.startswith("not perceived: ") and t.to_json()["perceived"] is False
     s = run.summary()
     assert s["successes"] == 0 and s["perception"]["failed"] == 2 and s["perception"]["estimated"] == 0
+    # a trial perception failed on was never planned: "not perceived", not "unreachable"
+    assert s["not_perceived"] == 2 and s["unreachable"] == 0
+    from tooluse.core.cli.eval import _fmt_seeds
+    from tooluse.core.cli.outcomes import cell
+
+    assert cell(run).startswith("0/2 perceived: ") and "reached" not in cell(run)
+    assert _fmt_seeds([run, run]).startswith("not perceived (4/4): ") and "unreachable" not in _fmt_seeds([run, run])
 
 
 def test_unknown_perception_plugin_exits_2():

@@ -58,11 +58,17 @@ def _fmt_seeds(runs: list[Any]) -> str:
     """Several seeds' runs of one cell: mean [95 % interval over seeds] (successes/trials)."""
     from ..evaluation.spread import aggregate
 
+    from .outcomes import not_run
+
     a = aggregate(runs)
     if a["mean"] is None:
-        return f"unreachable ({a['unreachable']}/{a['trials']})"
+        if a["not_perceived"] == a["trials"]:
+            reasons = [t.reason for r in runs for t in r.trials if t.reason]
+            why = max(set(reasons), key=reasons.count).removeprefix("not perceived: ") if reasons else ""
+            return f"not perceived ({a['trials']}/{a['trials']})" + (f": {why[:60]}" if why else "")
+        return f"unreachable ({a['unreachable']}/{a['trials']})" + (f", not perceived {a['not_perceived']}" if a["not_perceived"] else "")
     ci = f" [{a['ci95'][0]:.3g}, {a['ci95'][1]:.3g}]" if a["ci95"] else ""
-    un = f", {a['unreachable']} unreachable" if a["unreachable"] else ""
+    un = not_run(a)
     return f"{a['mean']:.3g}{ci} ({a['successes']}/{a['trials']}{un})"
 
 

@@ -16,7 +16,7 @@ from typing import Any
 
 from ..errors import DocumentError
 
-__all__ = ["cell", "check_skill_matches", "failure_reason", "with_reasons"]
+__all__ = ["cell", "check_skill_matches", "failure_reason", "not_run", "with_reasons"]
 
 #: a reason in a table cell is cut to this many characters (results.json keeps it whole)
 CELL_REASON = 38
@@ -90,18 +90,30 @@ def _short(text: str) -> str:
     return text if len(text) <= CELL_REASON else text[: CELL_REASON - 1].rstrip() + "…"
 
 
+def not_run(s: dict[str, Any]) -> str:
+    """``, u unreachable, p not perceived`` of a summary (the parts that are not zero)."""
+    parts = [f"{s['unreachable']} unreachable"] if s.get("unreachable") else []
+    parts += [f"{s['not_perceived']} not perceived"] if s.get("not_perceived") else []
+    return "".join(f", {x}" for x in parts)
+
+
 def cell(run: Any) -> str:
-    """The table cell of a run (a ``RunResult``): ``mean ± SD (k/n succeeded[, u unreachable])``,
-    ``0/n reached: <the commonest reason>`` when no trial was reachable, and the commonest reason
-    of failure when none succeeded."""
+    """The table cell of a run (a ``RunResult``): ``mean ± SD (k/n succeeded[, u unreachable][, p not
+    perceived])``, ``0/n perceived: <why>`` when perception failed on every trial, ``0/n reached:
+    <the commonest reason>`` when no trial was reachable, and the commonest reason of failure when
+    none succeeded."""
     s = run.summary()
     n = s["trials"]
     doc = with_reasons(run.to_json())
     reasons = Counter(t["reason"] for t in doc.get("trials", []) if t.get("reason"))
     top = _short(reasons.most_common(1)[0][0]) if reasons else ""
     if s["mean"] is None:
+        if s.get("not_perceived") == n:
+            perc = [t["reason"] for t in doc.get("trials", []) if t.get("reason")]
+            why = _short(Counter(perc).most_common(1)[0][0].removeprefix("not perceived: ")) if perc else ""
+            return f"0/{n} perceived" + (f": {why}" if why else "")
         return f"0/{n} reached" + (f": {top}" if top else "")
-    un = f", {s['unreachable']} unreachable" if s["unreachable"] else ""
+    un = not_run(s)
     text = f"{s['mean']:.3g} ± {s['sd']:.2g} ({s['successes']}/{n} succeeded{un})"
     if s["successes"] == 0 and top:
         text += f"; {top}"

@@ -30,12 +30,12 @@ The package's modules, each importing only those below it in this list:
 from .baselines import MAX_CANDIDATES, baseline_tool_path, densify, plan_baseline, plan_method, retarget_keys
 from .media import MOMENTS, goal_polylines, strip_moments, write_strip
 from .perception import (GRASP_AGREE, GRASP_VIEWS, PERCEPTION_DETAILS, canonical_pose, manipulandum_body, perceive_trial,
-                         pose_errors, symmetries)
+                         pose_errors, symmetries, unflip_by_grasps)
 from .physics import SLIP_DETAILS, run_trajectory, sim_params
 from .records import RunResult, Trial, perception_summary
-from .trials import CONDITIONS, evaluate_task, trial_rng
+from .trials import CONDITIONS, NOT_PERCEIVED, evaluate_task, trial_rng
 
-__all__ = ["CONDITIONS", "GRASP_AGREE", "GRASP_VIEWS", "MAX_CANDIDATES", "MOMENTS", "PERCEPTION_DETAILS", "SLIP_DETAILS",
+__all__ = ["CONDITIONS", "NOT_PERCEIVED", "GRASP_AGREE", "GRASP_VIEWS", "MAX_CANDIDATES", "MOMENTS", "PERCEPTION_DETAILS", "SLIP_DETAILS",
            "RunResult", "Trial", "baseline_tool_path", "canonical_pose", "densify", "evaluate_task", "goal_polylines",
            "manipulandum_body", "perceive_trial", "perception_summary", "plan_baseline", "plan_method", "pose_errors",
-           "retarget_keys", "run_trajectory", "sim_params", "strip_moments", "symmetries", "trial_rng", "write_strip"]
+           "retarget_keys", "run_trajectory", "sim_params", "strip_moments", "symmetries", "trial_rng", "unflip_by_grasps", "write_strip"]

@@ -44,7 +44,8 @@ _AXIS_ROTATIONS = [R for R in (np.diag(sg)[list(pm)] for pm in ((0, 1, 2), (0, 2
 def symmetries(mesh: Any, tol_m: float = 1e-4) -> list[np.ndarray]:
     """The rigid maps ``T_obj_obj`` (4x4, identity first) that turn ``mesh`` onto itself: of the 24
     axis rotations about the centre of its bounding box, those mapping its vertices onto its
-    vertices (within ``tol_m``). They are what no sensor can tell apart (a box's half turns, a
+    vertices (within ``tol_m``), and for a solid of revolution about its z axis its turns about it
+    (the finest 2 pi / k, k <= 64, that maps it onto itself). They are what no sensor can tell apart (a box's half turns, a
     32-sided cylinder's quarter turns about its axis and half turns end over end). ``[I]`` when
     ``mesh`` is None."""
     if mesh is None:
@@ -58,6 +59,18 @@ def symmetries(mesh: Any, tol_m: float = 1e-4) -> list[np.ndarray]:
     for R in _AXIS_ROTATIONS:
         if not np.allclose(R, np.eye(3)) and tree.query((v - c) @ R.T + c)[0].max() <= tol_m:
             out.append(se3.transform_from(R, c - R @ c))
+    a = np.r_[v[:, :2].mean(axis=0), c[2]]  # the axis of a regular k-gon: its vertices' mean, not its box's centre
+    for k in range(64, 4, -1):  # a solid of revolution about z (a bowl, a pen): its k turns by 2 pi / k too
+        Rk = se3.so3_exp(np.array([0.0, 0.0, 2 * np.pi / k]))
+        if tree.query((v - a) @ Rk.T + a)[0].max() <= tol_m:
+            turns = [se3.transform_from(se3.so3_exp(np.array([0.0, 0.0, 2 * np.pi * j / k])), np.zeros(3))
+                     for j in range(1, k)]
+            extra = [se3.transform_from(np.eye(3), a) @ Z @ se3.transform_from(np.eye(3), -a) @ S
+                     for Z in turns for S in out]
+            for T in extra:
+                if not any(np.allclose(T, U, atol=1e-6) for U in out):
+                    out.append(T)
+            return out
     return out
 
 
@@ -112,6 +125,7 @@ def perceive_trial(task: Task, robot: Robot, config: TaskConfig, grasp: np.ndarr
         try:
             est = perception.estimate_object_pose(world, name, mesh)
             g = _grasp_views(world, arm, tool_mesh, perception)
+            T_fl_tool, flipped = unflip_by_grasps(np.asarray(g.T_flange_tool, dtype=float), tool_mesh, task.grasps())
         except TaskFailed:
             raise
         except Exception as exc:  # a back-end's own error (no model, bad mesh): the trial fails, the run goes on
@@ -129,14 +143,62 @@ def perceive_trial(task: Task, robot: Robot, config: TaskConfig, grasp: np.ndarr
     cfg_p = config.model_copy(update=update)
     dp, dr, dt = pose_errors(T_p, T_true, syms)
     tsyms = symmetries(tool_mesh)
-    gp, gr, _ = pose_errors(g.T_flange_tool, grasp, tsyms)
+    gp, gr, _ = pose_errors(T_fl_tool, grasp, tsyms)
     rec = {"backend": getattr(perception, "name", type(perception).__name__), "manipulandum": name,
            "manipulandum_error_mm": round(dp, 3), "manipulandum_error_deg": round(dr, 3),
            "manipulandum_tilt_error_deg": round(dt, 3), "manipulandum_score": round(float(est.score), 3),
            "manipulandum_camera": est.camera, "manipulandum_symmetries": len(syms),
            "grasp_error_mm": round(gp, 3), "grasp_error_deg": round(gr, 3), "grasp_score": round(float(g.score), 3),
-           "grasp_camera": g.camera, "time_s": round(time.perf_counter() - t0, 3)}
-    return cfg_p, np.asarray(g.T_flange_tool, dtype=float), rec
+           "grasp_camera": g.camera, "grasp_flipped_by_prior": bool(flipped),
+           "time_s": round(time.perf_counter() - t0, 3)}
+    return cfg_p, T_fl_tool, rec
+
+
+#: a held tool's estimate at least this far (m, plus :data:`GRASP_PRIOR_M_PER_RAD` per radian between
+#: the tool axes) from every grasp the task hands the tool over with ...
+GRASP_PRIOR_M = 0.03
+GRASP_PRIOR_M_PER_RAD = 0.01
+#: ... is turned end over end when that brings it less than this share of the distance
+GRASP_PRIOR_GAIN = 0.5
+
+
+def _grasp_distance(T_flange_tool: np.ndarray, grasps: Any) -> float:
+    return min(float(np.linalg.norm(T_flange_tool[:3, 3] - G[:3, 3])) + GRASP_PRIOR_M_PER_RAD
+               * float(np.arccos(np.clip(T_flange_tool[:3, 2] @ G[:3, 2], -1.0, 1.0))) for G in grasps)
+
+
+def unflip_by_grasps(T_flange_tool: np.ndarray, tool_mesh: Any, grasps: Any) -> tuple[np.ndarray, bool]:
+    """``(T_flange_tool, flipped)``: the estimate, or its half turn end over end (about one of the
+    tool model's two short principal axes through its bounding box's centre), whichever is held as the task's
+    ``grasps`` (each ``T_flange_tool``, 4x4) hold the tool.
+
+    A tool nearly symmetric end over end at the cameras' resolution (the pen: a 6 mm barrel whose
+    1.5 mm tip is under a pixel wide) fits its points as well either way round, and the free-space
+    check cannot tell them apart when the flip occupies the same space. The task hands the tool
+    over by its handle (the paper: the experimenters gave the grasps, section 3.3.1): a fit holding
+    it by its working end, :data:`GRASP_PRIOR_M` or more from every offered grasp, is turned round
+    when the turned fit is much nearer one (:data:`GRASP_PRIOR_GAIN`). The offered grasps only pick
+    between the two fits; the pose is the cameras'. No model or no grasps: unchanged."""
+    T = np.asarray(T_flange_tool, dtype=float)
+    grasps = [np.asarray(G, dtype=float) for G in (grasps or [])]
+    if tool_mesh is None or not grasps:
+        return T, False
+    d0 = _grasp_distance(T, grasps)
+    if d0 < GRASP_PRIOR_M:
+        return T, False
+    v = np.asarray(tool_mesh.vertices, dtype=float)
+    c = np.asarray(tool_mesh.bounds, dtype=float).mean(axis=0)  # what a fit flipped on its points turns about
+    _, _, Vt = np.linalg.svd(v - v.mean(axis=0), full_matrices=False)
+    best, best_d = T, d0
+    for k in (1, 2):  # half turns about the two short axes (the long axis is Vt[0])
+        R = 2.0 * np.outer(Vt[k], Vt[k]) - np.eye(3)
+        Tf = T @ se3.transform_from(R, c - R @ c)
+        d = _grasp_distance(Tf, grasps)
+        if d < best_d:
+            best, best_d = Tf, d
+    if best_d <= GRASP_PRIOR_GAIN * d0:
+        return best, True
+    return T, False
 
 
 #: joint offsets (rad) from the home joints at which the robot shows the held tool to the cameras:
@@ -180,5 +242,5 @@ PERCEPTION_DETAILS = ("manipulandum_error_mm", "manipulandum_error_deg", "manipu
                       "manipulandum_score", "grasp_error_mm", "grasp_error_deg", "grasp_score")
 
 
-__all__ = ["GRASP_AGREE", "GRASP_VIEWS", "PERCEPTION_DETAILS", "canonical_pose", "manipulandum_body", "perceive_trial",
-           "pose_errors", "symmetries"]
+__all__ = ["GRASP_AGREE", "GRASP_PRIOR_GAIN", "GRASP_PRIOR_M", "GRASP_VIEWS", "PERCEPTION_DETAILS", "canonical_pose", "manipulandum_body", "perceive_trial",
+           "pose_errors", "symmetries", "unflip_by_grasps"]

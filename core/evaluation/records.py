@@ -26,11 +26,16 @@ class Trial:
     #: what perception saw (see :func:`perceive_trial`), None when the trial used the true poses
     perception: dict[str, Any] | None = None
 
+    @property
+    def not_perceived(self) -> bool:
+        """True when perception failed on this trial: it was not planned nor run (not "unreachable")."""
+        return bool(self.perception) and "error" in self.perception
+
     def to_json(self) -> dict[str, Any]:
         """The trial as results.json holds it."""
         r = self.result
         out = {"index": self.index, "value": _num(r.value), "success": bool(r.success), "reachable": bool(r.reachable),
-               "grasp": self.grasp, "time_s": round(self.time_s, 3),
+               "grasp": self.grasp, "time_s": round(self.time_s, 3), "perceived": not self.not_perceived,
                "details": {k: _num(v) for k, v in r.details.items()}, "config": self.config}
         for k in ("candidate", "reason", "image"):
             if getattr(self, k) is not None:
@@ -58,14 +63,17 @@ class RunResult:
 
     def summary(self) -> dict[str, Any]:
         """``mean`` and ``sd`` of the value over reachable trials (None when there is none),
-        ``success_rate`` over all trials (an unreachable trial counts as a failure), counts."""
+        ``success_rate`` over all trials (an unreachable or unperceived trial counts as a failure),
+        counts: ``unreachable`` (planned, but the robot cannot follow it) and ``not_perceived``
+        (perception failed, so nothing was planned) apart."""
         vals = np.array([t.result.value for t in self.trials if t.result.reachable], dtype=float)
         n = len(self.trials)
         ok = sum(t.result.success for t in self.trials)
         out = {"mean": _num(vals.mean()) if vals.size else None,
                "sd": _num(vals.std(ddof=1)) if vals.size > 1 else (0.0 if vals.size else None),
                "success_rate": ok / n if n else 0.0, "successes": ok, "trials": n,
-               "unreachable": sum(not t.result.reachable for t in self.trials)}
+               "unreachable": sum(not t.result.reachable and not t.not_perceived for t in self.trials),
+               "not_perceived": sum(t.not_perceived for t in self.trials)}
         if self.perception is not None:
             out["perception"] = perception_summary(self.trials)
         return out

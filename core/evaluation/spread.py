@@ -49,6 +49,7 @@ def aggregate(runs: list[Any]) -> dict[str, Any]:
             "per_seed_mean": [s["mean"] for s in sums], "per_seed_success_rate": [s["success_rate"] for s in sums],
             "successes": sum(s["successes"] for s in sums), "trials": sum(s["trials"] for s in sums),
             "unreachable": sum(s["unreachable"] for s in sums),
+            "not_perceived": sum(s.get("not_perceived", 0) for s in sums),
             "grasp_slip_mm_median": float(np.median(slips)) if slips else None,
             "grasp_slip_mm_max": float(np.max(slips)) if slips else None}
 

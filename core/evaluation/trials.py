@@ -21,6 +21,8 @@ from .perception import PERCEPTION_DETAILS, perceive_trial
 from .physics import run_trajectory
 from .records import RunResult, Trial, config_json
 
+#: the start of the reason of a trial whose perception failed (it was never planned nor run)
+NOT_PERCEIVED = "not perceived: "
 #: the method, the paper's baseline (section 3.3.1) and the retargeted baseline (:func:`.baselines.retarget_keys`)
 CONDITIONS = ("method", "baseline", "retargeted")
 
@@ -83,9 +85,9 @@ def evaluate_task(task: Task, robot: Robot, skill: Skill | None = None, trials: 
             plan_cfg, plan_grasp = cfg, grasp
             if use_perception:
                 got = _perceived(perceived, i, task, robot, cfg, grasp, perception)
-                if isinstance(got, dict):  # perception failed: the trial fails with the reason
+                if isinstance(got, dict):  # perception failed: the trial fails with the reason, never planned
                     trial.perception = got
-                    raise TaskFailed(got["error"])
+                    raise TaskFailed(f"{NOT_PERCEIVED}{got['error']}")
                 plan_cfg, plan_grasp, trial.perception = got
                 trial.result.details.update({k: trial.perception[k] for k in PERCEPTION_DETAILS})
             if condition == "method":
@@ -126,4 +128,4 @@ def _perceived(cache: dict[Any, Any], i: int, task: Task, robot: Robot, cfg: Any
     got = cache[key]
     return dict(got) if isinstance(got, dict) else (got[0], got[1], dict(got[2]))
 
-__all__ = ["CONDITIONS", "evaluate_task", "trial_rng"]
+__all__ = ["CONDITIONS", "NOT_PERCEIVED", "evaluate_task", "trial_rng"]

@@ -138,11 +138,16 @@ class RgbdPerception:
         model = self.model(world, name, model_mesh)
         fore = self.observe(world)
         back = background if background is not None else self.background(world, [name])
-        clouds = {}
+        clouds, seen = {}, {}
         for cam in self.cameras:
             pts = R.segment(fore[cam.name], back.get(cam.name, np.zeros((0, 3))), self.settings, True, self.seed)
+            seen[cam.name] = len(pts)
             if len(pts) >= self.settings.min_points:
                 clouds[cam.name] = (pts, np.asarray(cam.eye, dtype=float))
+        if not clouds:
+            counts = ", ".join(f"{k} {v}" for k, v in seen.items())
+            raise NotFound(f"{name} not found: no camera sees enough of it (points segmented: {counts}; "
+                           f"{self.settings.min_points} needed)", perception=self.name)
         return self._estimate(name, clouds, model, self.workspace.table_z)
 
     def estimate_tool_in_gripper(self, world: Any, robot: Any, tool_name: str, tool_mesh: Any = None) -> GraspEstimate:

@@ -156,6 +156,11 @@ class Stir(TaskBase):
         return {"tracers": [f"tracer{k}" for k in range(len(starts))], "tracer_starts": np.array(starts),
                 "tracer_labels": np.array(labels)}
 
+    def manipulandum_body(self, scene: dict[str, Any]) -> tuple[str, Any]:
+        """The bowl's body and its model (:func:`bowl_mesh`, bowl frame), for perception: the bowl is a
+        triangle mesh pybullet cannot give back."""
+        return "bowl", bowl_mesh()
+
     def monitor(self, world: Any, log: dict[str, Any]) -> None:
         """Per physics step of the functional part: the tip's position."""
         if log["component"] == "functional":

@@ -1,6 +1,10 @@
 """write: write the letter R with a pen on a sheet, at a requested scale and rotation.
 
-Scene: a fixed 20 x 20 cm sheet (2 mm thick) on the table; the pen is an 11 cm cylinder held
+Scene: a fixed 20 x 20 cm sheet (2 mm thick) clipped to a clipboard (22 x 26 cm, 8 mm thick, a
+clip 8 x 2.5 x 1.2 cm at its far edge) on the table; the manipulandum's frame is on the table
+under the sheet's centre, the writing surface :data:`SURFACE_Z` above it. The clip makes the
+clipboard's pose, yaw included, something a depth camera can see (a bare sheet lies in the
+table's plane, within the depth noise, and a square's yaw is ambiguous by quarter turns). The pen is an 11 cm cylinder held
 upright without turning, its tip pressed 1 mm into the sheet while writing (the bowl of the R is
 taught as 30 degree chords). Demonstrations write a 5 cm R (the
 stroke of ``tooluse.core.synthetic.letter_r_keyframes`` at scale 0.625) at scale 1 and no
@@ -27,16 +31,25 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
+from tooluse.core import se3
 from tooluse.core.documents import Demonstrations, Pose, TaskConfig, TaskParams
 from tooluse.core.hookspecs import hookimpl
 from tooluse.core.interfaces import TrialResult
 from tooluse.core.synthetic import letter_r_keyframes, letter_r_trace
 
-from ._common import Part, TaskBase, ToolModel, Rx, Rz, Tr, flange_box, grasp, noisy_demo, sample_xy
+from ._common import Part, TaskBase, ToolModel, shape_arrays, Rx, Rz, Tr, flange_box, grasp, noisy_demo, sample_xy
 
 #: the demonstrated R is the synthetic stroke at this scale (5 cm high)
 BASE_SCALE = 0.625
 SHEET = (0.20, 0.20, 0.002)
+#: the clipboard under the sheet: size (x, y, z) and its centre's offset in y (the clip's side is longer)
+CLIPBOARD = (0.22, 0.26, 0.008)
+CLIPBOARD_Y_M = 0.02
+#: the clip on the clipboard's far (+y) edge: size and centre (manipulandum frame)
+CLIP = (0.08, 0.025, 0.012)
+CLIP_Y_M = CLIPBOARD_Y_M + CLIPBOARD[1] / 2 - CLIP[1] / 2
+#: the writing surface (the sheet's top) above the manipulandum's frame
+SURFACE_Z = CLIPBOARD[2] + SHEET[2]
 PEN_M = 0.10
 TIP_M = 0.01
 TIP_Z = PEN_M + TIP_M
@@ -74,12 +87,20 @@ def target_trace(config: TaskConfig, step_m: float = 0.0005) -> np.ndarray:
     pts = letter_r_trace(BASE_SCALE * scale, step_m)
     local = np.c_[pts, np.zeros(len(pts))]
     world = (Rz(rot)[:3, :3] @ T_sheet[:3, :3] @ local.T).T
-    return world + T_sheet[:3, 3] + [0.0, 0.0, SHEET[2]]
+    return world + T_sheet[:3, 3] + [0.0, 0.0, SURFACE_Z]
+
+
+def clipboard_parts() -> list[Part]:
+    """The clipboard, the sheet on it and the clip (manipulandum frame: on the table under the
+    sheet's centre)."""
+    return [Part("box", CLIPBOARD, Tr(0.0, CLIPBOARD_Y_M, CLIPBOARD[2] / 2), (0.55, 0.4, 0.25, 1.0)),
+            Part("box", SHEET, Tr(0.0, 0.0, CLIPBOARD[2] + SHEET[2] / 2), (0.97, 0.97, 0.95, 1.0)),
+            Part("box", CLIP, Tr(0.0, CLIP_Y_M, CLIPBOARD[2] + CLIP[2] / 2), (0.6, 0.6, 0.65, 1.0))]
 
 
 def _pen(T_sheet: np.ndarray, x: float, y: float, heading: float, lift: float = 0.0) -> np.ndarray:
     """``T_world_pen`` with the tip at (x, y) on the sheet (pressed in unless lifted), pen upright."""
-    return T_sheet @ Tr(x, y, SHEET[2] - PRESS_M + lift + TIP_Z) @ Rz(heading) @ Rx(np.pi)
+    return T_sheet @ Tr(x, y, SURFACE_Z - PRESS_M + lift + TIP_Z) @ Rz(heading) @ Rx(np.pi)
 
 
 class Write(TaskBase):
@@ -127,14 +148,26 @@ class Write(TaskBase):
         return self._document(demos)
 
     def build_scene(self, world: Any, config: TaskConfig) -> dict[str, Any]:
-        """The table and the fixed sheet (its frame on the table, its top ``SHEET[2]`` above)."""
+        """The table and the fixed clipboard with the sheet (one body ``sheet``, its frame the
+        manipulandum's: on the table under the sheet's centre, the sheet's top :data:`SURFACE_Z` above)."""
         world.add_table()
-        T = config.manipulandum_start.matrix() @ Tr(0, 0, SHEET[2] / 2)
-        world.add_box("sheet", tuple(s / 2 for s in SHEET), T, mass=0.0, rgba=(0.97, 0.97, 0.95, 1.0), friction=0.3)
+        T = config.manipulandum_start.matrix()
+        col, vis = shape_arrays(world.client, clipboard_parts())
+        pos, quat = se3.pq_from_transform(T)
+        body = world.client.createMultiBody(0.0, col, vis, pos.tolist(), quat.tolist())
+        world.bodies["sheet"] = body
+        c = world.client
+        c.changeDynamics(body, -1, lateralFriction=0.3)
         # the sheet lies on a writing pad: the pen pressed PRESS_M in meets a compliant contact
-        world.client.changeDynamics(world.body("sheet"), -1, contactStiffness=PAD_STIFFNESS_N_M,
-                                    contactDamping=PAD_DAMPING_N_S_M)
+        c.changeDynamics(body, -1, contactStiffness=PAD_STIFFNESS_N_M, contactDamping=PAD_DAMPING_N_S_M)
         return {"sheet": "sheet"}
+
+    def manipulandum_body(self, scene: dict[str, Any]) -> tuple[str, Any]:
+        """The clipboard with the sheet and its model (:func:`clipboard_parts`, manipulandum frame),
+        for perception."""
+        import trimesh
+
+        return "sheet", trimesh.util.concatenate([pt.mesh() for pt in clipboard_parts()])
 
     def monitor(self, world: Any, log: dict[str, Any]) -> None:
         """Per physics step: where the pen tip presses the sheet (NaN when it does not: a pen lift),
