@@ -37,6 +37,7 @@ SCRIPTS: dict[str, list[str] | None] = {
     "bench_registry.py": ["--skills", "1000", "--pulls", "300", "--kills", "20"],
     "bench_tasks.py": ["--trials", "3"],
     "bench_mutations.py": ["--trials", "2"],
+    "bench_cut_grip.py": ["--trials", "2", "--variant", "plain,fin", "--torque", "1.14"],
     "bench_star2.py": ["--trials", "3"],
     "bench_perception.py": ["--placements", "20", "--grasps", "20"],
     "taamp.py": ["--trials", "5", "--timeout", "60", "--planners", "taamp,tamp,portfolio"],

@@ -1,0 +1,104 @@
+"""Cut in the 2F-85's hand: the slice as taught and two rocking variants, at the grip's torque limit and at
+the limit of the pads' real contact patch on the knife's handle.
+
+Why the cut fails with the gripper (docs/status/i13d.md): the edge's resistance, 9-13 cm along the blade
+from the hold, twists the knife about the closing axis (the blade's normal), which only the pads'
+torsional friction resists: 0.94 N m in ``ROBOTIQ_2F85`` (2/3 mu F r, a 10 mm-radius patch), 1.14 N m for
+the patch the 2F-85's 22 mm-wide pads (ROS-Industrial robotiq_arg2f_85 model: pad box 22 x 6.35 x 37.5 mm)
+press on the knife's 20 mm-tall handle (mu F <r>, <r> = 8.05 mm for 22 x 20 mm, 2 pads, mu 0.3, 235 N).
+Variants (``--variant``, several with commas):
+
+* ``plain``: the taught slice (down 29 mm while drawing 4 cm back);
+* ``rock``: heel down 10 degrees (about the line's middle on the blade) for the first two thirds of the
+  slice, level at the end: fewer cells under the edge at once, the engaged part nearer the hand;
+* ``fin``: ``rock`` then the tip down 2.5 degrees about the line's far end (the blade's tip stays
+  0.13 mm above the table): what the knife's slight turn in the hand (the tip rises) leaves uncut.
+
+Each variant is learned from its own 20 demonstrations (TRI-STAR) and run as method trials on the UR5e.
+Prints per variant and torque limit: successes (two pieces), separated share, slip. Usage::
+
+    python benchmarks/bench_cut_grip.py [--variant plain,rock,fin] [--torque 0.94,1.14] [--trials 3] [--seed 0]
+
+Measured (seed 0, 3 trials; seed 1, 6 trials at 1.14 for fin): plain 0/3 at 0.94 and 1.14 (slip 3.5-8
+degrees, separated 44-79 %); rock 0/2 at 0.94, 1/3 at 1.14; fin 1/3 at 0.94, 2/3 at 1.14 and 2/6 on seed 1
+(slip 0.1-2 degrees, separated 88-100 %). Welded, plain cuts in two (tests/test_tasks_cut.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+import numpy as np
+
+from tooluse.core import evaluation as ev
+from tooluse.core import se3
+from tooluse.core.sim import ROBOTIQ_2F85
+from tooluse.core.tristar import learn_skill
+from tooluse.plugins.robots import ur5e
+from tooluse.plugins.tasks import cut as C
+from tooluse.plugins.tasks._common import Tr
+
+
+def _ry(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return se3.transform_from(np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]), np.zeros(3))
+
+
+def _about(x: float, tilt: float) -> np.ndarray:
+    """A turn about the tool's y axis (the blade's normal) through the edge point at tool x (tilt > 0: heel down)."""
+    return Tr(x, 0, C.BLADE[2]) @ _ry(tilt) @ Tr(-x, 0, -C.BLADE[2])
+
+
+def keyframes(variant: str, T_putty: np.ndarray, side: int) -> list[np.ndarray]:
+    """The taught keyframes of ``variant`` (see the module docstring)."""
+    if variant == "plain":
+        return C.Cut.keyframes(C.TASK, T_putty, side)
+    fs = T_putty @ se3.inv(C.contact_pose(side))
+    down = C.PUTTY[2] - C.CLEARANCE_M
+    a = np.deg2rad(10.0)
+
+    def at(f_down: float, f_draw: float, tilt: float) -> np.ndarray:
+        return fs @ Tr(-C.DRAW_M * f_draw, 0.0, down * f_down) @ _about(C.LINE_AT_X_M, tilt)
+
+    keys = [at(0, 0, 0), at(0.35, 0.3, a), at(0.7, 0.6, a), at(1.0, 1.0, 0)]
+    if variant == "fin":
+        keys.append(keys[-1] @ _about(C.LINE_AT_X_M + C.DRAW_M + C.PUTTY[1] / 2, -np.deg2rad(2.5)))
+    return [Tr(0, 0, 0.06) @ fs] + keys + [Tr(0, 0, 0.10) @ keys[-1]]
+
+
+def run(variant: str, torque_nm: float, trials: int, seed: int) -> dict:
+    """Method trials of ``variant`` held with the 2F-85 at ``torque_nm``."""
+    grip = dataclasses.replace(ROBOTIQ_2F85, pad_radius_m=torque_nm / (ROBOTIQ_2F85.fingers * 2 / 3
+                                                                        * ROBOTIQ_2F85.friction * ROBOTIQ_2F85.grip_force_n))
+    orig = C.Cut.keyframes
+    C.Cut.keyframes = lambda self, T, s: keyframes(variant, T, s) if variant != "plain" else orig(self, T, s)
+    try:
+        skill = learn_skill(C.TASK.demonstrate(20, seed))
+        m = ev.evaluate_task(C.TASK, ur5e.create(), skill, trials=trials, seed=seed, condition="method", gripper=grip)
+    finally:
+        C.Cut.keyframes = orig
+    d = [t.result.details for t in m.trials if t.result.reachable]
+    return {"successes": sum(t.result.success for t in m.trials), "trials": trials,
+            "separated": [round(x["separated_pct"], 1) for x in d], "slip_deg": [round(x["grasp_slip_deg"], 2) for x in d]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--variant", default="plain,rock,fin")
+    ap.add_argument("--torque", default="0.94,1.14", help="torque limits (N m) to hold the knife with")
+    ap.add_argument("--trials", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args()
+    print("| variant | torque limit (N m) | two pieces | separated (%) | slip (deg) |\n|---|---|---|---|---|")
+    t0 = time.perf_counter()
+    for v in a.variant.split(","):
+        for tq in (float(x) for x in a.torque.split(",")):
+            r = run(v, tq, a.trials, a.seed)
+            print(f"| {v} | {tq:.2f} | {r['successes']}/{r['trials']} | {r['separated']} | {r['slip_deg']} |", flush=True)
+    print(f"\n{time.perf_counter() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
