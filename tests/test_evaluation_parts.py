@@ -221,6 +221,15 @@ def test_mutations_move_and_turn_every_pose_and_skip_a_symmetric_turn():
     assert not B.clearly_worse(intact, {"rate": 1.0, "mean": 0.12}, False)
 
 
+def test_a_shift_past_a_tasks_tolerance_is_its_tolerance_plus_1_cm():
+    B = _bench()
+    assert B.shift_m("+5 mm") == pytest.approx(0.005) and B.shift_m("+5 cm") == pytest.approx(0.05)
+    assert all(t > 0.005 for t in B.TOLERANCE_M.values())  # only tasks that tolerate more than +5 mm are listed
+    # a task without a stated tolerance gets no 'past tolerance' trial (the cell reads '-')
+    assert B.run_trial(PUSH, None, None, 0, 0, "past tolerance", None) is None
+    assert ("stir", "turned 90") in B.INDIFFERENT and "mixing index" in B.INDIFFERENT[("stir", "turned 90")]
+
+
 @pytest.mark.slow
 def test_a_frozen_arm_and_a_5_cm_shift_fail_push():  # covered by benchmarks/bench_mutations.py
     from tooluse.core.tristar import learn_skill

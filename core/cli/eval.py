@@ -66,7 +66,8 @@ def _fmt_seeds(runs: list[Any]) -> str:
             reasons = [t.reason for r in runs for t in r.trials if t.reason]
             why = max(set(reasons), key=reasons.count).removeprefix("not perceived: ") if reasons else ""
             return f"not perceived ({a['trials']}/{a['trials']})" + (f": {why[:60]}" if why else "")
-        return f"unreachable ({a['unreachable']}/{a['trials']})" + (f", not perceived {a['not_perceived']}" if a["not_perceived"] else "")
+        extra = f", not perceived {a['not_perceived']}" if a["not_perceived"] else ""
+        return f"unreachable ({a['unreachable']}/{a['trials']}){extra}"
     ci = f" [{a['ci95'][0]:.3g}, {a['ci95'][1]:.3g}]" if a["ci95"] else ""
     un = not_run(a)
     return f"{a['mean']:.3g}{ci} ({a['successes']}/{a['trials']}{un})"
