@@ -24,7 +24,8 @@ PROVIDES = {
     "knock": {"tasks": ["knock"]},
     "stir": {"tasks": ["stir"]},
     "write": {"tasks": ["write"]},
-    "substitutes": {"demo_steps": ["Star 2: a substitute tool and manipulandum"]},
+    "substitutes": {"demo_steps": ["Star 2: a substitute tool and manipulandum"],
+                    "commands": {"substitutes": "Substitute tools and manipulanda made from parameters (Star 2)."}},
     "registry": {
         "demo_steps": ["registry"],
         "commands": {"skills": "Versioned, signed skills: list, show, export, import, push, pull, sync, yank.",

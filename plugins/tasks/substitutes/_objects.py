@@ -102,10 +102,12 @@ class SubObject:
     truth: dict = field(default_factory=dict)
     #: T_conv_obj: the stored frame in the convention frame (identity for manipulanda)
     T_conv_obj: np.ndarray = field(default_factory=lambda: np.eye(4))
+    #: the seed of a tool's random stored frame (default: from its name, the catalogue's)
+    frame_seed: int | None = None
 
     def __post_init__(self) -> None:
         if self.role == "tool":
-            rng = np.random.default_rng(sum(map(ord, self.name)))
+            rng = np.random.default_rng(sum(map(ord, self.name)) if self.frame_seed is None else self.frame_seed)
             R = Rotation.random(random_state=int(rng.integers(2**31))).as_matrix()
             self.T_conv_obj = se3.transform_from(R, rng.uniform(-0.05, 0.05, 3))
         inv = se3.inv(self.T_conv_obj)

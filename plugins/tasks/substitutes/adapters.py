@@ -20,8 +20,9 @@ from tooluse.core.substitution.evaluate import SubstituteTask, add_compound
 
 from ._objects import SubObject
 
-#: success thresholds of the substitute trials (the issue's: push <= 1 cm, cut >= 80 %)
-CUT_SUCCESS_PCT = 80.0
+#: the cut's success threshold: the source task's (``cut.SUCCESS_PCT``; it was 80 % here before
+#: issue 14, lower than the source's, and a test now pins them equal)
+CUT_SUCCESS_PCT = 95.0
 
 
 def _task(name: str) -> Any:
@@ -53,36 +54,73 @@ def _to_conv(obj: SubObject, P: np.ndarray) -> np.ndarray:
     return np.atleast_2d(P) @ T[:3, :3].T + T[:3, 3]
 
 
-def _in(region: dict, P: np.ndarray) -> np.ndarray:
+def _in(region: dict | list, P: np.ndarray) -> np.ndarray:
+    """Points (K, 3) inside a region (``lo``/``hi`` box) or inside any of a list of them."""
+    if isinstance(region, list):
+        return np.any([_in(r, P) for r in region], axis=0)
     return np.all((P >= region["lo"]) & (P <= region["hi"]), axis=1)
+
+
+def _regions(region: dict | list) -> list[dict]:
+    return region if isinstance(region, list) else [region]
 
 
 # ----------------------------------------------------------------------------- knock
 def _knock_monitor(world: Any, log: dict, st: SubstituteTask) -> None:
+    """Per step: the impulse of the substitute's striking region on the target's top, other contacts,
+    and strikes with the source task's criterion (knock.py's module docstring): the region's downward
+    speed the step before a new contact and the impulse within ``STRIKE_WINDOW_S``."""
+    from tooluse.plugins.tasks import knock
+
     c = world.client
+    ks = log.setdefault("knock", {"vn_prev": 0.0, "in_contact": False, "strikes": [], "window": None})
+    T_world_tool = world.pose("tool")
+    tool = st.info["tool"]
     pts = c.getContactPoints(world.body("tool"), world.body("bell"))
-    if not pts:
-        return
-    T_tool_world = se3.inv(world.pose("tool"))
-    top = world.pose("bell")[2, 3] + st.info["man"].truth["top"]
     face = other = 0.0
-    for pt in pts:
-        a = _to_conv(st.info["tool"], (T_tool_world @ np.append(pt[5], 1.0))[:3])
-        if _in(st.info["tool"].truth["strike"], a)[0] and pt[6][2] > top - 0.006:
-            face += pt[9]
-        else:
-            other += pt[9]
+    if pts:
+        T_tool_world = se3.inv(T_world_tool)
+        top = world.pose("bell")[2, 3] + st.info["man"].truth["top"]
+        for pt in pts:
+            a = _to_conv(tool, (T_tool_world @ np.append(pt[5], 1.0))[:3])
+            if _in(tool.truth["strike"], a)[0] and pt[6][2] > top - 0.006 and pt[7][2] >= np.cos(np.deg2rad(knock.FACE_NORMAL_DEG)):
+                face += pt[9]
+            else:
+                other += pt[9]
     dt = world.time_step
     log["peak_impulse"] = max(log.get("peak_impulse", 0.0), face * dt)
     log["other_impulse"] = max(log.get("other_impulse", 0.0), other * dt)
     log["face_steps"] = log.get("face_steps", 0) + (face > 0)
+    if face > 0 and not ks["in_contact"]:
+        ks["window"] = {"t0": log.get("t", 0.0), "speed": ks["vn_prev"], "impulse": 0.0}
+        ks["strikes"].append(ks["window"])
+    ks["in_contact"] = face > 0
+    w = ks["window"]
+    if w is not None and log.get("t", 0.0) - w["t0"] < knock.STRIKE_WINDOW_S - 1e-9:
+        w["impulse"] += face * dt
+    # the striking regions' fastest downward speed, for the next step
+    v, om = c.getBaseVelocity(world.body("tool"))
+    com = np.asarray(c.getBasePositionAndOrientation(world.body("tool"))[0])
+    centres = tool.to_obj(np.array([(r["lo"] + r["hi"]) / 2 for r in _regions(tool.truth["strike"])]))
+    P = centres @ T_world_tool[:3, :3].T + T_world_tool[:3, 3]
+    ks["vn_prev"] = float(max(-(np.asarray(v) + np.cross(om, p - com))[2] for p in P))
 
 
 def _knock_evaluate(world: Any, config: Any, log: dict, st: SubstituteTask) -> TrialResult:
+    """Peak impulse of the striking region; success on a strike with the source's thresholds: run in at
+    ``STRIKE_SPEED_M_S`` or faster, at least ``mass * STRIKE_SPEED_M_S`` within the window (the mass
+    is the substitute's)."""
+    from tooluse.plugins.tasks import knock
+
     peak = float(log.get("peak_impulse", 0.0))
     landed = log.get("face_steps", 0) > 0
-    return TrialResult(peak, bool(landed and peak > 1e-4), True,
-                       {"landed": float(landed), "other_impulse_Ns": float(log.get("other_impulse", 0.0))})
+    strikes = log.get("knock", {}).get("strikes", [])
+    j_min = st.tool_mass * knock.STRIKE_SPEED_M_S
+    good = [s for s in strikes if s["speed"] >= knock.STRIKE_SPEED_M_S and s["impulse"] >= j_min]
+    best = max(strikes, key=lambda s: (s["speed"], s["impulse"]), default={"speed": 0.0, "impulse": 0.0})
+    return TrialResult(peak, bool(landed and good), True,
+                       {"landed": float(landed), "strikes": float(len(good)), "approach_speed_m_s": float(best["speed"]),
+                        "strike_impulse_Ns": float(best["impulse"]), "other_impulse_Ns": float(log.get("other_impulse", 0.0))})
 
 
 # ----------------------------------------------------------------------------- stir
@@ -201,10 +239,12 @@ def _cut_monitor(world: Any, log: dict, st: SubstituteTask) -> None:
     state = log.get("cut_state")
     man, tool = st.info["man"], st.info["tool"]
     if state is None:
-        a, b = tool.truth["edge"]
-        u = np.linspace(0.0, 1.0, int(np.linalg.norm(b - a) / 0.0005) + 1)
+        edge = []
+        for a, b in tool.truth.get("edges", [tool.truth["edge"]]):  # a two-edged blade cuts with either
+            u = np.linspace(0.0, 1.0, int(np.linalg.norm(b - a) / 0.0005) + 1)
+            edge.append(tool.to_obj(a[None] + u[:, None] * (b - a)[None]))
         state = log["cut_state"] = {"done": {ax: np.zeros(len(cut_line(man, ax)[0]), bool) for ax in cut_axes(man)},
-                                    "edge": tool.to_obj(a[None] + u[:, None] * (b - a)[None]), "depth": 0.0}
+                                    "edge": np.vstack(edge), "depth": 0.0}
     T = se3.inv(world.pose("putty")) @ world.pose("tool")
     E = state["edge"] @ T[:3, :3].T + T[:3, 3]
     for ax, done in state["done"].items():

@@ -76,4 +76,12 @@ def tooluse_demo_steps() -> list[Any]:
     return [SubstituteDemoStep()]
 
 
-__all__ = ["SubstituteDemoStep", "tooluse_demo_steps"]
+@hookimpl
+def tooluse_cli() -> list[tuple[str, Any]]:
+    """The ``substitutes`` command group (``tooluse substitutes generate``)."""
+    from .cli import substitutes_app
+
+    return [("substitutes", substitutes_app)]
+
+
+__all__ = ["SubstituteDemoStep", "tooluse_cli", "tooluse_demo_steps"]
