@@ -4,6 +4,9 @@ Run: ``python benchmarks/bench_star2.py [--tasks knock,stir,push,scoop,cut] [--t
 [--skip-eval] [--out star2-bench]``. Prints the figures (and writes results.json and one alignment
 picture per pair under ``--out``); no assertions.
 
+``--generated N --seeds K`` (issue 14) measures generated substitutes instead of the catalogue: see
+:func:`generated`.
+
 * **time**: median over the 15 pairs of :func:`~tooluse.core.substitution.align.align` (steps
   1-3, the tool's and the manipulandum's), and separately of preparing a cloud (sampling and
   the SDF segmentation sweep, once per object) and of the whole ``substitute_skill``.
@@ -23,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import trimesh
 
 from tooluse.core import se3
 from tooluse.core.substitution.align import Cloud, align
@@ -41,15 +45,109 @@ def _fmt(run) -> str:
     return f"{s['mean']:7.3g} ± {s['sd']:<6.2g} ({s['successes']}/{s['trials']})"
 
 
+def same_answer(points: np.ndarray, As: list[np.ndarray], tol_m: float = 0.005) -> bool:
+    """Whether alignments ``As`` (``T_src_sub`` each) put the substitute's surface ``points`` (its frame)
+    in the same place: the mean nearest-point distance between every two placements under ``tol_m``
+    (5 mm: resampling the clouds alone moves a placement 1-2 mm; the flips seen were 20-30 mm).
+    Symmetry-blind on purpose: a half-turn of a symmetric bar places the same surface, so it is the
+    same answer; a chopstick turned end over end (its other end at the contact) is not."""
+    from scipy.spatial import cKDTree
+
+    placed = [points @ A[:3, :3].T + A[:3, 3] for A in As]
+    for i in range(len(placed)):
+        for j in range(i + 1, len(placed)):
+            d = cKDTree(placed[j]).query(placed[i])[0]
+            if float(d.mean()) > tol_m:
+                return False
+    return True
+
+
+def generated(args, robot) -> list[dict]:
+    """Per task: the skill learned once (``--seed``'s demonstrations); ``--generated N`` substitute pairs
+    generated with a fresh seed (``10_000 + --seed``, never one the families were looked at with). Each
+    substitute tool is aligned ``--seeds K`` times: alignment seed k = 0 .. K-1 *and* the same tool
+    written in a different random frame each time (k = 0: the generated frame; a scan never arrives
+    twice in one frame; the alignment ignores the seed since issue 14, so the frames are what can
+    still flip it). Each alignment is run ``--trials`` times in physics (the substitutes plugin's
+    evaluators on the generated ground truth, the source task's thresholds), and the section 3.3.2
+    baseline (a random contact area and pose) ``--trials`` times per substitute. Prints per task the
+    success rate over substitutes (a substitute succeeds when most of its method trials do), the
+    mean metric, the share of substitutes whose alignment is the same on all K (:func:`same_answer`,
+    compared in the tool's own convention frame), the baseline, and the alignment time (steps 1-3,
+    tool and manipulandum)."""
+    from tooluse.core.substitution.align import Cloud  # noqa: F401  (imported above for the catalogue)
+    from tooluse.plugins.tasks.substitutes.generate import build, generate
+
+    rows = []
+    for task in args.tasks.split(","):
+        st_mesh, sm_mesh = source_meshes(task)
+        pairs = generate(task, args.generated, 10_000 + args.seed)
+        skill = learn_skill(make_task(task, *pairs[0]).task.demonstrate(20, args.seed))
+        for i, (tool0, man) in enumerate(pairs):
+            placements, times, runs, res = [], [], [], None
+            for k in range(args.seeds):
+                tool = tool0 if k == 0 else build(task, "tool", tool0.family, tool0.params, tool0.name,
+                                                  int(np.random.default_rng([args.seed, i, k, 99]).integers(2**31)))
+                res = substitute_skill(skill, st_mesh, tool.mesh(), sm_mesh, man.mesh(), tool.name, man.name, seed=k)
+                times.append(res.tool.time_s + (res.manipulandum.time_s if res.manipulandum is not None else 0.0))
+                placements.append(res.T_srctool_subtool @ se3.inv(tool.T_conv_obj))  # conv frame -> source frame
+                if not args.skip_eval:
+                    runs.append(evaluate_substitute(make_task(task, tool, man), robot, res.skill, args.trials, args.seed, "method"))
+            pts = trimesh.sample.sample_surface(tool0.mesh().copy().apply_transform(tool0.T_conv_obj), 600, seed=0)[0]
+            row = {"task": task, "tool": tool0.name, "family": tool0.family, "tags": list(tool0.tags), "manipulandum": man.name,
+                   "same_on_all": same_answer(np.asarray(pts), placements), "align_s": times}
+            if runs:
+                base = evaluate_substitute(make_task(task, tool0, man), robot, res.skill, args.trials, args.seed, "baseline",
+                                           baseline=lambda rng, r=res: baseline_skill(r, rng))
+                ok = [t.result.success for r in runs for t in r.trials]
+                vals = [t.result.value for r in runs for t in r.trials if t.result.reachable]
+                row.update({"success_rate": float(np.mean(ok)),
+                            "per_alignment_success": [r.summary()["successes"] / max(1, args.trials) for r in runs],
+                            "mean_metric": float(np.mean(vals)) if vals else None,
+                            "baseline_success_rate": float(np.mean([t.result.success for t in base.trials])),
+                            "baseline_metric": float(np.mean([t.result.value for t in base.trials if t.result.reachable] or [np.nan])),
+                            "unit": runs[0].unit})
+            rows.append(row)
+            print(f"  {task:6s} {tool0.family:14s} {man.family:16s} same={row['same_on_all']!s:5s} align {statistics.median(times):.2f} s"
+                  + (f" method {row['success_rate']:.2f} {row['per_alignment_success']} metric {row['mean_metric']}"
+                     f" baseline {row['baseline_success_rate']:.2f}" if runs else ""), flush=True)
+    print(f"\ngenerated substitutes: N = {args.generated} per task (seed {10_000 + args.seed}), K = {args.seeds} alignments each "
+          f"(seeds 0..{args.seeds - 1}, each in another random frame), {args.trials} trials per alignment, realism ideal")
+    print(f"{'task':6s} {'success over subs':>17s} {'mean metric':>12s} {'same on all K':>13s} {'baseline succ.':>14s} "
+          f"{'baseline metric':>15s} {'align median s':>14s}")
+    for task in args.tasks.split(","):
+        R = [r for r in rows if r["task"] == task]
+        same = np.mean([r["same_on_all"] for r in R])
+        t_med = statistics.median([t for r in R for t in r["align_s"]])
+        if "success_rate" in R[0]:
+            succ = np.mean([r["success_rate"] > 0.5 for r in R])
+            metric = np.nanmean([r["mean_metric"] if r["mean_metric"] is not None else np.nan for r in R])
+            b_succ = np.mean([r["baseline_success_rate"] for r in R])
+            b_metric = np.nanmean([r["baseline_metric"] for r in R])
+            print(f"{task:6s} {succ:17.2f} {metric:12.3g} {same:13.2f} {b_succ:14.2f} {b_metric:15.3g} {t_med:14.2f}")
+        else:
+            print(f"{task:6s} {'-':>17s} {'-':>12s} {same:13.2f} {'-':>14s} {'-':>15s} {t_med:14.2f}")
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--tasks", default="knock,stir,push,scoop,cut")
     ap.add_argument("--trials", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--skip-eval", action="store_true")
+    ap.add_argument("--generated", type=int, default=0, help="measure N generated substitutes per task instead of the catalogue")
+    ap.add_argument("--seeds", type=int, default=3, help="alignment seeds per generated substitute (with --generated)")
     ap.add_argument("--out", type=Path, default=Path("star2-bench"))
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.generated:
+        from tooluse.plugins.robots import ur5e
+
+        rows = generated(args, ur5e.create())
+        (args.out / "generated.json").write_text(json.dumps(rows, indent=1, default=float) + "\n")
+        print(f"results -> {args.out / 'generated.json'}")
+        return
     from tooluse.plugins.robots import ur5e
 
     robot = ur5e.create()

@@ -369,94 +369,29 @@ __all__ = ["BASELINES", "CONDITION_NAMES", "ROBOTS", "bar_chart", "markdown_tabl
 
 
 
-# the substitute path of ``tooluse eval --tool MESH [--manipulandum MESH]`` (Star 2)
-
-def convex_parts(mesh: Any) -> list:
-    """Convex pieces for pybullet: the hull of each connected part, or, for one concave part (a mug),
-    pybullet's V-HACD decomposition."""
-    import tempfile
-
-    import pybullet as p
-    import trimesh
-
-    parts = [m for m in mesh.split(only_watertight=False) if len(m.faces) >= 4] or [mesh]
-    if len(parts) > 1:
-        return [m.convex_hull for m in parts]
-    hull = mesh.convex_hull
-    if mesh.is_volume and mesh.volume > 0.7 * hull.volume:
-        return [hull]
-    with tempfile.TemporaryDirectory() as tmp:
-        src, dst = f"{tmp}/in.obj", f"{tmp}/out.obj"
-        mesh.export(src)
-        cid = p.connect(p.DIRECT)
-        try:
-            p.vhacd(src, dst, f"{tmp}/log.txt", physicsClientId=cid)
-        finally:
-            p.disconnect(cid)
-        out = trimesh.load(dst, force="scene", split_object=True, group_material=False)
-        geoms = list(out.geometry.values()) if isinstance(out, trimesh.Scene) else [out]
-        return [g.convex_hull for g in geoms if len(g.faces) >= 4] or [hull]
+# the substitute path of ``tooluse eval --tool MESH [--manipulandum MESH]`` (Star 2): the substitute
+# logic is in substitute_eval.py (the substitute's own body, mass and features)
+from .substitute_eval import convex_parts  # noqa: E402
 
 
 def run_substitute_eval(task: str, robot: str, trials: int, seed: int, baseline: bool, out: Path,
                         skill_path: Optional[Path], tool: Optional[Path], manipulandum: Optional[Path]) -> tuple[list, dict]:
-    """``tooluse eval --task T --tool MESH [--manipulandum MESH] [--baseline]``: trials of the task
-    with the substitutes in its scene, the method (the substitute skill) and, with ``--baseline``,
-    section 3.3.2's baseline (a random contact area and pose on the substitutes). The substitute
-    tool's body frame is the source tool's frame under the alignment, so it is held by the task's
-    grasps (where the source would be held) and measured by the task's own evaluator, whose
-    tool-frame features (a striking face, a tip) then sit where the alignment put the substitute's
-    contact area; manipulandum features stay the source's (per-object ground truth: the
-    substitutes plugin and ``benchmarks/bench_star2.py``, see docs/star2.md)."""
-    import time
-
-    import numpy as np
-
-    from .. import se3
-    from ..documents import ObjectRef, dump_document
-    from ..plugins import get_plugin_manager
-    from ..substitution._geometry import load_mesh
-    from ..substitution.evaluate import SubstituteTask, baseline_skill, evaluate_substitute
+    """``tooluse eval --task T --tool MESH [--manipulandum MESH] [--baseline]``: trials of the task with
+    the substitutes in its scene (:func:`.substitute_eval.substitute_runs`), written like ``run_eval``'s."""
+    from ..documents import dump_document
     from ..substitution.plot import plot_alignment
-    from ..substitution.skill import substitute_skill, transform_skill
-    from ..tristar import learn_skill
-    from .substitute import _name, source_objects
+    from .substitute_eval import substitute_runs
 
     if task == "all" or robot == "all":
         raise DocumentError("--tool/--manipulandum need a single --task and a single --robot")
     if tool is None:
         raise DocumentError("--manipulandum needs --tool (the substitute tool)")
     tasks, robots, given = resolve(task, robot, trials, skill_path)
-    tk = tasks[task]
-    sub_tool = load_mesh(tool, "--tool")
-    sub_man = load_mesh(manipulandum, "--manipulandum") if manipulandum is not None else None
     t0 = time.perf_counter()
-    skill = given if given is not None else learn_skill(tk.demonstrate(20, seed))
-    src_tool, src_man = source_objects(skill, None, None)
-    res = substitute_skill(skill, src_tool, sub_tool, src_man, sub_man, ObjectRef(name=_name(tool), mesh=str(tool)),
-                           ObjectRef(name=_name(manipulandum), mesh=str(manipulandum)) if manipulandum else None, seed=seed)
-    # the substitute's body is given the frame the alignment puts it in (the source tool's), so the
-    # task's grasps and its evaluator's tool-frame features (a striking face, a tip) apply there
-    A = res.T_srctool_subtool
-    parts = [m.copy().apply_transform(A) for m in convex_parts(sub_tool)]
-    wrapped = SubstituteTask(tk, parts, tk.grasps(), convex_parts(sub_man) if sub_man is not None else None)
-    c_tool = res.clouds["src_tool"].points[res.src_tool_contact].mean(axis=0)
-    method = transform_skill(skill, np.eye(4), res.T_srcman_subman, res.functional_scale, c_tool)
-    method = res.skill.model_copy(update={"trajectory": method.trajectory, "contact": method.contact})
-
-    def base(rng: np.random.Generator) -> Skill:
-        sk = baseline_skill(res, rng)  # in the substitute's frame: bring it to the body's
-        return transform_skill(sk, se3.inv(A), np.eye(4))
-
-    rb = get_plugin_manager().objects("robots")[robots[0]].create()
-    runs = [evaluate_substitute(wrapped, rb, method, trials, seed, "method", image_dir=out / task / robots[0] / "method")]
-    if baseline:
-        runs.append(evaluate_substitute(wrapped, rb, method, trials, seed, "baseline", base,
-                                        image_dir=out / task / robots[0] / "baseline"))
+    runs, res, skill = substitute_runs(tasks[task], robots[0], trials, seed, baseline, out, given, tool, manipulandum)
     summary = write_outputs(runs, out, time.perf_counter() - t0)
     plot_alignment(res, out / task / "alignment.png", f"{task}: {res.skill.tool.name} for {skill.tool.name}")
     dump_document(res.skill, out / task / "substitute-skill.json")
     return runs, summary
-
 
 __all__ += ["convex_parts", "run_substitute_eval"]

@@ -22,6 +22,10 @@ class AlignSettings:
 
     #: points sampled on each mesh surface for the alignment
     points: int = 1500
+    #: :func:`~.skill.substitute_skill` ignores the caller's seed (clouds, segmentation pick and
+    #: subsamples from the fixed seeds seed 0 used before), so its alignment is deterministic given
+    #: the meshes (issue 14: the seed flipped a chopstick end over end). ``False``: the seed's.
+    seed_free: bool = True
     #: a face is split until its longest edge is below this share of the mesh's largest extent
     face_size: float = 1.0 / 15.0
     #: rays per face for the shape diameter function, and the cone's full opening angle (rad)

@@ -200,6 +200,8 @@ def substitute_skill(skill: Skill, src_tool: trimesh.Trimesh | Cloud, sub_tool: 
     a scan) are in the frames the skill was learned in; ``src_man`` is needed to find the contact
     areas."""
     t0 = time.perf_counter()
+    if settings.seed_free:  # deterministic given the meshes (AlignSettings.seed_free)
+        seed = 0
     if src_man is None:
         raise DocumentError("the source manipulandum's mesh is needed to find the contact areas", skill=skill.name)
     clouds = {"src_tool": src_tool if isinstance(src_tool, Cloud) else Cloud.from_mesh(src_tool, settings, seed),

@@ -1,0 +1,161 @@
+"""The substitute path of ``tooluse eval --tool MESH [--manipulandum MESH]`` (Star 2, issue 14).
+
+The substitute is the body: physics simulates the substitute's own mesh (its convex parts; a
+concave one-piece mesh decomposed by V-HACD), with a mass from its volume and a stated density
+(:data:`TOOL_DENSITY_KG_M3`), held where the alignment puts it. Where a task's evaluator measures
+a feature of the tool in the tool frame, the feature is taken from the substitute's geometry, not
+the source's: the stir's tip (the substitute's point farthest along the source's tip direction)
+and the cut's edge (the substitute's points farthest along the edge's outward direction, as the
+segment along the source edge's direction the material is cut by). The task's own thresholds
+judge it. Kept apart from ``eval.py`` so the substitute logic stays in one place.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any, Optional
+
+from ..errors import DocumentError
+
+#: the density a substitute tool given as a bare mesh is taken to have (kg/m3: hard wood or a
+#: dense plastic); its mass is its volume times this
+TOOL_DENSITY_KG_M3 = 700.0
+
+
+def convex_parts(mesh: Any) -> list:
+    """Convex pieces for pybullet: the hull of each connected part, or, for one concave part (a mug),
+    pybullet's V-HACD decomposition."""
+    import tempfile
+
+    import pybullet as p
+    import trimesh
+
+    parts = [m for m in mesh.split(only_watertight=False) if len(m.faces) >= 4] or [mesh]
+    if len(parts) > 1:
+        return [m.convex_hull for m in parts]
+    hull = mesh.convex_hull
+    if mesh.is_volume and mesh.volume > 0.7 * hull.volume:
+        return [hull]
+    with tempfile.TemporaryDirectory() as tmp:
+        src, dst = f"{tmp}/in.obj", f"{tmp}/out.obj"
+        mesh.export(src)
+        cid = p.connect(p.DIRECT)
+        try:
+            p.vhacd(src, dst, f"{tmp}/log.txt", physicsClientId=cid)
+        finally:
+            p.disconnect(cid)
+        out = trimesh.load(dst, force="scene", split_object=True, group_material=False)
+        geoms = list(out.geometry.values()) if isinstance(out, trimesh.Scene) else [out]
+        return [g.convex_hull for g in geoms if len(g.faces) >= 4] or [hull]
+
+
+def parts_volume(parts: list) -> float:
+    """The volume of a union of convex parts (m3): the parts' volumes summed (their overlaps, a few
+    mm3 where a handle meets a head, counted twice)."""
+    return float(sum(abs(m.volume) for m in parts))
+
+
+def substitute_edge(points: Any, edge: tuple, outward: Any, band_m: float = 0.0015) -> tuple:
+    """The substitute's cutting edge in the tool frame: of ``points`` (K, 3), those within ``band_m``
+    of the farthest along ``outward``, as a segment along the source ``edge``'s direction (its two
+    extreme points there, at the band's mean height)."""
+    import numpy as np
+
+    P, n = np.asarray(points, float), np.asarray(outward, float)
+    h = P @ n
+    near = P[h >= h.max() - band_m]
+    d = np.asarray(edge[1], float) - np.asarray(edge[0], float)
+    d /= np.linalg.norm(d)
+    u = near @ d
+    base = near.mean(axis=0) - (near.mean(axis=0) @ d) * d
+    return base + u.min() * d, base + u.max() * d
+
+
+def substitute_tip(points: Any, tip: Any) -> Any:
+    """The substitute's tip in the tool frame: its point farthest along the source tip's direction
+    from the tool origin (the stir's spatula tip is on the tool's +z)."""
+    import numpy as np
+
+    P, t = np.asarray(points, float), np.asarray(tip, float)
+    return P[int(np.argmax(P @ (t / np.linalg.norm(t))))]
+
+
+class _SubstituteMeasure:
+    """A wrapped task whose tool-frame features are the substitute's (see the module docstring)."""
+
+    def __init__(self, task: Any, points: Any) -> None:
+        self.task = task
+        import numpy as np
+
+        self.tip = None
+        if task.name == "cut" and hasattr(task, "edge"):  # the material is cut by the substitute's own edge
+            self.task = copy.copy(task)
+            self.task.edge = substitute_edge(points, task.edge, getattr(task, "edge_outward", np.array([0, 0, 1.0])))
+        elif task.name == "stir":  # the tip the evaluator follows is the substitute's own
+            task_mod = __import__(type(task).__module__, fromlist=["TIP_Z"])
+            self.tip = substitute_tip(points, np.array([0.0, 0.0, float(task_mod.TIP_Z)]))
+
+    def monitor(self, world: Any, log: dict, st: Any) -> None:
+        if self.tip is None:
+            return self.task.monitor(world, log)
+        import numpy as np
+
+        if log["component"] == "functional":
+            log.setdefault("tips", []).append((world.pose("tool") @ np.append(self.tip, 1.0))[:3])
+        return None
+
+
+def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: bool, out: Path, given: Any,
+                    tool: Path, manipulandum: Optional[Path]) -> tuple[list, Any, Any]:
+    """The runs of ``tooluse eval --task T --tool MESH`` on one task plugin ``tk`` and robot: the
+    method (the substitute skill) and, with ``baseline``, section 3.3.2's baseline (a random contact
+    area and pose on the substitutes); returns the runs, the substitute result and the source skill."""
+    import numpy as np
+
+    from .. import se3
+    from ..documents import ObjectRef, Skill
+    from ..plugins import get_plugin_manager
+    from ..substitution._geometry import load_mesh
+    from ..substitution.evaluate import SubstituteTask, baseline_skill, evaluate_substitute
+    from ..substitution.skill import substitute_skill, transform_skill
+    from ..tristar import learn_skill
+    from .substitute import _name, source_objects
+
+    if tool is None:
+        raise DocumentError("--manipulandum needs --tool (the substitute tool)")
+    sub_tool = load_mesh(tool, "--tool")
+    sub_man = load_mesh(manipulandum, "--manipulandum") if manipulandum is not None else None
+    skill = given if given is not None else learn_skill(tk.demonstrate(20, seed))
+    src_tool, src_man = source_objects(skill, None, None)
+    res = substitute_skill(skill, src_tool, sub_tool, src_man, sub_man, ObjectRef(name=_name(tool), mesh=str(tool)),
+                           ObjectRef(name=_name(manipulandum), mesh=str(manipulandum)) if manipulandum else None, seed=seed)
+    # the substitute's body is given the frame the alignment puts it in (the source tool's), so the
+    # task's grasps apply there; its features are measured on its own geometry (_SubstituteMeasure)
+    A = res.T_srctool_subtool
+    parts = [m.copy().apply_transform(A) for m in convex_parts(sub_tool)]
+    mass = parts_volume(parts) * TOOL_DENSITY_KG_M3
+    import trimesh
+
+    pts = trimesh.util.concatenate(parts).sample(4000) if len(parts) else np.zeros((0, 3))
+    meas = _SubstituteMeasure(tk, np.vstack([pts] + [m.vertices for m in parts]))
+    wrapped = SubstituteTask(meas.task, parts, tk.grasps(), convex_parts(sub_man) if sub_man is not None else None,
+                             tool_mass=mass, monitor=meas.monitor if meas.tip is not None else None)
+    c_tool = res.clouds["src_tool"].points[res.src_tool_contact].mean(axis=0)
+    method = transform_skill(skill, np.eye(4), res.T_srcman_subman, res.functional_scale, c_tool)
+    method = res.skill.model_copy(update={"trajectory": method.trajectory, "contact": method.contact})
+
+    def base(rng: np.random.Generator) -> Skill:
+        sk = baseline_skill(res, rng)  # in the substitute's frame: bring it to the body's
+        return transform_skill(sk, se3.inv(A), np.eye(4))
+
+    rb = get_plugin_manager().objects("robots")[robot_name].create()
+    task = tk.name
+    runs = [evaluate_substitute(wrapped, rb, method, trials, seed, "method", image_dir=out / task / robot_name / "method")]
+    if baseline:
+        runs.append(evaluate_substitute(wrapped, rb, method, trials, seed, "baseline", base,
+                                        image_dir=out / task / robot_name / "baseline"))
+    return runs, res, skill
+
+
+__all__ = ["TOOL_DENSITY_KG_M3", "convex_parts", "parts_volume", "substitute_edge", "substitute_runs", "substitute_tip"]
