@@ -60,3 +60,10 @@ def test_the_substitute_cut_threshold_is_the_source_tasks():
     from tooluse.plugins.tasks import cut
 
     assert adapters.CUT_SUCCESS_PCT == cut.SUCCESS_PCT
+
+
+def test_the_committed_manifest_schema_is_current():
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "schemas" / "substitutes-v1.schema.json"
+    assert json.loads(path.read_text()) == GeneratedSet.model_json_schema()
