@@ -45,21 +45,63 @@ def _fmt(run) -> str:
     return f"{s['mean']:7.3g} ± {s['sd']:<6.2g} ({s['successes']}/{s['trials']})"
 
 
-def same_answer(points: np.ndarray, As: list[np.ndarray], tol_m: float = 0.005) -> bool:
-    """Whether alignments ``As`` (``T_src_sub`` each) put the substitute's surface ``points`` (its frame)
-    in the same place: the mean nearest-point distance between every two placements under ``tol_m``
-    (5 mm: resampling the clouds alone moves a placement 1-2 mm; the flips seen were 20-30 mm).
-    Symmetry-blind on purpose: a half-turn of a symmetric bar places the same surface, so it is the
-    same answer; a chopstick turned end over end (its other end at the contact) is not."""
+def same_answer(points: np.ndarray, As: list[np.ndarray], grasp: np.ndarray, tol_m: float = 0.005) -> bool:
+    """Whether alignments ``As`` (each mapping the tool's convention frame into the source's) put the
+    substitute's surface ``points`` (convention frame) in the same place: the mean nearest-point
+    distance between every two placements under ``tol_m`` (5 mm: resampling the clouds alone moves
+    a placement 1-2 mm; the flips seen were 13-30 mm), and the point held (``grasp``, the first
+    grasp's tool origin) within 2 ``tol_m``. A half-turn of a round bar about its handle places the
+    same surface and the same grip: the same answer; a chopstick turned end over end places the
+    same surface but puts the held end in the bowl: not."""
     from scipy.spatial import cKDTree
 
     placed = [points @ A[:3, :3].T + A[:3, 3] for A in As]
+    held = [A[:3, :3] @ grasp + A[:3, 3] for A in As]
     for i in range(len(placed)):
         for j in range(i + 1, len(placed)):
             d = cKDTree(placed[j]).query(placed[i])[0]
-            if float(d.mean()) > tol_m:
+            if float(d.mean()) > tol_m or np.linalg.norm(held[i] - held[j]) > 2 * tol_m:
                 return False
     return True
+
+
+def right_answer(task: str, tool, P: np.ndarray) -> bool | None:
+    """Whether an alignment puts the generated ``tool``'s functional part where the source's is, from
+    its ground truth (never seen by the alignment); ``P`` maps the tool's convention frame into the
+    source tool's frame. Symmetry-aware by construction: either face of a double-faced mallet and
+    either edge of a dagger count (not either end of a stick: one end is held). ``None`` where there is no truth (push).
+
+    * knock: the source's face centre within 1 cm of a striking face's centre, the face's outward
+      normal within 30 degrees of the source's (+z);
+    * stir: the tip (the end away from the grasp, a stick's too) within 3 cm of the source's tip;
+    * scoop: the point 1 cm above the source's floor centre inside the substitute's cup;
+    * cut: an edge's middle within 1 cm of the source edge's line, parallel within 20 degrees."""
+    from tooluse.plugins.tasks import cut, knock, scoop, stir
+
+    inv = se3.inv(P)
+    to_conv = lambda q: inv[:3, :3] @ np.asarray(q, float) + inv[:3, 3]  # noqa: E731
+    t = tool.truth
+    if task == "knock":
+        n = inv[:3, :3] @ np.array([0.0, 0.0, 1.0])
+        q = to_conv(knock.FACE)
+        return any(np.linalg.norm(q - np.array([x, 0.0, z])) <= 0.01 and sgn * n[2] >= np.cos(np.deg2rad(30))
+                   for x, z, sgn in t["faces"])
+    if task == "stir":
+        src_tip = np.array([0.0, 0.0, stir.TIP_Z])
+        return bool(np.linalg.norm(P[:3, :3] @ t["tip"] + P[:3, 3] - src_tip) <= 0.03)
+    if task == "scoop":
+        return bool(t["inside"](to_conv([scoop.BOWL_X_M, 0.0, scoop.FLOOR_Z_M - 0.01])[None])[0])
+    if task == "cut":
+        a, b = cut.EDGE
+        d = (b - a) / np.linalg.norm(b - a)
+        for ea, eb in t["edges"]:
+            m = P[:3, :3] @ ((ea + eb) / 2) + P[:3, 3]
+            e = P[:3, :3] @ (eb - ea)
+            off = (m - a) - ((m - a) @ d) * d
+            if np.linalg.norm(off) <= 0.01 and abs(e @ d) / np.linalg.norm(e) >= np.cos(np.deg2rad(20)):
+                return True
+        return False
+    return None
 
 
 def generated(args, robot) -> list[dict]:
@@ -88,14 +130,20 @@ def generated(args, robot) -> list[dict]:
             for k in range(args.seeds):
                 tool = tool0 if k == 0 else build(task, "tool", tool0.family, tool0.params, tool0.name,
                                                   int(np.random.default_rng([args.seed, i, k, 99]).integers(2**31)))
-                res = substitute_skill(skill, st_mesh, tool.mesh(), sm_mesh, man.mesh(), tool.name, man.name, seed=k)
+                held = None
+                if args.grasp_cue:  # where each is held: the flange origin in the tool's frame, first grasp
+                    held = (se3.inv(make_task(task, tool, man).task.grasps()[0])[:3, 3], se3.inv(tool.grasps[0])[:3, 3])
+                res = substitute_skill(skill, st_mesh, tool.mesh(), sm_mesh, man.mesh(), tool.name, man.name, seed=k, held=held)
                 times.append(res.tool.time_s + (res.manipulandum.time_s if res.manipulandum is not None else 0.0))
                 placements.append(res.T_srctool_subtool @ se3.inv(tool.T_conv_obj))  # conv frame -> source frame
                 if not args.skip_eval:
                     runs.append(evaluate_substitute(make_task(task, tool, man), robot, res.skill, args.trials, args.seed, "method"))
             pts = trimesh.sample.sample_surface(tool0.mesh().copy().apply_transform(tool0.T_conv_obj), 600, seed=0)[0]
+            right = [right_answer(task, tool0, Pk) for Pk in placements]
             row = {"task": task, "tool": tool0.name, "family": tool0.family, "tags": list(tool0.tags), "manipulandum": man.name,
-                   "same_on_all": same_answer(np.asarray(pts), placements), "align_s": times}
+                   "same_on_all": same_answer(np.asarray(pts), placements, se3.inv(tool0.grasps[0] @ se3.inv(tool0.T_conv_obj))[:3, 3]),
+                   "align_s": times,
+                   "right": right, "right_on_all": None if right[0] is None else all(right)}
             if runs:
                 base = evaluate_substitute(make_task(task, tool0, man), robot, res.skill, args.trials, args.seed, "baseline",
                                            baseline=lambda rng, r=res: baseline_skill(r, rng))
@@ -108,25 +156,27 @@ def generated(args, robot) -> list[dict]:
                             "baseline_metric": float(np.mean([t.result.value for t in base.trials if t.result.reachable] or [np.nan])),
                             "unit": runs[0].unit})
             rows.append(row)
-            print(f"  {task:6s} {tool0.family:14s} {man.family:16s} same={row['same_on_all']!s:5s} align {statistics.median(times):.2f} s"
+            print(f"  {task:6s} {tool0.family:14s} {man.family:16s} same={row['same_on_all']!s:5s} right={right} align {statistics.median(times):.2f} s"
                   + (f" method {row['success_rate']:.2f} {row['per_alignment_success']} metric {row['mean_metric']}"
                      f" baseline {row['baseline_success_rate']:.2f}" if runs else ""), flush=True)
     print(f"\ngenerated substitutes: N = {args.generated} per task (seed {10_000 + args.seed}), K = {args.seeds} alignments each "
           f"(seeds 0..{args.seeds - 1}, each in another random frame), {args.trials} trials per alignment, realism ideal")
-    print(f"{'task':6s} {'success over subs':>17s} {'mean metric':>12s} {'same on all K':>13s} {'baseline succ.':>14s} "
-          f"{'baseline metric':>15s} {'align median s':>14s}")
+    print(f"{'task':6s} {'success over subs':>17s} {'mean metric':>12s} {'same on all K':>13s} {'right on all K':>14s} "
+          f"{'baseline succ.':>14s} {'baseline metric':>15s} {'align median s':>14s}")
     for task in args.tasks.split(","):
         R = [r for r in rows if r["task"] == task]
         same = np.mean([r["same_on_all"] for r in R])
+        rights = [r["right_on_all"] for r in R if r["right_on_all"] is not None]
+        right = f"{np.mean(rights):14.2f}" if rights else f"{'-':>14s}"
         t_med = statistics.median([t for r in R for t in r["align_s"]])
         if "success_rate" in R[0]:
             succ = np.mean([r["success_rate"] > 0.5 for r in R])
             metric = np.nanmean([r["mean_metric"] if r["mean_metric"] is not None else np.nan for r in R])
             b_succ = np.mean([r["baseline_success_rate"] for r in R])
             b_metric = np.nanmean([r["baseline_metric"] for r in R])
-            print(f"{task:6s} {succ:17.2f} {metric:12.3g} {same:13.2f} {b_succ:14.2f} {b_metric:15.3g} {t_med:14.2f}")
+            print(f"{task:6s} {succ:17.2f} {metric:12.3g} {same:13.2f} {right} {b_succ:14.2f} {b_metric:15.3g} {t_med:14.2f}")
         else:
-            print(f"{task:6s} {'-':>17s} {'-':>12s} {same:13.2f} {'-':>14s} {'-':>15s} {t_med:14.2f}")
+            print(f"{task:6s} {'-':>17s} {'-':>12s} {same:13.2f} {right} {'-':>14s} {'-':>15s} {t_med:14.2f}")
     return rows
 
 
@@ -138,6 +188,7 @@ def main() -> None:
     ap.add_argument("--skip-eval", action="store_true")
     ap.add_argument("--generated", type=int, default=0, help="measure N generated substitutes per task instead of the catalogue")
     ap.add_argument("--seeds", type=int, default=3, help="alignment seeds per generated substitute (with --generated)")
+    ap.add_argument("--grasp-cue", action="store_true", help="with --generated: give the alignment where each tool is held")
     ap.add_argument("--out", type=Path, default=Path("star2-bench"))
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)

@@ -34,3 +34,35 @@ def test_a_symmetric_generated_tool_aligns_the_same_on_five_seeds():
 def test_with_the_seeds_own_clouds_it_did_not():  # the check above can fail: the behaviour before
     As = _alignments(False, range(3))
     assert not all(np.allclose(A, As[0], atol=1e-3) for A in As[1:])
+
+
+def _stick_tip(held: bool) -> float:
+    """How far (m) the generated stick's tip lands from the source spatula's tip, aligned in the frame
+    that turned it end over end (bench_star2 --generated: stir substitute 2, frame k = 1)."""
+    from tooluse.core import se3
+    from tooluse.core.substitution.skill import substitute_skill
+    from tooluse.core.tristar import learn_skill
+    from tooluse.plugins.tasks import stir
+    from tooluse.plugins.tasks.substitutes import make_task, source_meshes
+    from tooluse.plugins.tasks.substitutes.generate import build, generate
+
+    tool0, man = generate("stir", 3, 10_000)[2]
+    assert tool0.family == "stick"
+    tool = build("stir", "tool", tool0.family, tool0.params, tool0.name, int(np.random.default_rng([0, 2, 1, 99]).integers(2**31)))
+    st, sm = source_meshes("stir")
+    task = make_task("stir", tool, man).task
+    skill = learn_skill(task.demonstrate(8, 0))
+    cue = (se3.inv(task.grasps()[0])[:3, 3], se3.inv(tool.grasps[0])[:3, 3]) if held else None
+    A = substitute_skill(skill, st, tool.mesh(), sm, None, tool.name, held=cue).T_srctool_subtool
+    tip = (A @ np.append(tool.to_obj(tool.truth["tip"])[0], 1.0))[:3]
+    return float(np.linalg.norm(tip - np.array([0.0, 0.0, stir.TIP_Z])))
+
+
+@pytest.mark.slow
+def test_the_grasp_cue_keeps_a_sticks_held_end_held():
+    assert _stick_tip(held=True) < 0.03
+
+
+@pytest.mark.slow
+def test_without_the_grasp_cue_the_stick_turned_end_over_end():  # the check above can fail
+    assert _stick_tip(held=False) > 0.06

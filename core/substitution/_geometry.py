@@ -26,6 +26,10 @@ class AlignSettings:
     #: subsamples from the fixed seeds seed 0 used before), so its alignment is deterministic given
     #: the meshes (issue 14: the seed flipped a chopstick end over end). ``False``: the seed's.
     seed_free: bool = True
+    #: the grasp cue (issue 14; only when the caller gives where each tool is held): orientations
+    #: that put the substitute's held point farther than this share of the source's diagonal from
+    #: the source's are not considered (if none is left, all are): the held end stays the held end
+    held_radius: float = 0.3
     #: a face is split until its longest edge is below this share of the mesh's largest extent
     face_size: float = 1.0 / 15.0
     #: rays per face for the shape diameter function, and the cone's full opening angle (rad)

@@ -243,13 +243,29 @@ def opening_rule(src: Cloud, sub: Cloud, approach: np.ndarray | None,
     return lambda R: float(sub.cavity.rotated(R) @ d) >= need
 
 
+def held_rule(src: Cloud, held: tuple[np.ndarray, np.ndarray] | None,
+              s: AlignSettings = DEFAULT) -> Callable[[np.ndarray, np.ndarray], bool] | None:
+    """The grasp cue as a test of a map ``(L, t)`` (substitute -> source), or None without ``held``
+    (the source's and the substitute's held points, each in its own frame): the substitute's held
+    point must land within ``held_radius`` of the source's diagonal of the source's."""
+    if held is None:
+        return None
+    src_h, sub_h = (np.asarray(h, dtype=float) for h in held)
+    r = s.held_radius * diagonal(src.points)
+    return lambda L, t: float(np.linalg.norm(L @ sub_h + t - src_h)) <= r
+
+
 def global_step(src: Cloud, sub: Cloud, src_contact: np.ndarray, s: AlignSettings = DEFAULT, seed: int = 0,
-                upright: bool = False, ok: Callable[[np.ndarray], bool] | None = None) -> Candidate:
-    """Step 1 (see the module docstring); ``ok`` (:func:`opening_rule`) rules orientations out."""
+                upright: bool = False, ok: Callable[[np.ndarray], bool] | None = None,
+                hold: Callable[[np.ndarray, np.ndarray], bool] | None = None) -> Candidate:
+    """Step 1 (see the module docstring); ``ok`` (:func:`opening_rule`) rules orientations out, and
+    so does ``hold`` (:func:`held_rule`)."""
     kinds = ("auto", "min_volume") if s.global_box == "both" else (s.global_box,)
     ties = []
     for kind in kinds:  # with ``both``: each box kind's best, the contact fit deciding
         boxes = _allowed(_box_candidates(src.points, sub.points, uniform=False, seed=seed, kind=kind), ok)
+        if hold is not None:
+            boxes = [b for b in boxes if hold(b[1], b[2])] or boxes
         first = _pick(boxes, upright)
         # near-ties of the whole shape (a bent rod fits a hammer nearly as well turned end for end)
         # are decided by how well the contact areas fit, the score of step 3
@@ -340,24 +356,29 @@ def _rim_shift(src_pts: np.ndarray, sub_pts: np.ndarray, c: np.ndarray, approach
 
 
 def align(src: Cloud, sub: Cloud, src_contact: np.ndarray, settings: AlignSettings = DEFAULT, seed: int = 0,
-          upright: bool = False, approach: np.ndarray | None = None, toward: np.ndarray | None = None) -> Alignment:
+          upright: bool = False, approach: np.ndarray | None = None, toward: np.ndarray | None = None,
+          held: tuple[np.ndarray, np.ndarray] | None = None) -> Alignment:
     """Align ``sub`` to ``src`` in three steps (see the module docstring); ``upright`` keeps +z
     within 60 degrees of up and breaks near-ties towards it (manipulanda standing on the table);
     ``approach`` (source frame, unit) turns on the opening cue for tools with a cavity
     (:func:`opening_rule`) and the rim shift; ``toward`` (source frame, unit: towards the other
     object at the contact) moves the substitute along it until its surface facing the other
     object is where the source's is (``surface_shift``; full models only: a single depth view
-    may not see that surface)."""
+    may not see that surface); ``held`` (the source's and the substitute's held points, each in
+    its own frame) turns on the grasp cue (:func:`held_rule`)."""
     t0 = time.perf_counter()
     src_contact = np.asarray(src_contact, dtype=int)
     if len(src_contact) == 0:
         raise DocumentError("the source's contact area is empty")
     ok = opening_rule(src, sub, approach, settings)
-    g = global_step(src, sub, src_contact, settings, seed, upright, ok)
+    hold = held_rule(src, held, settings)
+    g = global_step(src, sub, src_contact, settings, seed, upright, ok, hold)
     src_action = action_part(src, src_contact, settings.segment_share)
     loc = local_step(src, sub, src_contact, src_action, g.action, g.R, settings, seed, upright, ok)
     # the local candidate must be clearly better: on a tie the whole shape decides
     chosen = loc if loc.score < settings.local_margin * g.score else g
+    if hold is not None and chosen is loc and not hold(loc.L, loc.t) and hold(g.L, g.t):
+        chosen = g  # the local step turned the held end away
     U, _, Vt = np.linalg.svd(chosen.R)  # re-orthonormalise
     R = U @ Vt
     c_src = src.points[src_contact].mean(axis=0)
@@ -377,4 +398,5 @@ def align(src: Cloud, sub: Cloud, src_contact: np.ndarray, settings: AlignSettin
                      chosen.score, time.perf_counter() - t0)
 
 
-__all__ = ["Alignment", "Candidate", "Cloud", "action_part", "align", "estimate_normals", "global_step", "local_step", "opening_rule"]
+__all__ = ["Alignment", "Candidate", "Cloud", "action_part", "align", "estimate_normals", "global_step", "held_rule", "local_step",
+           "opening_rule"]

@@ -50,7 +50,9 @@ def add_compound(world: Any, name: str, parts: list[trimesh.Trimesh], T_world_bo
                  rgba: tuple[float, ...] = (0.2, 0.6, 0.9, 1.0), friction: float = 0.6,
                  visual: trimesh.Trimesh | None = None) -> int:
     """A body of convex ``parts`` (collision) and ``visual`` (default: the parts) in ``world``,
-    its frame the parts' frame (the inertial frame is put there too); ``mass=0`` makes it static."""
+    its frame the parts' frame; the centre of mass is the parts' (volume-weighted centroids; it was
+    the frame's origin before issue 14, which for a tool stored in a random frame is anywhere within
+    5 cm, so the same tool in two frames swung differently); ``mass=0`` makes it static."""
     import pybullet as p
 
     c = world.client
@@ -60,10 +62,18 @@ def add_compound(world: Any, name: str, parts: list[trimesh.Trimesh], T_world_bo
     vis = c.createVisualShape(p.GEOM_MESH, vertices=np.asarray(vm.vertices).tolist(),
                               indices=np.asarray(vm.faces).reshape(-1).tolist(), rgbaColor=list(rgba))
     pos, quat = se3.pq_from_transform(se3.check_transform(T_world_body))
-    body = c.createMultiBody(mass, col, vis, pos.tolist(), quat.tolist(), baseInertialFramePosition=[0, 0, 0])
-    c.changeDynamics(body, -1, lateralFriction=friction)
+    vols = np.array([abs(m.volume) if m.is_volume else 0.0 for m in parts])
+    com = (np.array([m.center_mass if v > 0 else m.centroid for m, v in zip(parts, vols)]).T @ vols / vols.sum()
+           if vols.sum() > 0 else np.zeros(3))
     if name in world.bodies:
         raise ValueError(f"a body named {name!r} already exists")
+    body = c.createMultiBody(mass, col, vis, pos.tolist(), quat.tolist(), baseInertialFramePosition=com.tolist())
+    c.changeDynamics(body, -1, lateralFriction=friction)
+    # pybullet keeps the base at the centre of mass: the world remembers the offset (as add_mesh does)
+    # so world.pose(name) stays T_world_body and the gripper holds the body frame where asked
+    info = c.getDynamicsInfo(body, -1)
+    world._T_com_frame[body] = se3.inv(se3.transform_from_pq(info[3], info[4]))
+    world._set_frame(body, se3.check_transform(T_world_body))
     world.bodies[name] = body
     return body
 

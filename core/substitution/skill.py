@@ -194,11 +194,14 @@ def _name(ref: ObjectRef | str) -> ObjectRef:
 def substitute_skill(skill: Skill, src_tool: trimesh.Trimesh | Cloud, sub_tool: trimesh.Trimesh | Cloud,
                      src_man: trimesh.Trimesh | Cloud | None = None, sub_man: trimesh.Trimesh | None = None,
                      sub_tool_ref: ObjectRef | str = "substitute-tool", sub_man_ref: ObjectRef | str | None = None,
-                     settings: AlignSettings = DEFAULT, seed: int = 0) -> SubstituteResult:
+                     settings: AlignSettings = DEFAULT, seed: int = 0,
+                     held: tuple[np.ndarray, np.ndarray] | None = None) -> SubstituteResult:
     """The skill of a substitute tool (a mesh, or a :class:`Cloud` from a depth view) and,
     optionally, a substitute manipulandum; the source tool and manipulandum (meshes, or clouds from
     a scan) are in the frames the skill was learned in; ``src_man`` is needed to find the contact
-    areas."""
+    areas. ``held``: where each tool is held (the source's and the substitute's points under the
+    flange, each in its own frame; e.g. ``inv(T_flange_tool)[:3, 3]`` of a grasp) turns on the
+    grasp cue of the tool's alignment (:func:`~.align.held_rule`)."""
     t0 = time.perf_counter()
     if settings.seed_free:  # deterministic given the meshes (AlignSettings.seed_free)
         seed = 0
@@ -215,7 +218,7 @@ def substitute_skill(skill: Skill, src_tool: trimesh.Trimesh | Cloud, sub_tool: 
     R_man = T_GD_MAN[:3, :3] if skill.contact.frame == "goal_directed" else np.eye(3)
     n_man = se3.inv(T_man_tool)[:3, :3] @ R_man @ clouds["src_man"].normals[m_idx].mean(axis=0)
     toward = -n_man / np.linalg.norm(n_man) if np.linalg.norm(n_man) > 0.3 else None
-    tool_al = align(clouds["src_tool"], clouds["sub_tool"], t_idx, settings, seed, approach=approach, toward=toward)
+    tool_al = align(clouds["src_tool"], clouds["sub_tool"], t_idx, settings, seed, approach=approach, toward=toward, held=held)
     A = tool_al.T_src_sub
     M, scale, man_al = np.eye(4), 1.0, None
     man_ref = _name(sub_man_ref) if sub_man_ref is not None else skill.manipulandum

@@ -85,20 +85,21 @@ def _strike(xc: float, half: float, y: float, z: float, up: bool) -> dict:
 def _hammer(p: dict) -> tuple[list, dict, dict]:
     xc, top = _head_x(p), p["top"]
     head = box((p["head_x"], p["head_y"], p["head_h"]), Tr(xc, 0, top - p["head_h"] / 2))
-    return [_knock_handle(p), head], {"strike": [_strike(xc, p["head_x"] / 2, p["head_y"] / 2, top, True)]}, {}
+    return [_knock_handle(p), head], {"strike": [_strike(xc, p["head_x"] / 2, p["head_y"] / 2, top, True)], "faces": [(xc, top, 1)]}, {}
 
 
 def _mallet(p: dict) -> tuple[list, dict, dict]:
     xc, top, r = _head_x(p), p["top"], p["head_x"] / 2 + 0.005
     head = cyl(r, p["head_h"], Tr(xc, 0, top - p["head_h"] / 2), 24)
-    return [_knock_handle(p), head], {"strike": [_strike(xc, r, r, top, True)]}, {}
+    return [_knock_handle(p), head], {"strike": [_strike(xc, r, r, top, True)], "faces": [(xc, top, 1)]}, {}
 
 
 def _double_mallet(p: dict) -> tuple[list, dict, dict]:
     # symmetric: the head centred on the handle's axis, both faces strike
     xc, h, r = _head_x(p), p["head_h"], p["head_x"] / 2 + 0.005
     head = cyl(r, h, Tr(xc, 0, 0), 24)
-    return [_knock_handle(p), head], {"strike": [_strike(xc, r, r, h / 2, True), _strike(xc, r, r, -h / 2, False)]}, {}
+    return [_knock_handle(p), head], {"strike": [_strike(xc, r, r, h / 2, True), _strike(xc, r, r, -h / 2, False)],
+                                      "faces": [(xc, h / 2, 1), (xc, -h / 2, -1)]}, {}
 
 
 def _sledge(p: dict) -> tuple[list, dict, dict]:
@@ -107,7 +108,8 @@ def _sledge(p: dict) -> tuple[list, dict, dict]:
     head = box((p["head_x"], p["head_y"], h), Tr(xc, 0, 0.005))
     hx, hy = p["head_x"] / 2, p["head_y"] / 2
     return [_knock_handle(p), head], {"strike": [_strike(xc, hx, hy, h / 2 + 0.005, True),
-                                                 _strike(xc, hx, hy, -h / 2 + 0.005, False)]}, {}
+                                                 _strike(xc, hx, hy, -h / 2 + 0.005, False)],
+                                      "faces": [(xc, h / 2 + 0.005, 1), (xc, -h / 2 + 0.005, -1)]}, {}
 
 
 def _claw(p: dict) -> tuple[list, dict, dict]:
@@ -116,7 +118,7 @@ def _claw(p: dict) -> tuple[list, dict, dict]:
     head = box((p["head_x"], p["head_y"], h), Tr(xc, 0, top - h / 2))
     claw = _hull([(xc - hx, y, z) for y in (-hy / 2, hy / 2) for z in (top - h, top - h - 0.008)]
                  + [(xc + hx + 0.01, y, top - h - 0.025) for y in (-hy / 3, hy / 3)])
-    return [_knock_handle(p), head, claw], {"strike": [_strike(xc, hx, hy, top, True)]}, {}
+    return [_knock_handle(p), head, claw], {"strike": [_strike(xc, hx, hy, top, True)], "faces": [(xc, top, 1)]}, {}
 
 
 def _tack(p: dict) -> tuple[list, dict, dict]:
