@@ -162,6 +162,11 @@ class UrdfRobot(Robot):
         self._arm: ik_numeric.PinocchioArm | None | bool = None  # built on first use
         self._table: ik_numeric.SeedTable | None = None
 
+    def reseed(self, seed: int) -> None:
+        """Restart the generator of IK's random restarts (and of execution's alternatives) at ``seed``,
+        so an answer does not depend on the solves before it (the evaluation does this per trial)."""
+        self._rng = np.random.default_rng(seed)
+
     def fk(self, q: ArrayLike) -> Array:
         """``T_base_flange`` (4, 4) for ``q`` (dof,) (pinocchio where it holds the chain), or
         (N, 4, 4) for a batch (N, dof) (the vectorised product of exponentials)."""

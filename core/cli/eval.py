@@ -242,12 +242,14 @@ def resolve_baseline(baseline: Any) -> tuple[str, ...]:
 def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int = 0, baseline: Any = None,
              out: Path = Path("tooluse-eval"), skill_path: Optional[Path] = None, console: Any = None,
              perception: Optional[str] = None, seeds: int = 1, realism: str = "ideal",
-             strips: bool = True, force: bool = False) -> tuple[list, dict]:
+             strips: bool = True, force: bool = False, workers: int = 1) -> tuple[list, dict]:
     """The command's work (also used by the demo and the benchmark): returns the runs and the summary.
     ``baseline``: ``paper``, ``retargeted`` or ``all`` (True: ``paper``), run on every robot.
     ``seeds``: the run repeated on seeds ``seed .. seed + seeds - 1``. ``realism``: a profile of
     :mod:`tooluse.core.evaluation.realism` (``paper``: rgbd perception and teaching noise);
-    ``perception``: a perception plugin's name overriding the profile's (None: the profile's)."""
+    ``perception``: a perception plugin's name overriding the profile's (None: the profile's).
+    ``workers``: trials in that many processes (:mod:`tooluse.core.evaluation.parallel`; the same
+    results as one)."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -260,8 +262,11 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
     conds = ("method",) + resolve_baseline(baseline)
     if not 1 <= seeds <= 100:
         raise DocumentError(f"--seeds: expected 1 to 100, got {seeds}")
+    if not 1 <= workers <= 256:
+        raise DocumentError(f"--workers: expected 1 to 256, got {workers}")
     prof = realism_profile(realism)
-    per = resolve_perception(perception if perception is not None else prof.perception)
+    per_name = perception if perception is not None else prof.perception
+    per = resolve_perception(per_name)
     console = console or Console(stderr=True)
     factories = get_plugin_manager().objects("robots")
     robots = {n: factories[n].create() for n in robot_names}
@@ -279,6 +284,10 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
         bar = progress.add_task("trials", total=len(jobs) * trials)
         learned: dict[tuple[int, str], tuple[Any, Any, Any]] = {}
         seen: dict[tuple[int, str, str], dict] = {}
+        if workers > 1:
+            jobs = []  # the trials run in the workers instead
+            runs = _run_workers(tasks, robot_names, conds, seed, seeds, trials, given, prof, per_name,
+                                out, strips, workers, progress, bar)
         for sd, tname, rname, cond in jobs:
             tk = tasks[tname]
             if (sd, tname) not in learned:
@@ -296,6 +305,43 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
     summary["realism"] = prof.name
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     return runs, summary
+
+
+def eval_robot(name: str) -> Any:
+    """The robot plugin ``name``'s robot with a usable home (:func:`.outcomes.ensure_home`), as
+    :func:`run_eval` makes it: what each worker process builds."""
+    from ..plugins import get_plugin_manager
+    from .outcomes import ensure_home
+
+    rb = get_plugin_manager().objects("robots")[name].create()
+    ensure_home(rb)
+    return rb
+
+
+def _run_workers(tasks: dict, robot_names: list[str], conds: tuple[str, ...], seed: int, seeds: int, trials: int,
+                 given: Any, prof: Any, per: Optional[str], out: Path, strips: bool, workers: int,
+                 progress: Any, bar: Any) -> list:
+    """:func:`run_eval`'s trials on ``workers`` processes: learning here, once per seed and task;
+    the runs in the serial order."""
+    from ..evaluation.parallel import Chunk, run_chunks, split_trials
+    from ..evaluation.realism import teach
+    from ..tristar import learn_skill
+
+    learned = {}
+    for sd in range(seed, seed + seeds):
+        for tname, tk in tasks.items():
+            progress.update(bar, description=f"{tname}: learning (seed {sd})")
+            demos = tk.demonstrate(20, sd)
+            taught = teach(demos, prof, sd)
+            learned[(sd, tname)] = (demos, taught, given if given is not None else learn_skill(taught))
+    chunks = [Chunk(sd, tname, rname, conds, idx, trials,
+                    tuple(out / tname / rname / c / (f"seed_{sd}" if seeds > 1 else "") for c in conds), per, strips)
+              for sd in range(seed, seed + seeds) for tname in tasks for rname in robot_names
+              for idx in split_trials(trials, workers)]
+    progress.update(bar, description=f"trials on {workers} workers")
+    got = run_chunks(chunks, learned, workers, eval_robot,
+                     on_chunk=lambda c: progress.advance(bar, len(c.indices) * len(c.conditions)))
+    return [got[(sd, t, n, c)] for sd in range(seed, seed + seeds) for t in tasks for n in robot_names for c in conds]
 
 
 def register(app: typer.Typer) -> None:
@@ -318,6 +364,7 @@ def register(app: typer.Typer) -> None:
         perception: Optional[str] = typer.Option(
             None, "--perception", help="perception plugin the method plans with (ground_truth, rgbd); default: true poses"),
         force: bool = typer.Option(False, "--force", help="run a --skill learned with another tool or manipulandum"),
+        workers: int = typer.Option(1, "--workers", help="run the trials in this many processes (same results as one)"),
     ) -> None:
         """Measure task plugins in physics: the method against the baseline, on one robot or all."""
         from rich.console import Console
@@ -327,13 +374,15 @@ def register(app: typer.Typer) -> None:
             if tool is not None or manipulandum is not None:
                 if perception is not None:
                     raise DocumentError("--perception is not supported with --tool/--manipulandum yet")
+                if workers != 1:
+                    raise DocumentError("--workers is not supported with --tool/--manipulandum yet")
                 if resolve_baseline(baseline) not in ((), BASELINES["paper"]) or seeds != 1 or realism != "ideal":
                     raise DocumentError("--tool/--manipulandum support --baseline paper only, one seed, --realism ideal")
                 runs, summary = run_substitute_eval(task, robot, trials, seed, baseline is not None, out, skill, tool,
                                                     manipulandum)
             else:
                 runs, summary = run_eval(task, robot, trials, seed, baseline, out, skill, perception=perception,
-                                         seeds=seeds, realism=realism, force=force)
+                                         seeds=seeds, realism=realism, force=force, workers=workers)
         except ToolUseError as exc:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(exc.exit_code)
@@ -364,7 +413,7 @@ def register(app: typer.Typer) -> None:
             raise typer.Exit(1)
 
 
-__all__ = ["BASELINES", "CONDITION_NAMES", "ROBOTS", "bar_chart", "markdown_table", "register", "resolve", "resolve_baseline", "resolve_perception", "run_eval", "table_rows",
+__all__ = ["BASELINES", "CONDITION_NAMES", "ROBOTS", "bar_chart", "eval_robot", "markdown_table", "register", "resolve", "resolve_baseline", "resolve_perception", "run_eval", "table_rows",
            "write_outputs"]
 
 

@@ -29,11 +29,24 @@ def trial_rng(seed: int, task: str, index: int) -> np.random.Generator:
     return np.random.default_rng([seed, index, sum(task.encode())])
 
 
+def trial_seed(seed: int, task: str, index: int) -> int:
+    """One integer for one trial (a 63-bit draw of :func:`trial_rng`'s entropy): what the robot's and
+    the perception back-end's generators are reseeded with before it."""
+    return int(np.random.SeedSequence([seed, index, sum(task.encode()), 19]).generate_state(2, np.uint64)[0] >> 1)
+
+
+def _reseed(obj: Any, seed: int) -> None:
+    """``obj.reseed(seed)`` where ``obj`` has one (a robot's IK restarts, a camera's noise)."""
+    fn = getattr(obj, "reseed", None)
+    if callable(fn):
+        fn(seed)
+
+
 def evaluate_task(task: Task, robot: Robot, skill: Skill | None = None, trials: int = 10, seed: int = 0,
                   condition: str = "method", image_dir: str | Path | None = None, demos: Any = None,
                   on_trial: Callable[[Trial], None] | None = None, perception: Any = None,
                   taught: Any = None, perceived: dict[Any, Any] | None = None, strips: bool = False,
-                  gripper: Any = ROBOTIQ_2F85) -> RunResult:
+                  gripper: Any = ROBOTIQ_2F85, indices: Any = None) -> RunResult:
     """Run ``trials`` trials of ``task`` on ``robot`` in one condition (:data:`CONDITIONS`).
 
     ``skill`` is learned from ``taught`` (default ``demos``, default ``task.demonstrate(20, seed)``)
@@ -52,6 +65,12 @@ def evaluate_task(task: Task, robot: Robot, skill: Skill | None = None, trials: 
     The paper's baseline does not look at the manipulandum. ``strips``: each trial's picture is a
     strip of four frames (:mod:`.media`) instead of the last frame. ``gripper``: what holds the tool
     (:func:`.physics.run_trajectory`; None welds it to the flange, as before the gripper existed).
+
+    ``indices``: run only these trial indices (of ``range(trials)``; :mod:`.parallel` gives each
+    worker some). A trial depends only on ``seed``, the task, its index and the condition: the
+    robot's and the perception back-end's generators, where they have ``reseed(seed)``, are
+    reseeded from :func:`trial_seed` before it, so a trial gives the same result alone, in a
+    longer run or in another process.
     """
     if condition not in CONDITIONS:
         raise DocumentError(f"condition: expected one of {', '.join(CONDITIONS)}, got {condition!r}")
@@ -70,8 +89,9 @@ def evaluate_task(task: Task, robot: Robot, skill: Skill | None = None, trials: 
     img_dir = Path(image_dir) if image_dir is not None else None
     if img_dir is not None:
         img_dir.mkdir(parents=True, exist_ok=True)
-    for i in range(trials):
+    for i in (range(trials) if indices is None else indices):
         t0 = time.perf_counter()
+        _reseed(robot, trial_seed(seed, task.name, i))
         rng = trial_rng(seed, task.name, i)
         cfg = task.sample_config(rng, robot.workspace)
         k_demo = int(rng.integers(len(demos.demonstrations)))
@@ -82,7 +102,7 @@ def evaluate_task(task: Task, robot: Robot, skill: Skill | None = None, trials: 
         try:
             plan_cfg, plan_grasp = cfg, grasp
             if use_perception:
-                got = _perceived(perceived, i, task, robot, cfg, grasp, perception)
+                got = _perceived(perceived, i, task, robot, cfg, grasp, perception, seed)
                 if isinstance(got, dict):  # perception failed: the trial fails with the reason
                     trial.perception = got
                     raise TaskFailed(got["error"])
@@ -113,12 +133,14 @@ def evaluate_task(task: Task, robot: Robot, skill: Skill | None = None, trials: 
 
 
 def _perceived(cache: dict[Any, Any], i: int, task: Task, robot: Robot, cfg: Any, grasp: np.ndarray,
-               perception: Any) -> tuple[Any, np.ndarray, dict[str, Any]] | dict[str, Any]:
+               perception: Any, seed: int = 0) -> tuple[Any, np.ndarray, dict[str, Any]] | dict[str, Any]:
     """Trial ``i``'s :func:`perceive_trial` (``(config, grasp, record)``, or the record of its failure),
-    once per trial, robot and configuration however many conditions ask (``cache``)."""
+    once per trial, robot and configuration however many conditions ask (``cache``); the back-end
+    reseeded for the trial (:func:`trial_seed` of ``seed``) first."""
     key = (i, robot.name, json.dumps(config_json(cfg), sort_keys=True))
     if key not in cache:
         name = getattr(perception, "name", type(perception).__name__)
+        _reseed(perception, trial_seed(seed, task.name, i))
         try:
             cache[key] = perceive_trial(task, robot, cfg, grasp, perception)
         except TaskFailed as exc:
@@ -126,4 +148,4 @@ def _perceived(cache: dict[Any, Any], i: int, task: Task, robot: Robot, cfg: Any
     got = cache[key]
     return dict(got) if isinstance(got, dict) else (got[0], got[1], dict(got[2]))
 
-__all__ = ["CONDITIONS", "evaluate_task", "trial_rng"]
+__all__ = ["CONDITIONS", "evaluate_task", "trial_rng", "trial_seed"]

@@ -51,8 +51,8 @@ MAX_FREE_SPACE_VIOLATION = 0.2
 class RgbdPerception:
     """Two depth cameras on the sides of the workspace and the registration pipeline.
 
-    Each capture draws its noise from a generator seeded by ``seed`` and a call counter, so the
-    same sequence of calls gives the same estimates.
+    Each capture draws its noise from a generator seeded by ``seed`` and a call counter (and the
+    trial's seed after :meth:`reseed`), so the same sequence of calls gives the same estimates.
     """
 
     name: str = "rgbd"
@@ -64,12 +64,20 @@ class RgbdPerception:
 
     def __post_init__(self) -> None:
         self._calls = 0
+        self._trial: int | None = None
         self._models: dict[tuple, R.Model] = {}
 
     # ------------------------------------------------------------------ sensing
     def _rng(self) -> np.random.Generator:
         self._calls += 1
-        return np.random.default_rng([self.seed, self._calls])
+        if self._trial is None:
+            return np.random.default_rng([self.seed, self._calls])
+        return np.random.default_rng([self.seed, self._calls, self._trial])
+
+    def reseed(self, seed: int) -> None:
+        """Start a fresh noise sequence for ``seed`` (the evaluation passes one per trial), so a
+        trial's captures do not depend on the captures before it or on the process it runs in."""
+        self._trial, self._calls = int(seed), 0
 
     def observe(self, world: Any, noise: DepthNoise | None = None) -> dict[str, np.ndarray]:
         """One cropped world-frame cloud (N, 3) per camera, keyed by camera name."""
