@@ -36,6 +36,7 @@ SCRIPTS: dict[str, list[str] | None] = {
     "bench_robots.py": None,
     "bench_registry.py": ["--skills", "1000", "--pulls", "300", "--kills", "20"],
     "bench_tasks.py": ["--trials", "3"],
+    "bench_eval.py": ["--trials", "4", "--repeats", "1"],
     "bench_mutations.py": ["--trials", "2"],
     "bench_star2.py": ["--trials", "3"],
     "bench_perception.py": ["--placements", "20", "--grasps", "20"],
