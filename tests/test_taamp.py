@@ -53,7 +53,7 @@ def test_feasible_pushes_in_the_tunnel_run_along_it():
         t = s.things["celery"]
         axes = possible_axes("push", learn("push"), s, "celery", t.T_world, "table")
         res = plan_affordances(sw, "celery", axes, sw.env_names({"celery"}), np.random.default_rng(0))
-        res = clip_to_region(res, s, "table", lambda T: T[:3, 3], 0.002)  # the goal: out on the table
+        res = clip_to_region(res, s, "table", lambda T: T[..., :3, 3], 0.002)  # the goal: out on the table
         dirs = [np.degrees(np.arctan2(ax.S[4], ax.S[3])) for ax, iv in zip(res.axes, res.intervals) if iv]
         assert dirs and all(min(abs(d - 90), abs(d + 90)) <= 10 for d in dirs)
     finally:
@@ -69,7 +69,7 @@ def _tool_case(scene, action, tool):
     st = Streams(sw, np.random.default_rng(0))
     T0 = s.things["celery"].T_world
     axes = restrict_to_region(possible_axes(action, learn(action), s, "celery", T0, "table"), s, "table",
-                              lambda T: T[:3, 3], 0.002)
+                              lambda T: T[..., :3, 3], 0.002)
     env = sw.env_names({"celery", tool}, movables=False)
 
     carried = per_axis(lambda ax: st.carried(action, tool, "celery", T0, ax.goal(max(ax.hi, 0.01))))
@@ -93,12 +93,12 @@ def test_the_tools_swept_path_narrows_the_pulls_beside_the_tunnel():
     s, sw, st, T0, axes, env, carried = _tool_case("constrained2-tool", "pull", "ltool")
     try:
         thing_only = clip_to_region(plan_affordances(sw, "celery", axes, env, np.random.default_rng(1)), s, "table",
-                                    lambda T: T[:3, 3], 0.002)
+                                    lambda T: T[..., :3, 3], 0.002)
         with_tool = clip_to_region(plan_affordances(sw, "celery", axes, env, np.random.default_rng(1), carried=carried),
-                                   s, "table", lambda T: T[:3, 3], 0.002)
+                                   s, "table", lambda T: T[..., :3, 3], 0.002)
         assert with_tool.feasible and with_tool.constrained
         swept = plan_affordances(sw, "celery", axes, env, np.random.default_rng(1), "sweep", carried=carried)
-        assert clip_to_region(swept, s, "table", lambda T: T[:3, 3], 0.002).intervals == with_tool.intervals
+        assert clip_to_region(swept, s, "table", lambda T: T[..., :3, 3], 0.002).intervals == with_tool.intervals
         assert _dirs(with_tool) < _dirs(thing_only)  # a strict subset
         rng = np.random.default_rng(3)
         for _ in range(12):
@@ -138,9 +138,26 @@ def test_taamp_decides_infeasible_scenes_without_the_robot(scene, robot):
     assert r.stats["samples"] == 0  # no robot parameter was ever sampled
 
 
+def test_region_test_of_many_points_names_the_first_region_like_region_of():
+    from tooluse.plugins.planners.affordance import Axis, _in_region, _intervals
+
+    s = make_scene("constrained1-tool")
+    rng = np.random.default_rng(5)
+    P = np.column_stack([rng.uniform(0.3, 1.0, 400), rng.uniform(-0.45, 0.45, 400), np.zeros(400)])
+    for r in [x.name for x in s.regions] + ["nowhere"]:
+        assert (s.in_region(P, r) == np.array([s.region_of(p) == r for p in P])).all()
+    T0 = s.things["celery"].T_world
+    for S in (np.array([0, 0, 0, 0.6, 0.8, 0]), np.array([0, 0, 1.0, 0.1, -0.2, 0])):
+        ax = Axis(S, "world", T0, 0.0, 0.5)
+        ts = np.append(np.arange(0.0, 0.5, 0.002), 0.5)
+        slow = np.array([s.region_of(ax.goal(t)[:3, 3]) == "table" for t in ts])  # one pose at a time
+        assert slow.any() and not slow.all()
+        assert _in_region(ax, 0.0, 0.5, s, "table", lambda T: T[..., :3, 3], 0.002) == _intervals(ts, slow)
+
+
 def test_closed_form_screw_exp_and_quaternion_match_the_core():
     from tooluse.core import se3
-    from tooluse.plugins.planners.affordance import screw_exp
+    from tooluse.plugins.planners.affordance import screw_exp, screw_exp_many
     from tooluse.plugins.planners.world import quat_xyzw
 
     rng = np.random.default_rng(3)
@@ -151,6 +168,8 @@ def test_closed_form_screw_exp_and_quaternion_match_the_core():
         t = float(rng.uniform(-3, 3))
         T = screw_exp(S, t)
         assert np.allclose(T, se3.se3_exp(S, t), atol=1e-9)
+        ts = rng.uniform(-3, 3, 5)
+        assert np.allclose(screw_exp_many(S, ts), [screw_exp(S, x) for x in ts], atol=1e-12)
         q = np.array(quat_xyzw(T[:3, :3]))
         q_core = se3.pq_from_transform(T)[1]
         assert min(np.abs(q - q_core).max(), np.abs(q + q_core).max()) < 1e-9

@@ -62,6 +62,22 @@ def screw_exp(S: np.ndarray, t: float) -> np.ndarray:
     return E
 
 
+def screw_exp_many(S: np.ndarray, ts: np.ndarray) -> np.ndarray:
+    """:func:`screw_exp` at every parameter of ``ts`` (N,): (N, 4, 4), in one array pass."""
+    ts = np.asarray(ts, dtype=float)
+    w, v = S[:3], S[3:]
+    E = np.broadcast_to(np.eye(4), (len(ts), 4, 4)).copy()
+    if w @ w < 0.25:
+        E[:, :3, 3] = ts[:, None] * v
+        return E
+    W = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    W2 = W @ W
+    s, c = np.sin(ts)[:, None, None], np.cos(ts)[:, None, None]
+    E[:, :3, :3] = np.eye(3) + s * W + (1.0 - c) * W2
+    E[:, :3, 3] = (np.eye(3) * ts[:, None, None] + (1.0 - c) * W + (ts[:, None, None] - s) * W2) @ v
+    return E
+
+
 @dataclass
 class Axis:
     """One family of goal poses (see the module docstring); ``goal_at_anchor`` for place."""
@@ -81,6 +97,13 @@ class Axis:
     def goal(self, t: float) -> np.ndarray:
         """The goal pose of the thing for parameter ``t``."""
         return self.T_anchor if self.goal_at_anchor else self.pose(t)
+
+    def goals(self, ts: np.ndarray) -> np.ndarray:
+        """:meth:`goal` at every parameter of ``ts`` (N,): (N, 4, 4)."""
+        if self.goal_at_anchor:
+            return np.broadcast_to(self.T_anchor, (len(ts), 4, 4))
+        E = screw_exp_many(self.S, ts)
+        return self.T_anchor @ E if self.frame == "manipulandum" else E @ self.T_anchor
 
     def step(self, scale: float) -> float:
         """Sweep grid step: 5 degrees for rotations, 1 cm (times the scale) for translations."""
@@ -323,18 +346,27 @@ def plan_affordances(sw, thing: str, axes: list[Axis], env: list[str], rng: np.r
     if not constrained:
         return AffordanceResult(True, False, axes, [[(ax.lo, ax.hi)] for ax in axes], counter[0])
     free = _free_grid_advance if method == "advance" else _free_grid_sweep
-    intervals = [_intervals(ax.grid(sw.scene.s), free(sw, thing, ax, env, counter, car_of(ax))) for ax in axes]
+
+    def free_with_car(ax: Axis) -> np.ndarray:
+        # a carried body only adds collisions: where the thing alone is blocked everywhere, so is
+        # it with the body, and the body (one apply_skill per axis) need not be worked out
+        if carried is not None:
+            alone = free(sw, thing, ax, env, counter, None)
+            if not alone.any():
+                return alone
+        return free(sw, thing, ax, env, counter, car_of(ax))
+
+    intervals = [_intervals(ax.grid(sw.scene.s), free_with_car(ax)) for ax in axes]
     feasible = any(intervals)
     return AffordanceResult(feasible, True, axes, intervals, counter[0])
 
 
 def _in_region(ax: Axis, a: float, b: float, scene: Scene, target: str, point_of,
                resolution: float) -> list[tuple[float, float]]:
-    """The intervals of ``[a, b]`` whose goal lies in region ``target`` (``point_of(T) -> xy``),
-    checked every ``resolution`` of the parameter."""
+    """The intervals of ``[a, b]`` whose goal lies in region ``target`` (``point_of(T) -> xy``, for
+    a stack of poses (N, 4, 4) the points (N, 2 or 3), e.g. ``lambda T: T[..., :3, 3]``), checked every ``resolution`` of the parameter, in one array pass."""
     ts = np.append(np.arange(a, b, resolution), b)
-    ok = np.array([scene.region_of(point_of(ax.goal(t))) == target for t in ts])
-    return _intervals(ts, ok)
+    return _intervals(ts, scene.in_region(point_of(ax.goals(ts)), target))
 
 
 def restrict_to_region(axes: list[Axis], scene: Scene, target: str, point_of, resolution: float) -> list[Axis]:

@@ -88,6 +88,17 @@ class Scene:
                 return r.name
         return None
 
+    def in_region(self, P: np.ndarray, target: str) -> np.ndarray:
+        """For points ``P`` (N, 2 or 3): True where :meth:`region_of` would name ``target``."""
+        P = np.asarray(P, dtype=float).reshape(-1, P.shape[-1])
+        free = np.ones(len(P), dtype=bool)
+        for r in self.regions:
+            inside = (r.lo[0] <= P[:, 0]) & (P[:, 0] <= r.hi[0]) & (r.lo[1] <= P[:, 1]) & (P[:, 1] <= r.hi[1])
+            if r.name == target:
+                return free & inside
+            free &= ~inside
+        return np.zeros(len(P), dtype=bool)
+
     def region(self, name: str) -> Region:
         """A region by name."""
         return next(r for r in self.regions if r.name == name)

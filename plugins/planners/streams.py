@@ -114,9 +114,10 @@ class Streams:
         return thing, target, possible_axes(name, self.skill(name), self.scene, thing, T0, target, t.T_thing_grasp)
 
     def grasp_point(self, thing: str):
-        """``T_world_thing -> xy`` of the point whose region names where the thing is."""
+        """``T_world_thing -> xy`` of the point whose region names where the thing is (a stack of
+        poses (N, 4, 4) gives the points (N, 3))."""
         G = self.scene.things[thing].T_thing_grasp
-        return lambda T: (T @ G)[:3, 3]
+        return lambda T: (T @ G)[..., :3, 3]
 
     # ------------------------------------------------------------------ one sample
     def sample(self, action: tuple[str, ...], st: GeoState, draw) -> StepResult:
