@@ -18,6 +18,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -63,11 +65,14 @@ def check_transform(T: ArrayLike, name: str = "T") -> Array:
     A = np.asarray(T, dtype=float)
     if A.shape != (4, 4):
         raise ValueError(f"{name}: expected a 4x4 homogeneous matrix, got shape {A.shape}")
-    if not np.all(np.isfinite(A)):
+    # plain float arithmetic on purpose: np.allclose and np.linalg.det cost ~100 us and ~15 us a
+    # call, and IK and the simulator check every pose they are given
+    if not math.isfinite(float(A.sum())):
         raise ValueError(f"{name}: expected finite numbers, got NaN or infinity")
-    if not np.allclose(A[3], [0.0, 0.0, 0.0, 1.0], atol=1e-9):
+    a, b, c, d = A[3].tolist()
+    if abs(a) > 1e-9 or abs(b) > 1e-9 or abs(c) > 1e-9 or abs(d - 1.0) > 1e-9 + 1e-5:  # np.allclose's test
         raise ValueError(f"{name}: expected last row [0, 0, 0, 1], got {A[3].tolist()}")
-    check_rotation(A[:3, :3], name=f"{name}[:3, :3]")
+    _check_rotation(A[:3, :3], f"{name}[:3, :3]")
     return A
 
 
@@ -76,12 +81,21 @@ def check_rotation(R: ArrayLike, name: str = "R") -> Array:
     A = np.asarray(R, dtype=float)
     if A.shape != (3, 3):
         raise ValueError(f"{name}: expected a 3x3 rotation matrix, got shape {A.shape}")
-    err = np.max(np.abs(A.T @ A - np.eye(3)))
-    if not np.isfinite(err) or err > TOL.orthonormal * 1e3:
-        raise ValueError(f"{name}: expected an orthonormal matrix, R^T R deviates from I by {err:.3g}")
-    if np.linalg.det(A) < 0:
-        raise ValueError(f"{name}: expected a proper rotation (det +1), got a reflection")
+    _check_rotation(A, name)
     return A
+
+
+_I3 = np.eye(3)
+
+
+def _check_rotation(A: Array, name: str) -> None:
+    """:func:`check_rotation`'s tests on a float (3, 3) array (the determinant as a triple product)."""
+    err = float(np.abs(A.T @ A - _I3).max())
+    if not math.isfinite(err) or err > TOL.orthonormal * 1e3:
+        raise ValueError(f"{name}: expected an orthonormal matrix, R^T R deviates from I by {err:.3g}")
+    (a, b, c), (d, e, f), (g, h, i) = A.tolist()
+    if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0:
+        raise ValueError(f"{name}: expected a proper rotation (det +1), got a reflection")
 
 
 def check_screw(S: ArrayLike, name: str = "S") -> Array:
@@ -457,22 +471,36 @@ def inv_many(Ts: ArrayLike) -> Array:
 def sandwich(A: ArrayLike, Ts: ArrayLike, B: ArrayLike) -> Array:
     """``A @ T @ B`` for every pose of a stack ``Ts`` (N, 4, 4) and fixed transforms ``A``, ``B`` (4, 4).
 
-    Written as two plain matrix products on the flattened stack: numpy's broadcast matmul of many
-    4x4s is about ten times slower. (On a loaded machine, multi-threaded BLAS contends: the
+    Written as two plain matrix products on the flattened stack, block by block: numpy's broadcast
+    matmul of many 4x4s is about ten times slower. (On a loaded machine, multi-threaded BLAS contends: the
     benchmarks run with one BLAS thread.)
     """
     A, Ts, B = (np.asarray(x, dtype=float) for x in (A, Ts, B))
-    N = len(Ts)
-    TB = (Ts.reshape(-1, 4) @ B).reshape(N, 4, 4)
-    return np.ascontiguousarray((A @ TB.transpose(1, 0, 2).reshape(4, -1)).reshape(4, N, 4).transpose(1, 0, 2))
+    out = np.empty((len(Ts), 4, 4))
+    for a in range(0, len(Ts), _CHUNK):
+        T = Ts[a:a + _CHUNK]
+        n = len(T)
+        TB = (T.reshape(-1, 4) @ B).reshape(n, 4, 4)
+        out[a:a + n] = (A @ TB.transpose(1, 0, 2).reshape(4, -1)).reshape(4, n, 4).transpose(1, 0, 2)
+    return out
+
+
+#: poses per block of :func:`sandwich`: temporaries of 128 KB come from memory the allocator reuses;
+#: a fresh multi-megabyte temporary per product costs page faults, 3-4x the arithmetic here
+_CHUNK = 1024
 
 
 def compose_all(A: ArrayLike, B: ArrayLike) -> Array:
     """Every ``A_k @ B_p``: (K, P, 4, 4) for stacks A (K, 4, 4) and B (P, 4, 4), as one matrix product."""
     A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
     K, P = len(A), len(B)
-    out = A.reshape(K * 4, 4) @ B.transpose(1, 0, 2).reshape(4, P * 4)
-    return np.ascontiguousarray(out.reshape(K, 4, P, 4).transpose(0, 2, 1, 3))
+    Bt = B.transpose(1, 0, 2).reshape(4, P * 4)
+    out = np.empty((K, P, 4, 4))
+    step = max(1, _CHUNK // max(P, 1))  # rows of A per block (see _CHUNK)
+    for a in range(0, K, step):
+        k = len(A[a:a + step])
+        out[a:a + k] = (A[a:a + k].reshape(k * 4, 4) @ Bt).reshape(k, 4, P, 4).transpose(0, 2, 1, 3)
+    return out
 
 
 def adjoint_many(Ts: ArrayLike) -> Array:

@@ -216,3 +216,14 @@ def test_average_rotations_is_scipys_chordal_mean():
     R = _R.random(30, random_state=8)
     w = np.random.default_rng(0).uniform(0.1, 1.0, 30)
     assert np.allclose(se3.average_rotations(R.as_matrix(), w), R.mean(weights=w).as_matrix(), atol=1e-12)
+
+
+def test_sandwich_and_compose_all_across_their_blocks():
+    """Stacks longer than one block (se3._CHUNK poses) give what one broadcast product gives."""
+    rng = np.random.default_rng(11)
+    rand = lambda n: np.stack([se3.transform_from(se3.so3_exp(rng.normal(size=3)), rng.normal(size=3)) for _ in range(n)])  # noqa: E731
+    A, B = rand(2)
+    Ts = rand(2 * se3._CHUNK + 37)
+    assert np.allclose(se3.sandwich(A, Ts, B), A @ Ts @ B, atol=1e-12)
+    K, P = rand(53), rand(se3._CHUNK // 8 + 3)  # several rows of K per block, a short last block
+    assert np.allclose(se3.compose_all(K, P), K[:, None] @ P[None], atol=1e-12)
