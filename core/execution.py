@@ -120,7 +120,10 @@ def _flange_targets_many(robot: Robot, candidates: list, T_flange_tool: ArrayLik
     """:func:`_flange_targets` and :func:`_check_components` of every candidate in one array pass."""
     sizes = np.array([len(poses) for poses, _ in candidates])
     try:
-        flat = np.asarray([p for poses, _ in candidates for p in poses], dtype=float)
+        if all(isinstance(poses, np.ndarray) and poses.ndim == 3 for poses, _ in candidates):
+            flat = np.concatenate([poses for poses, _ in candidates]).astype(float, copy=False)  # apply_skill's
+        else:  # lists of 4x4s: numpy walks every pose (~1 us each)
+            flat = np.asarray([p for poses, _ in candidates for p in poses], dtype=float)
     except ValueError:  # ragged: let the per-candidate check say which
         flat = None
     if flat is None or flat.ndim != 3 or flat.shape[1:] != (4, 4) or sizes.min() == 0:
@@ -132,11 +135,11 @@ def _flange_targets_many(robot: Robot, candidates: list, T_flange_tool: ArrayLik
     if np.any(lens != sizes):
         k = int(np.flatnonzero(lens != sizes)[0])
         raise DocumentError(f"components: expected {sizes[k]} labels (one per pose), got {lens[k]}")
-    lab_all = np.asarray([c for _, comps in candidates for c in comps])
-    bad = sorted(set(np.unique(lab_all).tolist()) - set(COMPONENTS))
+    per = [np.asarray(comps) for _, comps in candidates]
+    bad = sorted(set().union(*(set(c) for _, c in candidates)) - set(COMPONENTS))  # np.unique would sort them all
     if bad:
         raise DocumentError(f"components: unknown labels {bad}; expected {', '.join(COMPONENTS)}")
-    return _Batch(T_all, lab_all, np.cumsum(sizes) - sizes, sizes)
+    return _Batch(T_all, np.concatenate(per), np.cumsum(sizes) - sizes, sizes)
 
 
 def _check_components(components: list[str], n: int) -> Array:

@@ -60,7 +60,7 @@ def select_branch(qb: Array, valid: Array, ref: Array, lower: Array, upper: Arra
     index of the chosen branch (N,); rows with no branch get ``ref`` clipped to the limits."""
     qn, inside = nearest_representative(qb, ref[:, None, :], lower, upper)
     ok = valid & inside & np.all(np.isfinite(qn), axis=-1)
-    dist = np.where(ok, np.abs(np.nan_to_num(qn) - ref[:, None, :]).sum(axis=-1), np.inf)
+    dist = np.where(ok, np.abs(np.where(np.isnan(qn), 0.0, qn) - ref[:, None, :]).sum(axis=-1), np.inf)
     pick = np.argmin(dist, axis=1)
     rows = np.arange(len(qb))
     found = ok[rows, pick]
@@ -262,7 +262,7 @@ def branch_paths(qb: Array, valid: Array, q0: Array, lower: Array, upper: Array,
     """
     q = np.moveaxis(qb, 2, 1)  # (K, B, P, n)
     ok = np.moveaxis(valid, 2, 1) & np.all(np.isfinite(q), axis=-1)
-    q = np.unwrap(np.nan_to_num(q), axis=2)
+    q = np.unwrap(np.where(np.isnan(q), 0.0, q), axis=2)  # a missing branch is NaN (nan_to_num: 3 passes more)
     K, B, P, n = q.shape
     first = np.argmax(ok, axis=2)  # (K, B)
     q_first = np.take_along_axis(q, first[:, :, None, None], axis=2)[:, :, 0]  # (K, B, n)

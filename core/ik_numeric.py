@@ -25,6 +25,8 @@ _W = np.array([1.0, 1.0, 1.0, kin.ROTATION_WEIGHT_M, kin.ROTATION_WEIGHT_M, kin.
 _DONE_POS_M, _DONE_ROT_RAD = 0.05 * kin.IK_POSITION_TOL_M, 0.1 * kin.IK_ROTATION_TOL_RAD
 #: a seed this near the target (flange position, rotation) is tried before the table
 _NEAR_M, _NEAR_RAD = 0.1, float(np.deg2rad(30.0))
+#: table seeds asked for first by a single solve (the rest of ``table_seeds`` only when these fail)
+_FIRST_SEEDS = 4
 
 
 class PinocchioArm:
@@ -216,11 +218,17 @@ def solve_one(arm: PinocchioArm, chain: kin.Chain, T: Array, q_seed: Array, tabl
     ok = False
     if dp < _NEAR_M and dr < _NEAR_RAD:  # a far seed would spend its iterations travelling
         q, ok = arm.solve(T, q_seed, max_iters=seed_iters)
-    if not ok:
-        for s in table.nearest(T[None], table_seeds)[0]:
+    if not ok:  # the nearest few first (most targets converge from the first): a small query is cheaper
+        few = min(_FIRST_SEEDS, table_seeds)
+        for s in table.nearest(T[None], few)[0]:
             q, ok = arm.solve(T, s)
             if ok:
                 break
+        if not ok and table_seeds > few:
+            for s in table.nearest(T[None], table_seeds)[0][few:]:
+                q, ok = arm.solve(T, s)
+                if ok:
+                    break
     if not ok:
         return solve_many(chain, T[None], q_seed[None], table, rng, restarts, table_seeds=0, rounds=3)
     dp, dr = arm.residual(q, T)
