@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from figures import record
 
 from tooluse.core import se3
 from tooluse.core.substitution.align import Cloud, align
@@ -108,6 +109,16 @@ def main() -> None:
         print(f"\nsubstitute trials on UR5e, {args.trials} per pair and condition, seed {args.seed}: mean ± SD (successes/trials)")
         for r in eval_rows:
             print(f"{r[0]:6s} {r[1]:34s} {r[2]:8s} {r[3]} ({r[4]}): {r[5]}")
+    record("bench_star2", "alignment per pair (tool + manipulandum), median", statistics.median(align_ms), "ms",
+           "whole substitute_skill (its anchor: the call it is part of)", 1000 * statistics.median(total_s))
+    record("bench_star2", "partial-view alignment: contact centre off the full model's, median", statistics.median(ds),
+           "mm", "full-model alignment (0 by definition)", None, f"rotation {statistics.median(rots):.1f} deg")
+    for cond in ("method",) if eval_rows else ():
+        ok = {c: [r for r in results if c in r] for c in ("method", "baseline")}
+        succ = {c: sum(r[c]["successes"] for r in v) for c, v in ok.items()}
+        n = sum(r["method"]["trials"] for r in ok["method"])
+        record("bench_star2", f"substitute trials succeeded ({n} per condition)", succ["method"], "trials",
+               "section 3.3.2's random-contact baseline", succ["baseline"])
     (args.out / "results.json").write_text(json.dumps(results, indent=1, default=float) + "\n")
     print(f"\nresults and pictures -> {args.out}")
 

@@ -14,6 +14,12 @@ import argparse
 import json
 import statistics as stats
 
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from figures import record  # noqa: E402
+
 from tooluse.plugins.planners._planner import PortfolioPlanner
 from tooluse.plugins.planners.scenes import SCENES, make_scene
 from tooluse.plugins.planners.search import run
@@ -23,6 +29,12 @@ PAPER = {"unconstrained": (4.15, 1.66, 100), "unconstrained-tool": (7.02, 14.91,
          "constrained1": (30.82, 493.60, 30), "constrained1-tool": (16.83, 444.65, 43),
          "constrained2": (68.42, 600.0, 0), "constrained2-tool": (67.26, 600.0, 0),
          "infeasible": (0.28, 600.0, 0), "infeasible-tool": (0.28, 600.0, 0)}
+
+
+#: the published TAAMP on PDDLStream run on this machine beside ``tooluse plan`` (issue 19's text: median s
+#: over solved runs, planners' own clocks); constrained1-tool and constrained2-tool: no plan in 600 s
+ORIGINAL = {"unconstrained": 2.91, "unconstrained-tool": 7.12, "constrained1": 5.29, "constrained2": 10.8,
+            "infeasible": 0.13, "infeasible-tool": 2.85, "constrained1-tool": None, "constrained2-tool": None}
 
 
 def trial(scene: str, planner: str, robot: str, timeout_s: float, seed: int) -> tuple[str, float]:
@@ -50,14 +62,21 @@ def main() -> None:
     for sc in a.scenes.split(","):
         want = "infeasible" if sc.startswith("infeasible") else "solved"
         for pl in planners:
-            times, ok = [], 0
+            times, ok, statuses = [], 0, []
             for k in range(a.trials):
                 status, t = trial(sc, pl, a.robot, a.timeout, k)
                 times.append(t)
+                statuses.append(status)
                 ok += status == want
                 if a.json:
                     print(json.dumps({"scene": sc, "planner": pl, "seed": k, "status": status, "time_s": round(t, 3)}), flush=True)
             means[sc, pl] = stats.mean(times)
+            solved = [t for t, s in zip(times, statuses) if s == want]
+            if pl == "taamp":
+                med = stats.median(solved) if solved else a.timeout
+                record("taamp", f"TAAMP {sc} median s over solved ({ok}/{a.trials})", med, "s",
+                       "the original TAAMP (PDDLStream) on this machine, issue 19", ORIGINAL.get(sc))
+                record("taamp", f"TAAMP {sc} mean s", means[sc, pl], "s", "the paper's TAAMP, Table 4.2", PAPER[sc][0])
             sd = stats.stdev(times) if len(times) > 1 else 0.0
             print(f"{sc:18s} {pl:9s} {means[sc, pl]:8.2f} +- {sd:6.2f} {100 * ok / a.trials:7.0f}%   "
                   f"{PAPER[sc][0]:.2f} / {PAPER[sc][1]:.2f} ({PAPER[sc][2]}%)", flush=True)
@@ -67,6 +86,9 @@ def main() -> None:
         pf = (f"{means[sc, 'portfolio'] / min(means[sc, 'taamp'], means[sc, 'tamp']):17.2f}"
               if {"tamp", "taamp", "portfolio"} <= set(planners) else f"{'-':>17s}")
         print(f"{sc:18s} {r} {PAPER[sc][1] / PAPER[sc][0]:7.1f} {pf}")
+        if {"tamp", "taamp"} <= set(planners):
+            record("taamp", f"TAAMP {sc} mean s", means[sc, "taamp"], "s", "the project's TAMP (timeouts count as the timeout)",
+                   means[sc, "tamp"])
 
 
 if __name__ == "__main__":
