@@ -142,3 +142,21 @@ def test_render_png(tmp_path):
         assert img.shape == (64, 96, 3) and img.dtype == np.uint8 and img.std() > 5
         out = world.render_png(tmp_path / "scene.png", width=96, height=64)
         assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_self_collisions_pair_by_pair_are_the_whole_body_query_without_the_ignored_pairs():
+    """collisions() asks pybullet link pair by link pair; the pairs it reports are those of one
+    whole-body query minus the pairs touching at home or adjacent."""
+    robot = ur5e.create()
+    rng = np.random.default_rng(4)
+    with World(kinematic=True) as world:
+        arm = world.add_robot(robot)
+        seen = 0
+        for _ in range(60):
+            arm.set_joints(np.clip(robot.home + rng.normal(0, 1.2, robot.dof), robot.lower, robot.upper))
+            whole = {tuple(sorted((pt[3], pt[4]))) for pt in world.client.getClosestPoints(arm.body, arm.body, 0.01)}
+            want = {(arm.link_names[a], arm.link_names[b]) for a, b in whole if a != b and (a, b) not in arm._ignored_pairs}
+            got = {(h.link_a, h.link_b) for h in arm.collisions(margin=0.01) if h.body_a == h.body_b == robot.name}
+            assert got == want
+            seen += bool(want)
+        assert seen >= 5  # the configurations did fold the arm onto itself

@@ -68,6 +68,10 @@ class SimRobot:
         self.grip: GripHold | None = None
         self.set_joints(robot.home)
         self._ignored_pairs = self._touching_pairs()
+        links = sorted(self.link_names)
+        #: the link pairs a self-collision check asks about (one query per pair: asking pybullet for the
+        #: whole body, then dropping the touching and adjacent pairs, cost ~10 ms for the iiwa)
+        self._self_pairs = [(a, b) for a in links for b in links if a < b and (a, b) not in self._ignored_pairs]
 
     # ------------------------------------------------------------------ state
     def set_joints(self, q: ArrayLike) -> None:
@@ -175,9 +179,8 @@ class SimRobot:
         The tool is never checked against the flange link holding it."""
         c = self.world.client
         out: list[Collision] = []
-        for pt in c.getClosestPoints(self.body, self.body, margin):
-            a, b = sorted((pt[3], pt[4]))
-            if a != b and (a, b) not in self._ignored_pairs:
+        for a, b in self._self_pairs:
+            for pt in c.getClosestPoints(self.body, self.body, margin, linkIndexA=a, linkIndexB=b):
                 out.append(Collision(self.name, self.link_names[a], self.name, self.link_names[b], pt[8]))
         mine = {self.name} | ({self.tool} if self.tool else set())
         for other, ob in self.world.bodies.items():
