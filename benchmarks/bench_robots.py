@@ -124,7 +124,7 @@ def bench_ik(name: str, n: int, n_old: int, seed: int) -> None:
                "numpy product of exponentials", 1e6 * np.median(ts_fk_poe))
 
 
-def bench_choice(name: str, cands: list, repeats: int) -> None:
+def bench_choice(name: str, cands: list, repeats: int, label: str = "") -> None:
     times, res = {}, {}
     for which in ("new", "old"):
         robot = ROBOTS[name]()
@@ -141,10 +141,10 @@ def bench_choice(name: str, cands: list, repeats: int) -> None:
             ts.append(time.perf_counter() - t0)
         times[which] = 1e3 * statistics.median(ts)
     n, o = res["new"], res["old"]
-    print(f"{name:8} new {times['new']:8.1f} ms  #{n.index:3d} {n.total_joint_motion:6.2f} rad ({n.fully_checked} tracked)"
+    print(f"{name + label:8} new {times['new']:8.1f} ms  #{n.index:3d} {n.total_joint_motion:6.2f} rad ({n.fully_checked} tracked)"
           f"   |  old {times['old']:8.1f} ms  #{o.index:3d} {o.total_joint_motion:6.2f} rad ({o.fully_checked} tracked)"
           f"  ({times['old'] / times['new']:.1f}x)")
-    record(SCRIPT, f"choose among 360 candidates, {name}", times["new"], "ms", "previous IK and choice", times["old"],
+    record(SCRIPT, f"choose among 360 candidates{label}, {name}", times["new"], "ms", "previous IK and choice", times["old"],
            note=f"motion {n.total_joint_motion:.2f} vs {o.total_joint_motion:.2f} rad")
 
 
@@ -168,6 +168,10 @@ def main() -> None:
               f"median of {repeats}")
         for name in ROBOTS:
             bench_choice(name, cands, repeats)
+        # as apply_skill gives them: one (P, 4, 4) array per candidate (a list of 4x4s costs ~1 us a pose to convert)
+        arrays = [(np.asarray(p), c) for p, c in cands]
+        for name in ROBOTS:
+            bench_choice(name, arrays, repeats, " (arrays)")
 
 
 if __name__ == "__main__":
