@@ -259,7 +259,7 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
              out: Path = Path("tooluse-eval"), skill_path: Optional[Path] = None, console: Any = None,
              perception: Optional[str] = None, seeds: int = 1, realism: str = "ideal",
              strips: bool = True, force: bool = False, record: Optional[Path] = None,
-             record_rate_hz: Optional[float] = 30.0, players: Any = False) -> tuple[list, dict]:
+             record_rate_hz: Optional[float] = 30.0, players: Any = False, workers: int = 1) -> tuple[list, dict]:
     """The command's work (also used by the demo and the benchmark): returns the runs and the summary.
     ``baseline``: ``paper``, ``retargeted`` or ``all`` (True: ``paper``), run on every robot.
     ``seeds``: the run repeated on seeds ``seed .. seed + seeds - 1``. ``realism``: a profile of
@@ -269,7 +269,8 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
     ``record_rate_hz``, None: every physics step) to ``record`` itself when there is one trial, else to
     ``record`` with ``-task-robot-condition[-sS]-NN`` before its suffix; ``players``: a self-contained
     HTML player of each recording beside it (for the report; ``"first"``: of the first trial of each
-    method run only)."""
+    method run only). ``workers``: trials in that many processes
+    (:mod:`tooluse.core.evaluation.parallel`; the same results as one; not with ``record``)."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -282,8 +283,13 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
     conds = ("method",) + resolve_baseline(baseline)
     if not 1 <= seeds <= 100:
         raise DocumentError(f"--seeds: expected 1 to 100, got {seeds}")
+    if not 1 <= workers <= 256:
+        raise DocumentError(f"--workers: expected 1 to 256, got {workers}")
+    if workers > 1 and record is not None:
+        raise DocumentError("--record runs the trials in one process: leave out --workers (or use --workers 1)")
     prof = realism_profile(realism)
-    per = resolve_perception(perception if perception is not None else prof.perception)
+    per_name = perception if perception is not None else prof.perception
+    per = resolve_perception(per_name)
     console = console or Console(stderr=True)
     factories = get_plugin_manager().objects("robots")
     robots = {n: factories[n].create() for n in robot_names}
@@ -303,6 +309,10 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
         bar = progress.add_task("trials", total=len(jobs) * trials)
         learned: dict[tuple[int, str], tuple[Any, Any, Any]] = {}
         seen: dict[tuple[int, str, str], dict] = {}
+        if workers > 1:
+            jobs = []  # the trials run in the workers instead
+            runs = _run_workers(tasks, robot_names, conds, seed, seeds, trials, given, prof, per_name,
+                                out, strips, workers, progress, bar)
         for sd, tname, rname, cond in jobs:
             tk = tasks[tname]
             if (sd, tname) not in learned:
@@ -357,6 +367,41 @@ def write_players(runs: list[Any], first_method_only: bool = False) -> int:
                 export_html(load_recording(t.recording), player_path(t.recording))
                 n += 1
     return n
+def eval_robot(name: str) -> Any:
+    """The robot plugin ``name``'s robot with a usable home (:func:`.outcomes.ensure_home`), as
+    :func:`run_eval` makes it: what each worker process builds."""
+    from ..plugins import get_plugin_manager
+    from .outcomes import ensure_home
+
+    rb = get_plugin_manager().objects("robots")[name].create()
+    ensure_home(rb)
+    return rb
+
+
+def _run_workers(tasks: dict, robot_names: list[str], conds: tuple[str, ...], seed: int, seeds: int, trials: int,
+                 given: Any, prof: Any, per: Optional[str], out: Path, strips: bool, workers: int,
+                 progress: Any, bar: Any) -> list:
+    """:func:`run_eval`'s trials on ``workers`` processes: learning here, once per seed and task;
+    the runs in the serial order."""
+    from ..evaluation.parallel import Chunk, run_chunks, split_trials
+    from ..evaluation.realism import teach
+    from ..tristar import learn_skill
+
+    learned = {}
+    for sd in range(seed, seed + seeds):
+        for tname, tk in tasks.items():
+            progress.update(bar, description=f"{tname}: learning (seed {sd})")
+            demos = tk.demonstrate(20, sd)
+            taught = teach(demos, prof, sd)
+            learned[(sd, tname)] = (demos, taught, given if given is not None else learn_skill(taught))
+    chunks = [Chunk(sd, tname, rname, conds, idx, trials,
+                    tuple(out / tname / rname / c / (f"seed_{sd}" if seeds > 1 else "") for c in conds), per, strips)
+              for sd in range(seed, seed + seeds) for tname in tasks for rname in robot_names
+              for idx in split_trials(trials, workers)]
+    progress.update(bar, description=f"trials on {workers} workers")
+    got = run_chunks(chunks, learned, workers, eval_robot,
+                     on_chunk=lambda c: progress.advance(bar, len(c.indices) * len(c.conditions)))
+    return [got[(sd, t, n, c)] for sd in range(seed, seed + seeds) for t in tasks for n in robot_names for c in conds]
 
 
 def register(app: typer.Typer) -> None:
@@ -383,6 +428,7 @@ def register(app: typer.Typer) -> None:
             None, "--record", help="record each trial for tooluse view (FILE; several trials: FILE-task-robot-condition-NN)"),
         record_rate: float = typer.Option(30.0, "--record-rate", min=0.0, help="poses per second in recordings (0: every physics step)"),
         player: bool = typer.Option(False, "--player", help="with --record: a self-contained HTML player beside each recording"),
+        workers: int = typer.Option(1, "--workers", help="run the trials in this many processes (same results as one)"),
     ) -> None:
         """Measure task plugins in physics: the method against the baseline, on one robot or all."""
         from rich.console import Console
@@ -394,6 +440,8 @@ def register(app: typer.Typer) -> None:
                     raise DocumentError("--perception is not supported with --tool/--manipulandum yet")
                 if record is not None:
                     raise DocumentError("--record is not supported with --tool/--manipulandum yet")
+                if workers != 1:
+                    raise DocumentError("--workers is not supported with --tool/--manipulandum yet")
                 if resolve_baseline(baseline) not in ((), BASELINES["paper"]) or seeds != 1 or realism != "ideal":
                     raise DocumentError("--tool/--manipulandum support --baseline paper only, one seed, --realism ideal")
                 runs, summary = run_substitute_eval(task, robot, trials, seed, baseline is not None, out, skill, tool,
@@ -401,7 +449,7 @@ def register(app: typer.Typer) -> None:
             else:
                 runs, summary = run_eval(task, robot, trials, seed, baseline, out, skill, perception=perception,
                                          seeds=seeds, realism=realism, force=force, record=record,
-                                         record_rate_hz=record_rate or None, players=player)
+                                         record_rate_hz=record_rate or None, players=player, workers=workers)
         except ToolUseError as exc:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(exc.exit_code)
@@ -432,7 +480,7 @@ def register(app: typer.Typer) -> None:
             raise typer.Exit(1)
 
 
-__all__ = ["BASELINES", "CONDITION_NAMES", "ROBOTS", "bar_chart", "markdown_table", "register", "resolve", "resolve_baseline", "resolve_perception", "run_eval", "table_rows", "write_players",
+__all__ = ["BASELINES", "CONDITION_NAMES", "ROBOTS", "bar_chart", "eval_robot", "markdown_table", "register", "resolve", "resolve_baseline", "resolve_perception", "run_eval", "table_rows", "write_players",
            "write_outputs"]
 
 
