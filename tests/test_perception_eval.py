@@ -113,14 +113,26 @@ def test_unknown_perception_plugin_exits_2():
     assert r.exit_code == 2 and "no perception plugin named 'nope'" in r.stderr
 
 
-def test_rgbd_eval_trial_runs_and_records_a_small_perceived_error(push_skill):
-    # about 10 s: five grasp views and the block, then the trial in physics
+def test_rgbd_eval_trial_runs_and_records_a_small_perceived_error(push_skill, tmp_path):
+    # about 10 s: five grasp views and the block, then the trial in physics; recorded (tooluse view):
+    # the perception cameras' clouds and depth images are in the recording, and the same trial
+    # unrecorded perceives the same (recording the captures changes nothing)
+    from tooluse.core.recording import load_recording
+
     rgbd = get_plugin_manager().get("perception", "rgbd")
-    run = E.evaluate_task(PUSH, ur5e.create(), push_skill, trials=1, seed=0, perception=rgbd)
+    run = E.evaluate_task(PUSH, ur5e.create(), push_skill, trials=1, seed=0, perception=rgbd,
+                          record=lambda i: tmp_path / f"push-{i}.json")
     d = run.trials[0].result.details
     assert run.trials[0].reason is None
     assert d["manipulandum_error_mm"] < 3.0 and d["grasp_error_mm"] < 5.0
     assert run.trials[0].perception["manipulandum_symmetries"] == 24
+    rec = load_recording(run.trials[0].recording)
+    names = {c.name for c in rec.clouds}
+    assert {n.split("/")[1] for n in names} == {"left", "right"} and len(names) >= 4
+    assert len(rec.images) == len(rec.clouds) and all(c.points.array().shape[0] > 500 for c in rec.clouds)
+    plain = E.evaluate_task(PUSH, ur5e.create(), push_skill, trials=1, seed=0, perception=rgbd)
+    assert plain.trials[0].result.details["manipulandum_error_mm"] == d["manipulandum_error_mm"]
+    assert rgbd.keep_captures is False and rgbd.take_captures() == []
 
 
 def test_knife_seen_edge_up_from_one_view_is_turned_back_by_free_space():

@@ -113,7 +113,9 @@ def evaluate_task(task: Task, robot: Robot, skill: Skill | None = None, trials: 
         try:
             plan_cfg, plan_grasp = cfg, grasp
             if use_perception:
-                got = _perceived(perceived, i, task, robot, cfg, grasp, perception, seed)
+                got, captures = _perceived(perceived, i, task, robot, cfg, grasp, perception, seed, rec is not None)
+                if rec is not None:
+                    _record_captures(rec, captures)
                 if isinstance(got, dict):  # perception failed: the trial fails with the reason, never planned
                     trial.perception = got
                     raise TaskFailed(f"{NOT_PERCEIVED}{got['error']}")
@@ -159,19 +161,46 @@ def _save_trial_recording(rec: Any, path: str | Path, task: Task, trial: Trial, 
 
 
 def _perceived(cache: dict[Any, Any], i: int, task: Task, robot: Robot, cfg: Any, grasp: np.ndarray,
-               perception: Any, seed: int = 0) -> tuple[Any, np.ndarray, dict[str, Any]] | dict[str, Any]:
+               perception: Any, seed: int = 0, captures: bool = False) -> tuple[Any, list[dict[str, Any]]]:
     """Trial ``i``'s :func:`perceive_trial` (``(config, grasp, record)``, or the record of its failure),
     once per trial, robot and configuration however many conditions ask (``cache``); the back-end
-    reseeded for the trial (:func:`trial_seed` of ``seed``) first."""
+    reseeded for the trial (:func:`trial_seed` of ``seed``) first. With ``captures`` (recording), a
+    back-end that can keep its cameras' captures (``keep_captures``, ``take_captures()``: the rgbd
+    one) is asked to, and they are returned beside the result (else an empty list)."""
     key = (i, robot.name, json.dumps(config_json(cfg), sort_keys=True))
-    if key not in cache:
+    keeps = captures and hasattr(perception, "take_captures")
+    if key not in cache or (keeps and ("captures",) + key not in cache):
         name = getattr(perception, "name", type(perception).__name__)
         _reseed(perception, trial_seed(seed, task.name, i))
+        if keeps:
+            perception.keep_captures = True
+            perception.take_captures()
         try:
             cache[key] = perceive_trial(task, robot, cfg, grasp, perception)
         except TaskFailed as exc:
             cache[key] = {"backend": name, "error": str(exc)}
+        finally:
+            if keeps:
+                cache[("captures",) + key] = perception.take_captures()
+                perception.keep_captures = False
     got = cache[key]
-    return dict(got) if isinstance(got, dict) else (got[0], got[1], dict(got[2]))
+    shots = cache.get(("captures",) + key, []) if captures else []
+    return (dict(got) if isinstance(got, dict) else (got[0], got[1], dict(got[2]))), shots
+
+
+def _record_captures(rec: Any, captures: list[dict[str, Any]]) -> None:
+    """The perception cameras' captures in a trial's recording (before its physics, at time 0): per
+    capture the camera's pose, its cloud and its depth image (near light, far dark)."""
+    for k, c in enumerate(captures):
+        name = f"perception/{c['camera']}/{k:02d}"
+        rec.marker(f"{name}/camera", "camera", c["T_world_cam"], 0.05)
+        rec.cloud(name, 0.0, c["points"], max_points=8000)
+        d = np.asarray(c["depth"], dtype=float)
+        ok = np.isfinite(d)
+        g = np.zeros(d.shape, dtype=np.uint8)
+        if ok.any():
+            lo, hi = np.percentile(d[ok], [1, 99])
+            g[ok] = (255 * (1.0 - np.clip((d[ok] - lo) / max(hi - lo, 1e-6), 0.0, 1.0))).astype(np.uint8)
+        rec.image(f"{name}/depth", 0.0, np.repeat(g[..., None], 3, axis=2))
 
 __all__ = ["CONDITIONS", "NOT_PERCEIVED", "evaluate_task", "trial_rng", "trial_seed"]

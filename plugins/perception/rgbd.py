@@ -66,6 +66,8 @@ class RgbdPerception:
         self._calls = 0
         self._trial: int | None = None
         self._models: dict[tuple, R.Model] = {}
+        self._captures: list[dict[str, Any]] = []
+        self.keep_captures = False  # set by a caller that records the cameras (tooluse eval --record)
 
     # ------------------------------------------------------------------ sensing
     def _rng(self) -> np.random.Generator:
@@ -87,7 +89,18 @@ class RgbdPerception:
         """Like :meth:`observe` without the crop (every pixel with a depth)."""
         rng = self._rng()
         nz = self.noise if noise is None else noise
-        return {cam.name: cam.capture(world, nz, rng) for cam in self.cameras}
+        out = {cam.name: cam.capture(world, nz, rng) for cam in self.cameras}
+        if self.keep_captures:
+            for cam in self.cameras:
+                self._captures.append({"camera": cam.name, "T_world_cam": cam.T_world_cam, "points": out[cam.name],
+                                       "depth": _depth_image(cam, out[cam.name])})
+        return out
+
+    def take_captures(self) -> list[dict[str, Any]]:
+        """The captures since the last call (with :attr:`keep_captures` set): per camera and capture
+        its name, pose ``T_world_cam``, world-frame cloud (N, 3) and noisy depth image (H, W, m)."""
+        got, self._captures = self._captures, []
+        return got
 
     def free_space_violation(self, raw: dict[str, np.ndarray], model: R.Model, T_world_obj: np.ndarray) -> float:
         """Share of the posed model's camera-facing points whose pixel (in ``raw``, uncropped clouds
@@ -243,6 +256,20 @@ class RgbdPerception:
             if dp <= s.agree_m and np.rad2deg(dr) <= s.agree_deg:
                 T, sc = T_r, sc_r
         return PoseEstimate(T, float(sc), cam)
+
+
+def _depth_image(cam: DepthCamera, pts: np.ndarray) -> np.ndarray:
+    """The depth image (H, W, m; NaN where nothing) of a camera's world-frame cloud."""
+    fx, fy, cx, cy = cam.intrinsics
+    Tc = se3.inv(cam.T_world_cam)
+    depth = np.full((cam.height, cam.width), np.nan)
+    if len(pts):
+        q = pts @ Tc[:3, :3].T + Tc[:3, 3]
+        u = np.rint(q[:, 0] / q[:, 2] * fx + cx).astype(int)
+        v = np.rint(q[:, 1] / q[:, 2] * fy + cy).astype(int)
+        ok = (u >= 0) & (u < cam.width) & (v >= 0) & (v < cam.height)
+        depth[v[ok], u[ok]] = q[ok, 2]
+    return depth
 
 
 @hookimpl
