@@ -146,6 +146,7 @@ def test_action_server_rejects_and_cancels(env, tmp_path):
             while bad.result() is None and time.monotonic() < deadline:
                 time.sleep(0.02)
             assert bad.result() == (False, f"the action server on {r.config.action} rejected the goal")
+            bad.close()
             assert tr.result() is None  # the other client's reply was not taken for this one's
 
             q = np.repeat(q0[None], 40, axis=0)
@@ -174,7 +175,9 @@ def test_depth_camera_topics_over_dds(env, tmp_path):
     from tooluse.plugins.robots.ros.camera import SimCamera, points_world, subscribe_ros2, wait
 
     with StandIn("ros2", "ur5e", env=env, workdir=tmp_path, extra=["--domain-id", str(DOMAIN)], camera=True):
-        frame = wait(subscribe_ros2(domain_id=DOMAIN), 30)
+        latest = subscribe_ros2(domain_id=DOMAIN)
+        frame = wait(latest, 30)
+        latest.close()
     assert frame is not None and frame.depth.shape == (120, 160) and frame.frame_id == "camera_depth_optical_frame"
     cam = SimCamera()
     assert np.isclose(frame.fx, cam.fx) and np.isclose(frame.cy, cam.cy)

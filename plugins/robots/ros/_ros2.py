@@ -435,7 +435,30 @@ def reader(domain_id: int, ros_topic: str, msg_type: type, on_sample: Any, relia
                     on_sample(s)
 
     topic = Topic(dp, dds_name or dds_topic(ros_topic), msg_type)
-    return DataReader(dp, topic, qos=_qos(reliable, depth), listener=_L())
+    rd = DataReader(dp, topic, qos=_qos(reliable, depth), listener=_L())
+    with _plock:
+        _READERS.append(rd)
+    return rd
+
+
+#: every reader made here, kept for the life of the process and only ever :func:`detach`-ed: a
+#: reader and its listener usually form a reference cycle (the callback refers to its owner), and
+#: when the cyclic garbage collector frees the listener's callbacks before the reader is deleted, a
+#: DDS thread delivering a sample calls freed memory (seen: a segfault in an unrelated later test)
+_READERS: list[Any] = []
+
+
+def detach(rd: Any) -> None:
+    """Stop ``rd``'s callbacks: the listener is removed in DDS first (dds_set_listener waits for a
+    callback in progress), and only then may its Python callbacks be freed."""
+    if rd is None:
+        return
+    old = getattr(rd, "_listener", None)
+    try:
+        rd.set_listener(None)
+    except Exception:  # pragma: no cover - an entity already deleted
+        pass
+    del old
 
 
 def writer(domain_id: int, ros_topic: str, msg_type: type, reliable: bool = True, dds_name: str | None = None,
@@ -562,6 +585,10 @@ class Ros2Transport(JointStateCache):
         return lambda: latest[0]
 
     def close(self) -> None:
+        for rd in [self._reader, *self._pose_readers]:
+            detach(rd)
+        if self._action is not None:
+            self._action.close()
         self._reader = self._writer = self._action = None
         self._pose_readers = []
 
@@ -586,6 +613,12 @@ class _ActionClient:
         self._r = [reader(domain_id, "", typ, lambda m, k=k: self._on_reply(k, m), reliable=True, dds_name=t[k], depth=10)
                    for k, typ in (("send_goal_rr", SendGoalResponse), ("get_result_rr", GetResultResponse),
                                   ("cancel_rr", CancelGoalResponse))]
+
+    def close(self) -> None:
+        """Stop taking replies (the readers are detached, see :func:`detach`)."""
+        for rd in self._r:
+            detach(rd)
+        self._r = []
 
     def wait_for_server(self, timeout: float) -> bool:
         """True once the three request writers are matched by a server's readers (and its reply
@@ -795,7 +828,8 @@ def serve_ros2(ctl: Any, model: Any, joint_states: str, action: str, names: tupl
             cam_pubs[1].write(info)
             cam_pubs[0].write(img)
         time.sleep(period)
-    del sub, server
+    for rd in [sub, *server.r]:
+        detach(rd)
 
 
 # ----------------------------------------------------------------------------- CDR check

@@ -107,7 +107,8 @@ def subscribe_ros1(depth_topic: str = DEPTH_TOPIC, info_topic: str = INFO_TOPIC,
 
 
 def subscribe_ros2(depth_topic: str = DEPTH_TOPIC, info_topic: str = INFO_TOPIC, domain_id: int = 0) -> Any:
-    """Subscribe over ROS 2 (Cyclone DDS); returns a function giving the latest :class:`DepthFrame` or None."""
+    """Subscribe over ROS 2 (Cyclone DDS); returns a function giving the latest :class:`DepthFrame` or
+    None, whose ``close()`` stops the subscription."""
     from . import _ros2
 
     st = _Latest()
@@ -127,7 +128,12 @@ def subscribe_ros2(depth_topic: str = DEPTH_TOPIC, info_topic: str = INFO_TOPIC,
 
     st.subs = [_ros2.reader(domain_id, info_topic, _ros2.CameraInfo, on_info, reliable=True),
                _ros2.reader(domain_id, depth_topic, _ros2.Image, on_image, reliable=True)]
-    return lambda: st.frame
+
+    def latest() -> DepthFrame | None:
+        return st.frame
+
+    latest.close = lambda: [_ros2.detach(rd) for rd in st.subs]  # type: ignore[attr-defined]
+    return latest
 
 
 class SimCamera:
