@@ -438,14 +438,12 @@ def register(app: typer.Typer) -> None:
             if tool is not None or manipulandum is not None:
                 if perception is not None:
                     raise DocumentError("--perception is not supported with --tool/--manipulandum yet")
-                if record is not None:
-                    raise DocumentError("--record is not supported with --tool/--manipulandum yet")
                 if workers != 1:
                     raise DocumentError("--workers is not supported with --tool/--manipulandum yet")
                 if resolve_baseline(baseline) not in ((), BASELINES["paper"]) or seeds != 1 or realism != "ideal":
                     raise DocumentError("--tool/--manipulandum support --baseline paper only, one seed, --realism ideal")
                 runs, summary = run_substitute_eval(task, robot, trials, seed, baseline is not None, out, skill, tool,
-                                                    manipulandum)
+                                                    manipulandum, record, record_rate or None)
             else:
                 runs, summary = run_eval(task, robot, trials, seed, baseline, out, skill, perception=perception,
                                          seeds=seeds, realism=realism, force=force, record=record,
@@ -491,9 +489,11 @@ from .substitute_eval import convex_parts  # noqa: E402
 
 
 def run_substitute_eval(task: str, robot: str, trials: int, seed: int, baseline: bool, out: Path,
-                        skill_path: Optional[Path], tool: Optional[Path], manipulandum: Optional[Path]) -> tuple[list, dict]:
+                        skill_path: Optional[Path], tool: Optional[Path], manipulandum: Optional[Path],
+                        record: Optional[Path] = None, record_rate_hz: Optional[float] = 30.0) -> tuple[list, dict]:
     """``tooluse eval --task T --tool MESH [--manipulandum MESH] [--baseline]``: trials of the task with
-    the substitutes in its scene (:func:`.substitute_eval.substitute_runs`), written like ``run_eval``'s."""
+    the substitutes in its scene (:func:`.substitute_eval.substitute_runs`), written like ``run_eval``'s
+    (``record``: as :func:`run_eval`'s, FILE for a single trial, else FILE-task-robot-condition-NN)."""
     from ..documents import dump_document
     from ..substitution.plot import plot_alignment
     from .substitute_eval import substitute_runs
@@ -504,7 +504,12 @@ def run_substitute_eval(task: str, robot: str, trials: int, seed: int, baseline:
         raise DocumentError("--manipulandum needs --tool (the substitute tool)")
     tasks, robots, given = resolve(task, robot, trials, skill_path)
     t0 = time.perf_counter()
-    runs, res, skill = substitute_runs(tasks[task], robots[0], trials, seed, baseline, out, given, tool, manipulandum)
+    if record is not None and Path(record).is_dir():
+        raise DocumentError(f"--record: expected a file name, got the folder {record}")
+    single = trials == 1 and not baseline
+    to = None if record is None else (lambda cond: _record_to(record, single, task, robots[0], cond, None))
+    runs, res, skill = substitute_runs(tasks[task], robots[0], trials, seed, baseline, out, given, tool, manipulandum,
+                                       to, record_rate_hz)
     summary = write_outputs(runs, out, time.perf_counter() - t0)
     plot_alignment(res, out / task / "alignment.png", f"{task}: {res.skill.tool.name} for {skill.tool.name}")
     dump_document(res.skill, out / task / "substitute-skill.json")

@@ -107,10 +107,12 @@ class _SubstituteMeasure:
 
 
 def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: bool, out: Path, given: Any,
-                    tool: Path, manipulandum: Optional[Path]) -> tuple[list, Any, Any]:
+                    tool: Path, manipulandum: Optional[Path], record: Any = None,
+                    record_rate_hz: Optional[float] = 30.0) -> tuple[list, Any, Any]:
     """The runs of ``tooluse eval --task T --tool MESH`` on one task plugin ``tk`` and robot: the
     method (the substitute skill) and, with ``baseline``, section 3.3.2's baseline (a random contact
-    area and pose on the substitutes); returns the runs, the substitute result and the source skill."""
+    area and pose on the substitutes); returns the runs, the substitute result and the source skill.
+    ``record(condition)``: trial index -> recording file for that condition (None: no recording)."""
     import numpy as np
 
     from .. import se3
@@ -151,10 +153,13 @@ def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: 
 
     rb = get_plugin_manager().objects("robots")[robot_name].create()
     task = tk.name
-    runs = [evaluate_substitute(wrapped, rb, method, trials, seed, "method", image_dir=out / task / robot_name / "method")]
+    rec = (lambda cond: None) if record is None else record
+    runs = [evaluate_substitute(wrapped, rb, method, trials, seed, "method", image_dir=out / task / robot_name / "method",
+                                record=rec("method"), record_rate_hz=record_rate_hz)]
     if baseline:
         runs.append(evaluate_substitute(wrapped, rb, method, trials, seed, "baseline", base,
-                                        image_dir=out / task / robot_name / "baseline"))
+                                        image_dir=out / task / robot_name / "baseline", record=rec("baseline"),
+                                        record_rate_hz=record_rate_hz))
     return runs, res, skill
 
 

@@ -181,10 +181,13 @@ def baseline_skill(sub: SubstituteResult, rng: np.random.Generator) -> Skill:
 
 def evaluate_substitute(task: SubstituteTask, robot: Robot, skill: Skill | None, trials: int = 10, seed: int = 0,
                         condition: str = "method", baseline: Callable[[np.random.Generator], Skill] | None = None,
-                        image_dir: str | Path | None = None) -> RunResult:
+                        image_dir: str | Path | None = None, record: Callable[[int], str | Path] | None = None,
+                        record_rate_hz: float | None = 30.0) -> RunResult:
     """``trials`` trials of a substitute pair: ``method`` applies ``skill`` (the substitute skill);
     ``baseline`` draws a skill per trial from ``baseline(rng)``. Configurations and grasps are
-    those of :func:`tooluse.core.evaluation.evaluate_task` for the same seed."""
+    those of :func:`tooluse.core.evaluation.evaluate_task` for the same seed. ``record``: trial
+    index -> file, each trial's physics recorded there (the substitute's own body) as
+    :func:`~tooluse.core.evaluation.evaluate_task` records its trials."""
     t_run = time.perf_counter()
     grasps = task.grasps()
     out = RunResult(task.name, robot.name, condition, task.metric, task.unit, task.higher_is_better, seed, [])
@@ -199,6 +202,12 @@ def evaluate_substitute(task: SubstituteTask, robot: Robot, skill: Skill | None,
         trial = Trial(i, g, TrialResult(float("nan"), False, False), 0.0,
                       config=cfg.model_dump(mode="json", exclude_none=True, exclude={"format"}))
         image = str(img / f"trial_{i:02d}.png") if img is not None else None
+        rec = None
+        if record is not None:
+            from ..recording import Recorder
+
+            rec = Recorder("trial", f"{task.name} on {robot.name} with a substitute ({condition}), seed {seed}, trial {i}",
+                           record_rate_hz)
         try:
             sk = skill if condition == "method" else baseline(np.random.default_rng([seed, i, 7]))
             res = apply_skill(sk, cfg)
@@ -208,10 +217,14 @@ def evaluate_substitute(task: SubstituteTask, robot: Robot, skill: Skill | None,
             labels = [lb for lb, e in zip(cand.components, mask) if e]
             trial.candidate = choice.index
             trial.result = run_trajectory(task, robot, cfg, grasps[g], choice.joints, labels, cand.poses[mask],
-                                          choice.report, condition, image)
+                                          choice.report, condition, image, recorder=rec)
             trial.image = Path(image).name if image else None
         except TaskFailed as exc:
             trial.reason = str(exc)
+        if rec is not None:
+            from ..evaluation.trials import _save_trial_recording
+
+            trial.recording = str(_save_trial_recording(rec, record(i), task, trial, condition))
         trial.time_s = time.perf_counter() - t0
         out.trials.append(trial)
     out.time_s = time.perf_counter() - t_run
