@@ -105,11 +105,7 @@ def evaluate_task(task: Task, robot: Robot, skill: Skill | None = None, trials: 
         grasp = grasps[g]
         image = str(img_dir / f"trial_{i:02d}.png") if img_dir is not None else None
         trial = Trial(i, g, TrialResult(float("nan"), False, False), 0.0, config=config_json(cfg))
-        rec = None
-        if record is not None:
-            from ..recording import Recorder
-
-            rec = Recorder("trial", f"{task.name} on {robot.name} ({condition}), seed {seed}, trial {i}", record_rate_hz)
+        rec = trial_recorder(record, f"{task.name} on {robot.name} ({condition}), seed {seed}, trial {i}", record_rate_hz)
         try:
             plan_cfg, plan_grasp = cfg, grasp
             if use_perception:
@@ -140,7 +136,7 @@ def evaluate_task(task: Task, robot: Robot, skill: Skill | None = None, trials: 
         except TaskFailed as exc:
             trial.reason = str(exc)
         if rec is not None:
-            trial.recording = str(_save_trial_recording(rec, record(i), task, trial, condition))
+            trial.recording = str(save_trial_recording(rec, record(i), task, trial, condition))
         trial.time_s = time.perf_counter() - t0
         out.trials.append(trial)
         if on_trial is not None:
@@ -149,7 +145,17 @@ def evaluate_task(task: Task, robot: Robot, skill: Skill | None = None, trials: 
     return out
 
 
-def _save_trial_recording(rec: Any, path: str | Path, task: Task, trial: Trial, condition: str) -> Path:
+def trial_recorder(record: Any, title: str, rate_hz: float | None) -> Any:
+    """A trial's :class:`~tooluse.core.recording.Recorder` when ``record`` (trial index -> file) is
+    given, else None."""
+    if record is None:
+        return None
+    from ..recording import Recorder
+
+    return Recorder("trial", title, rate_hz)
+
+
+def save_trial_recording(rec: Any, path: str | Path, task: Task, trial: Trial, condition: str) -> Path:
     """Write a trial's recording with its figures: metric and value, success, reachable, reason, details."""
     r = trial.result
     rec.figures.update({"task": task.name, "condition": condition, "trial": trial.index, "grasp": trial.grasp,
@@ -203,4 +209,5 @@ def _record_captures(rec: Any, captures: list[dict[str, Any]]) -> None:
             g[ok] = (255 * (1.0 - np.clip((d[ok] - lo) / max(hi - lo, 1e-6), 0.0, 1.0))).astype(np.uint8)
         rec.image(f"{name}/depth", 0.0, np.repeat(g[..., None], 3, axis=2))
 
-__all__ = ["CONDITIONS", "NOT_PERCEIVED", "evaluate_task", "trial_rng", "trial_seed"]
+__all__ = ["CONDITIONS", "NOT_PERCEIVED", "evaluate_task", "save_trial_recording", "trial_recorder", "trial_rng",
+           "trial_seed"]

@@ -27,6 +27,7 @@ from .. import se3
 from ..documents import Skill, TaskConfig
 from ..errors import TaskFailed
 from ..evaluation import RunResult, Trial, run_trajectory, trial_rng
+from ..evaluation.trials import save_trial_recording, trial_recorder
 from ..interfaces import TrialResult
 from ..robot import Robot, choose_candidate
 from ..tristar import apply_skill
@@ -202,12 +203,8 @@ def evaluate_substitute(task: SubstituteTask, robot: Robot, skill: Skill | None,
         trial = Trial(i, g, TrialResult(float("nan"), False, False), 0.0,
                       config=cfg.model_dump(mode="json", exclude_none=True, exclude={"format"}))
         image = str(img / f"trial_{i:02d}.png") if img is not None else None
-        rec = None
-        if record is not None:
-            from ..recording import Recorder
-
-            rec = Recorder("trial", f"{task.name} on {robot.name} with a substitute ({condition}), seed {seed}, trial {i}",
-                           record_rate_hz)
+        rec = trial_recorder(record, f"{task.name} on {robot.name} with a substitute ({condition}), seed {seed}, trial {i}",
+                             record_rate_hz)
         try:
             sk = skill if condition == "method" else baseline(np.random.default_rng([seed, i, 7]))
             res = apply_skill(sk, cfg)
@@ -222,9 +219,7 @@ def evaluate_substitute(task: SubstituteTask, robot: Robot, skill: Skill | None,
         except TaskFailed as exc:
             trial.reason = str(exc)
         if rec is not None:
-            from ..evaluation.trials import _save_trial_recording
-
-            trial.recording = str(_save_trial_recording(rec, record(i), task, trial, condition))
+            trial.recording = str(save_trial_recording(rec, record(i), task, trial, condition))
         trial.time_s = time.perf_counter() - t0
         out.trials.append(trial)
     out.time_s = time.perf_counter() - t_run
