@@ -76,8 +76,25 @@ def depth_from_image(encoding: str, height: int, width: int, step: int, data: by
 
 
 class _Latest:
+    """The latest intrinsics and depth frame of one subscription (either middleware's messages)."""
+
     def __init__(self) -> None:
         self.lock, self.info, self.frame = threading.Lock(), None, None
+
+    def on_info(self, K: Any) -> None:
+        """A ``CameraInfo``'s 3 x 3 matrix K (row-major, 9 values)."""
+        with self.lock:
+            self.info = (K[0], K[4], K[2], K[5])
+
+    def on_image(self, m: Any, data: bytes, stamp: float) -> None:
+        """An ``Image`` (its pixel bytes and stamp in seconds given): a frame once intrinsics arrived."""
+        with self.lock:
+            info = self.info
+        if info is None:
+            return
+        d = depth_from_image(m.encoding, m.height, m.width, m.step, data, bool(m.is_bigendian))
+        with self.lock:
+            self.frame = DepthFrame(d, *info, m.header.frame_id, stamp)
 
 
 def subscribe_ros1(depth_topic: str = DEPTH_TOPIC, info_topic: str = INFO_TOPIC, master_uri: str | None = None) -> Any:
@@ -87,22 +104,9 @@ def subscribe_ros1(depth_topic: str = DEPTH_TOPIC, info_topic: str = INFO_TOPIC,
 
     rospy, sm = init_node(master_uri), ros1().sensor_msgs
     st = _Latest()
-
-    def on_info(m: Any) -> None:
-        with st.lock:
-            st.info = (m.K[0], m.K[4], m.K[2], m.K[5])
-
-    def on_image(m: Any) -> None:
-        with st.lock:
-            info = st.info
-        if info is None:
-            return
-        d = depth_from_image(m.encoding, m.height, m.width, m.step, m.data, bool(m.is_bigendian))
-        with st.lock:
-            st.frame = DepthFrame(d, *info, m.header.frame_id, m.header.stamp.to_sec())
-
-    st.subs = [rospy.Subscriber(info_topic, sm.CameraInfo, on_info, queue_size=1),
-               rospy.Subscriber(depth_topic, sm.Image, on_image, queue_size=1, buff_size=2**24)]
+    st.subs = [rospy.Subscriber(info_topic, sm.CameraInfo, lambda m: st.on_info(m.K), queue_size=1),
+               rospy.Subscriber(depth_topic, sm.Image, lambda m: st.on_image(m, m.data, m.header.stamp.to_sec()),
+                                queue_size=1, buff_size=2**24)]
     return lambda: st.frame
 
 
@@ -112,22 +116,10 @@ def subscribe_ros2(depth_topic: str = DEPTH_TOPIC, info_topic: str = INFO_TOPIC,
     from . import _ros2
 
     st = _Latest()
-
-    def on_info(m: Any) -> None:
-        with st.lock:
-            st.info = (m.k[0], m.k[4], m.k[2], m.k[5])
-
-    def on_image(m: Any) -> None:
-        with st.lock:
-            info = st.info
-        if info is None:
-            return
-        d = depth_from_image(m.encoding, m.height, m.width, m.step, bytes(m.data), bool(m.is_bigendian))
-        with st.lock:
-            st.frame = DepthFrame(d, *info, m.header.frame_id, m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)
-
-    st.subs = [_ros2.reader(domain_id, info_topic, _ros2.CameraInfo, on_info, reliable=True),
-               _ros2.reader(domain_id, depth_topic, _ros2.Image, on_image, reliable=True)]
+    st.subs = [_ros2.reader(domain_id, info_topic, _ros2.CameraInfo, lambda m: st.on_info(m.k), reliable=True),
+               _ros2.reader(domain_id, depth_topic, _ros2.Image,
+                            lambda m: st.on_image(m, bytes(m.data), m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec),
+                            reliable=True)]
 
     def latest() -> DepthFrame | None:
         return st.frame
