@@ -25,3 +25,20 @@ def recorded_push(tmp_path_factory):
                                  str(d / "push.rec")])
     assert r.exit_code == 0, r.output
     return d
+
+
+@pytest.fixture
+def narrow_rake(tmp_path):
+    """An OBJ of push's source rake with its head 3 cm narrower (8 -> 5 cm): a substitute whose own body
+    must be what the physics and the recordings use. Returns its path."""
+    import trimesh
+
+    from tooluse.plugins.tasks import push
+
+    handle = trimesh.creation.cylinder(radius=0.008, height=push.HANDLE_M)
+    handle.apply_translation([0, 0, push.HANDLE_M / 2])
+    head = trimesh.creation.box((push.BAR[0], push.BAR[1] - 0.03, push.BAR[2]))
+    head.apply_translation([0, 0, push.HANDLE_M + push.BAR[2] / 2])
+    path = tmp_path / "narrow.obj"
+    trimesh.util.concatenate([handle, head]).export(path)
+    return path

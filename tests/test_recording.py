@@ -329,20 +329,13 @@ def test_the_planners_tested_affordances_are_drawn_feasible_and_rejected():
     assert bad[:, 0].max() == pytest.approx(0.1, abs=1e-6)
 
 
-def test_eval_with_a_substitute_tool_records_the_substitutes_own_body(tmp_path):
+def test_eval_with_a_substitute_tool_records_the_substitutes_own_body(tmp_path, narrow_rake):
     """``tooluse eval --task push --tool MESH --trials 1 --record FILE``: the recording holds the trial
     with the substitute's own body (its convex parts, here a rake whose head is 3 cm narrower than
     the source's), the reached path and the figures."""
-    import trimesh
-
     from tooluse.plugins.tasks import push
 
-    handle = trimesh.creation.cylinder(radius=0.008, height=push.HANDLE_M)
-    handle.apply_translation([0, 0, push.HANDLE_M / 2])
-    head = trimesh.creation.box((push.BAR[0], push.BAR[1] - 0.03, push.BAR[2]))
-    head.apply_translation([0, 0, push.HANDLE_M + push.BAR[2] / 2])
-    mesh = tmp_path / "narrow.obj"
-    trimesh.util.concatenate([handle, head]).export(mesh)
+    mesh = narrow_rake
     root._mount_subcommands()
     out, rec_path = tmp_path / "out", tmp_path / "sub.rec"
     r = runner.invoke(app, ["eval", "--task", "push", "--tool", str(mesh), "--trials", "1", "--record", str(rec_path),

@@ -43,7 +43,7 @@ def test_the_mass_is_the_volume_times_the_stated_density():
 
 
 @pytest.mark.slow
-def test_a_rake_3_cm_narrower_is_simulated_as_itself(tmp_path, monkeypatch):
+def test_a_rake_3_cm_narrower_is_simulated_as_itself(tmp_path, monkeypatch, narrow_rake):
     """--tool simulates the substitute's mesh: the source rake with its head 3 cm narrower (8 -> 5 cm)
     pushes the block otherwise than the source rake's body put at the same alignment and run on the
     same trajectory would (the control below: the body swapped for the source's; if the --tool path
@@ -53,12 +53,7 @@ def test_a_rake_3_cm_narrower_is_simulated_as_itself(tmp_path, monkeypatch):
     from tooluse.plugins.tasks import push
 
     tk = get_plugin_manager().objects("tasks")["push"]
-    handle = trimesh.creation.cylinder(radius=0.008, height=push.HANDLE_M)
-    handle.apply_translation([0, 0, push.HANDLE_M / 2])
-    head = trimesh.creation.box((push.BAR[0], push.BAR[1] - 0.03, push.BAR[2]))
-    head.apply_translation([0, 0, push.HANDLE_M + push.BAR[2] / 2])
-    path = tmp_path / "narrow.obj"
-    trimesh.util.concatenate([handle, head]).export(path)
+    path = narrow_rake
     out = {}
     for body in ("own", "source"):
         if body == "source":  # the control: the source rake's body in the substitute's frame
