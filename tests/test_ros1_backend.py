@@ -303,13 +303,7 @@ def test_record_with_scripted_key_presses_writes_keyframes_from_forward_kinemati
 
 
 def test_depth_camera_topics_from_the_stand_in(core, youbot):
-    from tooluse.plugins.robots.ros.camera import SimCamera, points_world, subscribe_ros1, wait
+    from tooluse.plugins.robots.ros.camera import subscribe_ros1, wait
+    from tooluse.plugins.robots.ros.testing import assert_standin_depth_frame
 
-    frame = wait(subscribe_ros1(master_uri=core.uri), 30)
-    assert frame is not None and frame.depth.shape == (120, 160) and frame.frame_id == "camera_depth_optical_frame"
-    cam = SimCamera()
-    assert np.isclose(frame.fx, cam.fx) and np.isclose(frame.cy, cam.cy)
-    pts = points_world(frame, cam.T_world_cam)
-    # most of the view is table top (z = 0 over x in [0.25, 0.95], |y| < 0.6): back-projected onto it
-    top = pts[(pts[:, 0] > 0.3) & (pts[:, 0] < 0.9) & (np.abs(pts[:, 1]) < 0.55) & (pts[:, 2] < 0.05)]
-    assert len(top) > 0.3 * len(pts) and np.abs(top[:, 2]).max() < 0.005
+    assert_standin_depth_frame(wait(subscribe_ros1(master_uri=core.uri), 30))

@@ -172,18 +172,14 @@ def test_depth_camera_topics_over_dds(env, tmp_path):
     """The ROS 2 stand-in's simulated depth camera (sensor_msgs/Image 32FC1 and CameraInfo over DDS)
     arrives as a depth frame whose intrinsics are the camera's and whose pixels back-project onto the
     table top."""
-    from tooluse.plugins.robots.ros.camera import SimCamera, points_world, subscribe_ros2, wait
+    from tooluse.plugins.robots.ros.camera import subscribe_ros2, wait
+    from tooluse.plugins.robots.ros.testing import assert_standin_depth_frame
 
     with StandIn("ros2", "ur5e", env=env, workdir=tmp_path, extra=["--domain-id", str(DOMAIN)], camera=True):
         latest = subscribe_ros2(domain_id=DOMAIN)
         frame = wait(latest, 30)
         latest.close()
-    assert frame is not None and frame.depth.shape == (120, 160) and frame.frame_id == "camera_depth_optical_frame"
-    cam = SimCamera()
-    assert np.isclose(frame.fx, cam.fx) and np.isclose(frame.cy, cam.cy)
-    pts = points_world(frame, cam.T_world_cam)
-    top = pts[(pts[:, 0] > 0.3) & (pts[:, 0] < 0.9) & (np.abs(pts[:, 1]) < 0.55) & (pts[:, 2] < 0.05)]
-    assert len(top) > 0.3 * len(pts) and np.abs(top[:, 2]).max() < 0.005
+    assert_standin_depth_frame(frame)
 
 
 @pytest.mark.slow

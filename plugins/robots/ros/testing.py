@@ -250,3 +250,19 @@ def shared_roscore() -> Roscore:
         atexit.register(_SHARED.stop)
     os.environ.update(ROS_IP="127.0.0.1", ROS_HOME=_SHARED.env["ROS_HOME"])
     return _SHARED
+
+
+def assert_standin_depth_frame(frame: Any) -> None:
+    """What a stand-in's ``--camera`` frame must be, whichever middleware carried it: the simulated
+    camera's size, optical frame and intrinsics, and most of the view back-projected onto the table
+    top (z = 0 over x in [0.25, 0.95], |y| < 0.6) within 5 mm."""
+    import numpy as np
+
+    from .camera import SimCamera, points_world
+
+    assert frame is not None and frame.depth.shape == (120, 160) and frame.frame_id == "camera_depth_optical_frame"
+    cam = SimCamera()
+    assert np.isclose(frame.fx, cam.fx) and np.isclose(frame.cy, cam.cy)
+    pts = points_world(frame, cam.T_world_cam)
+    top = pts[(pts[:, 0] > 0.3) & (pts[:, 0] < 0.9) & (np.abs(pts[:, 1]) < 0.55) & (pts[:, 2] < 0.05)]
+    assert len(top) > 0.3 * len(pts) and np.abs(top[:, 2]).max() < 0.005
