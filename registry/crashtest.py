@@ -92,6 +92,21 @@ def check_store(home: str | os.PathLike[str], after_seq: int = 0) -> tuple[bool,
     return True, ids, partial, unverified, last
 
 
+def _kill_when_ready(args: list[str], what: str, delay_s: float) -> None:
+    """Start ``python -m tooluse.registry.crashtest ARGS``, wait for its "ready" line, let it work
+    ``delay_s`` seconds, then SIGKILL it."""
+    proc = subprocess.Popen([sys.executable, "-m", "tooluse.registry.crashtest", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        if proc.stdout.readline().strip() != "ready":
+            raise RuntimeError(f"{what} did not start")
+        time.sleep(delay_s)
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(30)
+        proc.stdout.close()
+
+
 def run_kill_trials(home: str | os.PathLike[str], kills: int = 100, seed: int = 0, max_delay_s: float = 0.3) -> KillReport:
     """Start the writer ``kills`` times, SIGKILL it after a random delay, and check the store each time."""
     rng = random.Random(seed)
@@ -99,18 +114,7 @@ def run_kill_trials(home: str | os.PathLike[str], kills: int = 100, seed: int = 
     before: set[str] = set()
     seq = 0
     for k in range(kills):
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "tooluse.registry.crashtest", str(home), str(seed * 100003 + k)],
-            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-        )
-        try:
-            if proc.stdout.readline().strip() != "ready":
-                raise RuntimeError("the writer did not start")
-            time.sleep(rng.uniform(0.0, max_delay_s))
-        finally:
-            os.kill(proc.pid, signal.SIGKILL)
-            proc.wait(30)
-            proc.stdout.close()
+        _kill_when_ready([str(home), str(seed * 100003 + k)], "the writer", rng.uniform(0.0, max_delay_s))
         report.kills += 1
         t0 = time.perf_counter()
         readable, ids, partial, unverified, seq = check_store(home, seq)
@@ -154,16 +158,7 @@ def run_sync_kill_trials(root: str | os.PathLike[str], endpoint: str, author: st
         home = os.path.join(str(root), f"sync{k}")
         with Store(home) as s:
             s.trust(author, names=["*"])
-        proc = subprocess.Popen([sys.executable, "-m", "tooluse.registry.crashtest", "sync", home, endpoint],
-                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-        try:
-            if proc.stdout.readline().strip() != "ready":
-                raise RuntimeError("the syncing client did not start")
-            time.sleep(rng.uniform(0.05, max_delay_s))
-        finally:
-            os.kill(proc.pid, signal.SIGKILL)
-            proc.wait(30)
-            proc.stdout.close()
+        _kill_when_ready(["sync", home, endpoint], "the syncing client", rng.uniform(0.05, max_delay_s))
         report.kills += 1
         t0 = time.perf_counter()
         try:
