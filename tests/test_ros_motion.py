@@ -140,3 +140,34 @@ def test_run_command_bad_input_exits_2_with_one_line(tmp_path):
         assert res.exit_code == 2, (args, res.output)
         lines = res.output.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: ") and msg in lines[0], (args, res.output)
+
+
+def test_a_stand_in_refuses_and_reorders_goals_as_a_controller_does():
+    """plan_from_goal (both stand-ins' drivers): wrong joint names and non-increasing times or a joint past
+    its limit are refused with the kind a controller reports; the driver's joint order is put into the
+    model's; a first point later than 0 starts from where the arm is."""
+    from types import SimpleNamespace
+
+    from tooluse.plugins.robots import ur5e
+    from tooluse.plugins.robots.ros.standin import GoalRefused, plan_from_goal
+
+    model = ur5e.create()
+    names = tuple(model.joint_names)
+    here = np.asarray(model.home, dtype=float)
+    ctl = SimpleNamespace(state=lambda: (here, np.zeros(6)))
+    q1 = here + 0.05
+    rev = list(reversed(names))
+    traj, start = plan_from_goal(rev, [(1.0, list(reversed(q1)), [])], 0.0, names, model, ctl)
+    assert start is None and np.allclose(traj.t, [0.0, 1.0])
+    assert np.allclose(traj.q[0], here) and np.allclose(traj.q[1], q1) and np.allclose(traj.qd, 0.0)
+    with pytest.raises(GoalRefused) as e:
+        plan_from_goal(["a"] * 6, [(1.0, q1, [])], 0.0, names, model, ctl)
+    assert e.value.kind == "joints"
+    with pytest.raises(GoalRefused) as e:
+        plan_from_goal(names, [(1.0, q1, []), (1.0, q1, [])], 0.0, names, model, ctl)
+    assert e.value.kind == "goal"
+    past = q1.copy()
+    past[2] = model.upper[2] + 0.1
+    with pytest.raises(GoalRefused, match="outside the joint limits"):
+        plan_from_goal(names, [(1.0, past, [])], 0.0, names, model, ctl)
+    assert plan_from_goal(names, [(0.0, here, []), (1.0, q1, [])], 12.5, names, model, ctl)[1] == 12.5

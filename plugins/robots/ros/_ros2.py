@@ -691,22 +691,15 @@ class _ActionClient:
 
 
 def _driver_plan(msg: JointTrajectory, names: tuple[str, ...], model: Any, ctl: Any) -> tuple[Timed, float | None] | str:
-    """A received trajectory in the model's joint order (from where the arm is when its first
-    point is later than 0) and its start stamp, or why a controller would refuse it."""
-    if sorted(msg.joint_names) != sorted(names):
-        return f"expected joints {list(names)}, got {list(msg.joint_names)}"
-    order = [list(msg.joint_names).index(n) for n in names]
-    t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points])
-    q = np.array([[p.positions[i] for i in order] for p in msg.points])
-    qd = np.array([[p.velocities[i] for i in order] if len(p.velocities) == len(names) else [0.0] * len(names)
-                   for p in msg.points])
-    if np.any(np.diff(t) <= 0) or not np.all(np.isfinite(q)) or np.any(q < model.lower - 1e-6) or np.any(q > model.upper + 1e-6):
-        return "times not increasing or positions outside the joint limits"
-    if t[0] > 0:
-        q0 = ctl.state()[0]
-        t, q, qd = np.r_[0.0, t], np.vstack([q0, q]), np.vstack([np.zeros(len(names)), qd])
-    st = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-    return Timed(t, q, qd), (st if st > 0 else None)
+    """:func:`.standin.plan_from_goal` of a ROS 2 trajectory message, or why a controller would refuse it."""
+    from .standin import GoalRefused, plan_from_goal
+
+    try:
+        return plan_from_goal(msg.joint_names, [(p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec, p.positions,
+                                                 p.velocities) for p in msg.points],
+                              msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec, names, model, ctl)
+    except GoalRefused as why:
+        return why.reason
 
 
 class _ActionServer:

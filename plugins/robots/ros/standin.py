@@ -216,6 +216,39 @@ class Controller:
             self.on_done(*finished)
 
 
+# ----------------------------------------------------------------------------- a received goal
+
+
+class GoalRefused(Exception):
+    """A trajectory a joint trajectory controller would refuse: ``joints`` (names not the arm's) or
+    ``goal`` (times not increasing, positions not finite or outside the limits)."""
+
+    def __init__(self, kind: str, reason: str) -> None:
+        super().__init__(reason)
+        self.kind, self.reason = kind, reason
+
+
+def plan_from_goal(msg_names: Any, points: list[tuple[float, Any, Any]], stamp: float, names: tuple[str, ...],
+                   model: Any, ctl: Controller) -> tuple[Timed, float | None]:
+    """A received trajectory (the message's joint names, per point ``(time_from_start s, positions,
+    velocities)``, the header stamp in s) in the model's joint order, from where the arm is when its
+    first point is later than 0, and its start stamp (None: now); :class:`GoalRefused` when a
+    controller would refuse it. Either middleware's adapter calls it."""
+    msg_names = list(msg_names)
+    if sorted(msg_names) != sorted(names):
+        raise GoalRefused("joints", f"expected joints {list(names)}, got {msg_names}")
+    order = [msg_names.index(n) for n in names]
+    t = np.array([p[0] for p in points])
+    q = np.array([[p[1][i] for i in order] for p in points])
+    qd = np.array([[p[2][i] for i in order] if len(p[2]) == len(names) else [0.0] * len(names) for p in points])
+    if np.any(np.diff(t) <= 0) or not np.all(np.isfinite(q)) or np.any(q < model.lower - 1e-6) or np.any(q > model.upper + 1e-6):
+        raise GoalRefused("goal", "times not increasing or positions outside the joint limits")
+    if t[0] > 0:  # the controller starts from where the arm is
+        q0 = ctl.state()[0]
+        t, q, qd = np.r_[0.0, t], np.vstack([q0, q]), np.vstack([np.zeros(len(names)), qd])
+    return Timed(t, q, qd), (stamp if stamp > 0 else None)
+
+
 # ----------------------------------------------------------------------------- ROS 1 adapter
 
 
@@ -235,27 +268,19 @@ def serve_ros1(ctl: Controller, model: Any, joint_states: str, action: str, name
         goal = gh.get_goal()
         jt = goal.trajectory
         res = cm.FollowJointTrajectoryResult()
-        if sorted(jt.joint_names) != sorted(names) or not jt.points:
-            res.error_code, res.error_string = res.INVALID_JOINTS, f"expected joints {list(names)}, got {list(jt.joint_names)}"
+        try:
+            if not jt.points:
+                raise GoalRefused("joints", f"expected joints {list(names)}, got {list(jt.joint_names)}")
+            traj, start = plan_from_goal(jt.joint_names, [(p.time_from_start.to_sec(), p.positions, p.velocities)
+                                                          for p in jt.points], jt.header.stamp.to_sec(), names, model, ctl)
+        except GoalRefused as why:
+            res.error_code = res.INVALID_JOINTS if why.kind == "joints" else res.INVALID_GOAL
+            res.error_string = why.reason
             gh.set_rejected(res, res.error_string)
             return
-        order = [list(jt.joint_names).index(n) for n in names]
-        t = np.array([p.time_from_start.to_sec() for p in jt.points])
-        q = np.array([[p.positions[i] for i in order] for p in jt.points])
-        qd = np.array([[p.velocities[i] for i in order] if len(p.velocities) == len(names) else [0.0] * len(names)
-                       for p in jt.points])
-        if np.any(np.diff(t) <= 0) or not np.all(np.isfinite(q)) or np.any(q < model.lower - 1e-6) or np.any(q > model.upper + 1e-6):
-            res.error_code, res.error_string = res.INVALID_GOAL, "times not increasing or positions outside the joint limits"
-            gh.set_rejected(res, res.error_string)
-            return
-        if t[0] > 0:  # the controller starts from where the arm is
-            q0 = ctl.state()[0]
-            t, q, qd = np.r_[0.0, t], np.vstack([q0, q]), np.vstack([np.zeros(len(names)), qd])
         gh.set_accepted()
         handles[gh.get_goal_id().id] = gh
-        stamp = jt.header.stamp.to_sec()
-        ctl.accept(gh.get_goal_id().id, Timed(t, q, qd), stamp if stamp > 0 else None,
-                   max(goal.goal_time_tolerance.to_sec(), 0.5))
+        ctl.accept(gh.get_goal_id().id, traj, start, max(goal.goal_time_tolerance.to_sec(), 0.5))
 
     def on_cancel(gh: Any) -> None:
         gid = gh.get_goal_id().id
