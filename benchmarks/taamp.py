@@ -1,11 +1,13 @@
 """Benchmark of TAAMP against TAMP (and the portfolio) on the eight kitchen scenes: Table 4.2.
 
 ``python benchmarks/taamp.py [--trials 30] [--timeout 600] [--robot iiwa] [--scenes a,b]
-[--planners taamp,tamp,portfolio] [--json]`` prints mean +- SD planning time and success rate per
+[--planners taamp,tamp,portfolio] [--json] [--ray ADDRESS]`` prints mean +- SD planning time and success rate per
 scene and planner (success on an infeasible scene is deciding it is infeasible; a timeout counts
 as the timeout), then the ratios set beside the paper's: TAMP / TAAMP, and the portfolio over the
 faster of the two. Times are from the start of the search (world loaded, skills learned) to the
-answer, as the paper's are; each trial's seed is its number. No assertions.
+answer, as the paper's are; each trial's seed is its number. ``--ray ADDRESS``: every trial is a
+one-CPU task on that Ray cluster (the same seeds, so the same statuses; each time is still the
+planner's own clock in its own process). No assertions.
 """
 
 from __future__ import annotations
@@ -55,8 +57,16 @@ def main() -> None:
     ap.add_argument("--scenes", default=",".join(SCENES))
     ap.add_argument("--planners", default="taamp,tamp")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--ray", default=None, help="run the trials on the Ray cluster at this address")
     a = ap.parse_args()
     planners = a.planners.split(",")
+    calls = [(sc, pl, a.robot, a.timeout, k) for sc in a.scenes.split(",") for pl in planners for k in range(a.trials)]
+    if a.ray:
+        from tooluse.core.evaluation.parallel import ray_map
+
+        done = dict(zip(calls, ray_map(trial, calls, a.ray)))
+    else:
+        done = {}
     means: dict[tuple[str, str], float] = {}
     print(f"{'scene':18s} {'planner':9s} {'time s (M +- SD)':>18s} {'success':>8s}   paper TAAMP / TAMP s", flush=True)
     for sc in a.scenes.split(","):
@@ -64,7 +74,8 @@ def main() -> None:
         for pl in planners:
             times, ok, statuses = [], 0, []
             for k in range(a.trials):
-                status, t = trial(sc, pl, a.robot, a.timeout, k)
+                c = (sc, pl, a.robot, a.timeout, k)
+                status, t = done[c] if c in done else trial(*c)
                 times.append(t)
                 statuses.append(status)
                 ok += status == want

@@ -259,7 +259,8 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
              out: Path = Path("tooluse-eval"), skill_path: Optional[Path] = None, console: Any = None,
              perception: Optional[str] = None, seeds: int = 1, realism: str = "ideal",
              strips: bool = True, force: bool = False, record: Optional[Path] = None,
-             record_rate_hz: Optional[float] = 30.0, players: Any = False, workers: int = 1) -> tuple[list, dict]:
+             record_rate_hz: Optional[float] = 30.0, players: Any = False, workers: int = 1,
+             ray: Optional[str] = None) -> tuple[list, dict]:
     """The command's work (also used by the demo and the benchmark): returns the runs and the summary.
     ``baseline``: ``paper``, ``retargeted`` or ``all`` (True: ``paper``), run on every robot.
     ``seeds``: the run repeated on seeds ``seed .. seed + seeds - 1``. ``realism``: a profile of
@@ -270,7 +271,8 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
     ``record`` with ``-task-robot-condition[-sS]-NN`` before its suffix; ``players``: a self-contained
     HTML player of each recording beside it (for the report; ``"first"``: of the first trial of each
     method run only). ``workers``: trials in that many processes
-    (:mod:`tooluse.core.evaluation.parallel`; the same results as one; not with ``record``)."""
+    (:mod:`tooluse.core.evaluation.parallel`; the same results as one; not with ``record``). ``ray``: the
+    trials on the Ray cluster at that address instead (one task per chunk; the same results again)."""
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -287,6 +289,10 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
         raise DocumentError(f"--workers: expected 1 to 256, got {workers}")
     if workers > 1 and record is not None:
         raise DocumentError("--record runs the trials in one process: leave out --workers (or use --workers 1)")
+    if ray is not None and record is not None:
+        raise DocumentError("--record runs the trials in one process: leave out --ray")
+    if ray is not None and workers != 1:
+        raise DocumentError("--ray and --workers: choose one (a Ray cluster runs as many trials at once as it has CPUs)")
     prof = realism_profile(realism)
     per_name = perception if perception is not None else prof.perception
     per = resolve_perception(per_name)
@@ -309,10 +315,10 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
         bar = progress.add_task("trials", total=len(jobs) * trials)
         learned: dict[tuple[int, str], tuple[Any, Any, Any]] = {}
         seen: dict[tuple[int, str, str], dict] = {}
-        if workers > 1:
+        if workers > 1 or ray is not None:
             jobs = []  # the trials run in the workers instead
             runs = _run_workers(tasks, robot_names, conds, seed, seeds, trials, given, prof, per_name,
-                                out, strips, workers, progress, bar)
+                                out, strips, workers, progress, bar, ray)
         for sd, tname, rname, cond in jobs:
             tk = tasks[tname]
             if (sd, tname) not in learned:
@@ -380,10 +386,14 @@ def eval_robot(name: str) -> Any:
 
 def _run_workers(tasks: dict, robot_names: list[str], conds: tuple[str, ...], seed: int, seeds: int, trials: int,
                  given: Any, prof: Any, per: Optional[str], out: Path, strips: bool, workers: int,
-                 progress: Any, bar: Any) -> list:
-    """:func:`run_eval`'s trials on ``workers`` processes: learning here, once per seed and task;
-    the runs in the serial order."""
-    from ..evaluation.parallel import Chunk, run_chunks, split_trials
+                 progress: Any, bar: Any, ray: Optional[str] = None) -> list:
+    """:func:`run_eval`'s trials on ``workers`` processes, or on the Ray cluster at ``ray``: learning
+    here, once per seed and task; the runs in the serial order."""
+    from ..evaluation.parallel import Chunk, connect_ray, run_chunks, run_chunks_ray, split_trials
+
+    if ray is not None:
+        progress.update(bar, description=f"connecting to the Ray cluster at {ray}")
+        workers = max(1, int(connect_ray(ray).cluster_resources().get("CPU", 1)))
     from ..evaluation.realism import teach
     from ..tristar import learn_skill
 
@@ -398,9 +408,13 @@ def _run_workers(tasks: dict, robot_names: list[str], conds: tuple[str, ...], se
                     tuple(out / tname / rname / c / (f"seed_{sd}" if seeds > 1 else "") for c in conds), per, strips)
               for sd in range(seed, seed + seeds) for tname in tasks for rname in robot_names
               for idx in split_trials(trials, workers)]
-    progress.update(bar, description=f"trials on {workers} workers")
-    got = run_chunks(chunks, learned, workers, eval_robot,
-                     on_chunk=lambda c: progress.advance(bar, len(c.indices) * len(c.conditions)))
+    advance = lambda c: progress.advance(bar, len(c.indices) * len(c.conditions))  # noqa: E731
+    if ray is not None:
+        progress.update(bar, description=f"trials on the Ray cluster ({workers} CPUs)")
+        got = run_chunks_ray(chunks, learned, ray, eval_robot, on_chunk=advance)
+    else:
+        progress.update(bar, description=f"trials on {workers} workers")
+        got = run_chunks(chunks, learned, workers, eval_robot, on_chunk=advance)
     return [got[(sd, t, n, c)] for sd in range(seed, seed + seeds) for t in tasks for n in robot_names for c in conds]
 
 
@@ -429,6 +443,8 @@ def register(app: typer.Typer) -> None:
         record_rate: float = typer.Option(30.0, "--record-rate", min=0.0, help="poses per second in recordings (0: every physics step)"),
         player: bool = typer.Option(False, "--player", help="with --record: a self-contained HTML player beside each recording"),
         workers: int = typer.Option(1, "--workers", help="run the trials in this many processes (same results as one)"),
+        ray: Optional[str] = typer.Option(
+            None, "--ray", help="run the trials on the Ray cluster at ADDRESS (host:port of ray start --head; same results)"),
     ) -> None:
         """Measure task plugins in physics: the method against the baseline, on one robot or all."""
         from rich.console import Console
@@ -438,8 +454,8 @@ def register(app: typer.Typer) -> None:
             if tool is not None or manipulandum is not None:
                 if perception is not None:
                     raise DocumentError("--perception is not supported with --tool/--manipulandum yet")
-                if workers != 1:
-                    raise DocumentError("--workers is not supported with --tool/--manipulandum yet")
+                if workers != 1 or ray is not None:
+                    raise DocumentError("--workers and --ray are not supported with --tool/--manipulandum yet")
                 if resolve_baseline(baseline) not in ((), BASELINES["paper"]) or seeds != 1 or realism != "ideal":
                     raise DocumentError("--tool/--manipulandum support --baseline paper only, one seed, --realism ideal")
                 runs, summary = run_substitute_eval(task, robot, trials, seed, baseline is not None, out, skill, tool,
@@ -447,7 +463,8 @@ def register(app: typer.Typer) -> None:
             else:
                 runs, summary = run_eval(task, robot, trials, seed, baseline, out, skill, perception=perception,
                                          seeds=seeds, realism=realism, force=force, record=record,
-                                         record_rate_hz=record_rate or None, players=player, workers=workers)
+                                         record_rate_hz=record_rate or None, players=player, workers=workers,
+                                         ray=ray)
         except ToolUseError as exc:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(exc.exit_code)

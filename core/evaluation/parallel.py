@@ -7,6 +7,10 @@ serial run). Each chunk runs in a process of a :class:`~concurrent.futures.Proce
 may hold threads and pybullet clients, which a plain ``fork`` would copy half-made). The runs are put back together in trial order. A trial depends only on its seed, task,
 index and condition (:func:`.trials.evaluate_task` reseeds the robot and the perception back-end
 per trial), so the results are those of a serial run; only the times differ.
+
+:func:`run_chunks_ray` runs the same chunks as tasks on a Ray cluster (``tooluse eval --ray ADDRESS``):
+the pictures travel back as bytes, so the nodes share no disk. :func:`ray_map` fans any benchmark's
+independent runs out the same way.
 """
 
 from __future__ import annotations
@@ -123,4 +127,83 @@ def run_chunks(chunks: list[Chunk], learned: dict[tuple[int, str], tuple[Any, An
     return {k: merge_runs(v) for k, v in parts.items()}
 
 
-__all__ = ["Chunk", "merge_runs", "run_chunk", "run_chunks", "split_trials"]
+def _chunk_remote(chunk: Chunk, learned: tuple[Any, Any, Any], make_robot: Callable[[str], Any]
+                  ) -> tuple[list[RunResult], dict[int, dict[str, bytes]]]:
+    """:func:`run_chunk` on a cluster node, whose disk is not this machine's: the trials' pictures
+    are written to a scratch folder there and sent back as bytes (``{condition index: {file name:
+    bytes}}``), for :func:`run_chunks_ray` to write where a serial run would have written them."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="tooluse-chunk-") as tmp:
+        scratch = tuple(None if d is None else Path(tmp) / str(k) for k, d in enumerate(chunk.images))
+        runs = run_chunk(replace(chunk, images=scratch), learned, make_robot)
+        files = {k: {f.name: f.read_bytes() for f in sorted(d.iterdir()) if f.is_file()}
+                 for k, d in enumerate(scratch) if d is not None and d.is_dir()}
+    return runs, files
+
+
+def connect_ray(address: str) -> Any:
+    """The ``ray`` module, connected to the cluster at ``address`` (``host:port`` of a head started with
+    ``ray start --head``, ``auto``, or ``ray://host:port``); a clear error where Ray is missing or the
+    cluster cannot be reached."""
+    from ..errors import DocumentError
+
+    try:
+        import ray
+    except ImportError:
+        raise DocumentError("--ray needs Ray: pip install 'tooluse[cluster]' (or pip install ray)") from None
+    if not ray.is_initialized():
+        try:
+            ray.init(address=address, log_to_driver=False, configure_logging=False)
+        except Exception as exc:  # ConnectionError, Ray's own errors (authentication, version)
+            first = str(exc).splitlines()[0] if str(exc) else ""
+            raise DocumentError(f"--ray {address}: cannot connect to the Ray cluster ({type(exc).__name__}: {first})") from None
+    return ray
+
+
+def run_chunks_ray(chunks: list[Chunk], learned: dict[tuple[int, str], tuple[Any, Any, Any]], address: str,
+                   make_robot: Callable[[str], Any], on_chunk: Callable[[Chunk], None] | None = None) -> dict[tuple, RunResult]:
+    """:func:`run_chunks` on a Ray cluster: each chunk is a Ray task (one CPU), the learned skills are
+    put in the object store once each, and the pictures come back as bytes and are written here, so a
+    node needs the project installed but no shared disk. Same merged runs as :func:`run_chunks`."""
+    ray = connect_ray(address)
+    remote = ray.remote(num_cpus=1, max_retries=0)(_chunk_remote)
+    refs = {k: ray.put(v) for k, v in learned.items()}
+    pending = {remote.remote(c, refs[(c.seed, c.task)], make_robot): c for c in chunks}
+    parts: dict[tuple, list[RunResult]] = {}
+    while pending:
+        done, _ = ray.wait(list(pending), num_returns=1)
+        c = pending.pop(done[0])
+        runs, files = ray.get(done[0])
+        for k, named in files.items():
+            folder = c.images[k]
+            folder.mkdir(parents=True, exist_ok=True)
+            for name, data in named.items():
+                (folder / name).write_bytes(data)
+        for run in runs:
+            parts.setdefault((c.seed, c.task, c.robot, run.condition), []).append(run)
+        if on_chunk is not None:
+            on_chunk(c)
+    return {k: merge_runs(v) for k, v in parts.items()}
+
+
+def ray_map(fn: Callable[..., Any], calls: list[tuple[Any, ...]], address: str,
+            on_result: Callable[[int, Any], None] | None = None) -> list[Any]:
+    """``[fn(*c) for c in calls]`` with each call a one-CPU task on the Ray cluster at ``address``
+    (``fn`` a module-level function of an installed module); results in the order of ``calls``;
+    ``on_result(i, result)`` as each arrives. For benchmarks whose units are independent runs."""
+    ray = connect_ray(address)
+    remote = ray.remote(num_cpus=1, max_retries=0)(fn)
+    pending = {remote.remote(*c): i for i, c in enumerate(calls)}
+    out: list[Any] = [None] * len(calls)
+    while pending:
+        done, _ = ray.wait(list(pending), num_returns=1)
+        i = pending.pop(done[0])
+        out[i] = ray.get(done[0])
+        if on_result is not None:
+            on_result(i, out[i])
+    return out
+
+
+__all__ = ["Chunk", "connect_ray", "merge_runs", "ray_map", "run_chunk", "run_chunks", "run_chunks_ray",
+           "split_trials"]
