@@ -88,24 +88,43 @@ class CandidateChoice:
     fully_checked: int = 0
 
 
+def _target_transforms(robot: Robot, Tw: Array, T_flange_tool: ArrayLike) -> tuple[Array, Array]:
+    """Check the world tool poses ``Tw`` (P, 4, 4) and return ``(inv(T_world_base), inv(T_flange_tool))``."""
+    if Tw.ndim != 3 or Tw.shape[1:] != (4, 4) or len(Tw) == 0 or not np.all(np.isfinite(Tw)):
+        raise DocumentError(f"T_world_tools: expected a non-empty list of finite 4x4 poses, got shape {Tw.shape}")
+    return se3.inv(robot.T_world_base), se3.inv(se3.check_transform(T_flange_tool, "T_flange_tool"))
+
+
 def _flange_targets(robot: Robot, T_world_tools: Any, T_flange_tool: ArrayLike) -> Array:
     """``T_base_flange`` (P, 4, 4) = inv(T_world_base) @ T_world_tool @ inv(T_flange_tool)."""
     Tw = np.asarray(T_world_tools, dtype=float)
-    if Tw.ndim != 3 or Tw.shape[1:] != (4, 4) or len(Tw) == 0 or not np.all(np.isfinite(Tw)):
-        raise DocumentError(f"T_world_tools: expected a non-empty list of finite 4x4 poses, got shape {Tw.shape}")
-    T_tool_flange = se3.inv(se3.check_transform(T_flange_tool, "T_flange_tool"))
-    return se3.sandwich(se3.inv(robot.T_world_base), Tw, T_tool_flange)
+    A, B = _target_transforms(robot, Tw, T_flange_tool)
+    return se3.sandwich(A, Tw, B)
 
 
-@dataclass
 class _Batch:
-    """Candidates as flat arrays: flange targets ``T`` (sum P, 4, 4), labels (sum P,), the first
-    pose's index of each candidate ``start`` (K,) and their sizes (K,); ``Ts``/``labels`` as views."""
+    """Candidates as flat arrays: world tool poses ``W`` (sum P, 4, 4), labels (sum P,), the first
+    pose's index of each candidate ``start`` (K,) and their sizes (K,). Flange targets are
+    ``A @ W @ B`` (:func:`_flange_targets`), made only for the poses asked for (:meth:`targets`): the
+    closed-form choice needs a few poses of each candidate and all of a few candidates only."""
 
-    T: Array
-    lab: Array
-    start: Array
-    size: Array
+    def __init__(self, W: Array, lab: Array, start: Array, size: Array, A: Array, B: Array) -> None:
+        self.W, self.lab, self.start, self.size, self.A, self.B = W, lab, start, size, A, B
+        self._T: Array | None = None
+
+    def targets(self, rows: Array) -> Array:
+        """Flange targets of the flat poses ``rows`` (any shape): (*rows.shape, 4, 4)."""
+        rows = np.asarray(rows)
+        if self._T is not None:
+            return self._T[rows]
+        return se3.sandwich(self.A, self.W[rows.reshape(-1)], self.B).reshape(rows.shape + (4, 4))
+
+    @property
+    def T(self) -> Array:
+        """Every flange target (sum P, 4, 4)."""
+        if self._T is None:
+            self._T = se3.sandwich(self.A, self.W, self.B)
+        return self._T
 
     @property
     def Ts(self) -> list[Array]:
@@ -117,7 +136,8 @@ class _Batch:
 
 
 def _flange_targets_many(robot: Robot, candidates: list, T_flange_tool: ArrayLike) -> _Batch:
-    """:func:`_flange_targets` and :func:`_check_components` of every candidate in one array pass."""
+    """:func:`_flange_targets` and :func:`_check_components` of every candidate in one array pass
+    (the poses are checked now, the targets made when asked for)."""
     sizes = np.array([len(poses) for poses, _ in candidates])
     try:
         if all(isinstance(poses, np.ndarray) and poses.ndim == 3 for poses, _ in candidates):
@@ -129,8 +149,8 @@ def _flange_targets_many(robot: Robot, candidates: list, T_flange_tool: ArrayLik
     if flat is None or flat.ndim != 3 or flat.shape[1:] != (4, 4) or sizes.min() == 0:
         Ts = [_flange_targets(robot, poses, T_flange_tool) for poses, _ in candidates]
         labs = [_check_components(list(c), len(T)) for T, (_, c) in zip(Ts, candidates)]
-        return _Batch(np.concatenate(Ts), np.concatenate(labs), np.cumsum(sizes) - sizes, sizes)
-    T_all = _flange_targets(robot, flat, T_flange_tool)
+        return _Batch(np.concatenate(Ts), np.concatenate(labs), np.cumsum(sizes) - sizes, sizes, np.eye(4), np.eye(4))
+    A, B = _target_transforms(robot, flat, T_flange_tool)
     lens = np.array([len(comps) for _, comps in candidates])
     if np.any(lens != sizes):
         k = int(np.flatnonzero(lens != sizes)[0])
@@ -139,7 +159,7 @@ def _flange_targets_many(robot: Robot, candidates: list, T_flange_tool: ArrayLik
     bad = sorted(set().union(*(set(c) for _, c in candidates)) - set(COMPONENTS))  # np.unique would sort them all
     if bad:
         raise DocumentError(f"components: unknown labels {bad}; expected {', '.join(COMPONENTS)}")
-    return _Batch(T_all, np.concatenate(per), np.cumsum(sizes) - sizes, sizes)
+    return _Batch(flat, np.concatenate(per), np.cumsum(sizes) - sizes, sizes, A, B)
 
 
 def _check_components(components: list[str], n: int) -> Array:
@@ -301,15 +321,15 @@ def _track_branches(robot: Robot, T: Array, lengths: Array, functional: Array, q
     return q, pe, re, checked, motion
 
 
-def _pad(T_all: Array, lab_all: Array, start: Array, size: Array, ks: Array) -> tuple[Array, Array, Array]:
-    """Candidates ``ks`` of a flat batch as poses (k, P, 4, 4) padded with each one's last pose,
-    functional masks (k, P) and lengths (k,)."""
-    lengths = size[ks]
+def _pad(batch: _Batch, ks: Array) -> tuple[Array, Array, Array]:
+    """Candidates ``ks`` of a flat batch as flange targets (k, P, 4, 4) padded with each one's last
+    pose, functional masks (k, P) and lengths (k,)."""
+    lengths = batch.size[ks]
     P = int(lengths.max())
     j = np.minimum(np.arange(P)[None, :], lengths[:, None] - 1)
-    rows = start[ks][:, None] + j
-    func = (lab_all[rows] == "functional") & (np.arange(P)[None, :] < lengths[:, None])
-    return T_all[rows], func, lengths
+    rows = batch.start[ks][:, None] + j
+    func = (batch.lab[rows] == "functional") & (np.arange(P)[None, :] < lengths[:, None])
+    return batch.targets(rows), func, lengths
 
 
 def _choose_by_branches(robot: Robot, batch: _Batch, q0: Array, samples: int,
@@ -329,7 +349,7 @@ def _choose_by_branches(robot: Robot, batch: _Batch, q0: Array, samples: int,
     m = max(samples, 2)
     # m functional poses per candidate, evenly spread (repeats where it has fewer)
     j = np.round(np.arange(m)[None, :] * (np.maximum(count, 1) - 1)[:, None] / (m - 1)).astype(int)
-    T_s = batch.T[f_all[np.minimum(first[:, None] + j, max(f_all.size - 1, 0))]] if f_all.size else None
+    T_s = batch.targets(f_all[np.minimum(first[:, None] + j, max(f_all.size - 1, 0))]) if f_all.size else None
     if T_s is None:
         raise TaskFailed(f"no candidate's functional part is reachable ({K} candidates, none has one)",
                          robot=robot.name)
@@ -344,7 +364,7 @@ def _choose_by_branches(robot: Robot, batch: _Batch, q0: Array, samples: int,
     checked = 0
     for lo in range(0, order.size, step):
         ks = order[lo:lo + step]
-        T, func, lengths = _pad(batch.T, batch.lab, batch.start, batch.size, ks)
+        T, func, lengths = _pad(batch, ks)
         q, pe, re, ok, motion = _track_branches(robot, T, lengths, func, np.repeat(q0[None], len(ks), axis=0))
         checked += len(ks)
         full = np.all(ok | ~func, axis=1)

@@ -274,6 +274,8 @@ def branch_paths(qb: Array, valid: Array, q0: Array, lower: Array, upper: Array,
     q = q + turns[np.argmax(np.stack(inside), axis=0)][:, :, None, :]
     ok &= np.all((q >= lower - 1e-12) & (q <= upper + 1e-12), axis=-1)
     q = np.clip(q, lower, upper)
+    if not np.isfinite(max_step_rad):  # no step is a jump (the candidates' sampled poses)
+        return q, ok
     # jumps: compare each usable pose with the previous usable one (forward-filled)
     idx = np.where(ok, np.arange(P), -1)
     prev = np.maximum.accumulate(np.concatenate([np.full((K, B, 1), -1), idx[:, :, :-1]], axis=2), axis=2)
