@@ -348,3 +348,30 @@ def test_eval_with_a_substitute_tool_records_the_substitutes_own_body(tmp_path, 
     widths = sorted(np.ptp(verts, axis=0))
     assert abs(widths[1] - (push.BAR[1] - 0.03)) < 0.004 or abs(widths[0] - (push.BAR[1] - 0.03)) < 0.004, widths
     assert len(rec.times.array()) > 10
+
+
+def test_a_portfolio_plan_records_the_winners_plan_as_its_process_replayed_it(tmp_path):
+    """``tooluse plan constrained1 --planner portfolio --record FILE``: TAAMP answers first (about 1 s
+    against TAMP's 8 s); its process replays its plan in its own world and that recording is kept, with
+    its tested affordance axes, the celery moving to the stove, and the race's figures."""
+    from tooluse.plugins.planners.cli import plan_app
+    from tooluse.plugins.planners.scenes import make_scene
+
+    path = tmp_path / "portfolio.rec"
+    r = runner.invoke(plan_app, ["constrained1", "--planner", "portfolio", "--timeout", "60", "--json",
+                                 "--record", str(path)])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output.strip().splitlines()[-1])
+    assert out["status"] == "solved" and out["winner"] == "taamp" and out["recording"] == str(path)
+    rec = load_recording(path)
+    assert rec.kind == "plan" and rec.figures["portfolio_winner"] == rec.figures["planner"] == "taamp"
+    assert rec.figures["replay_ok"] is True and rec.figures["status"] == "solved"
+    assert rec.figures["plan"] == "; ".join(f"{a['action']}({', '.join(a['args'])})" for a in out["plan"])
+    assert [s.label.split()[0] for s in rec.spans[1:]] == [a["action"] for a in out["plan"] if a["action"] not in ("wash", "cook")]
+    celery = next(b for b in rec.bodies if b.name == "celery").poses.array()
+    scene = make_scene("constrained1", "iiwa")
+    assert scene.region_of(celery[0, :3]) != "stove" and scene.region_of(celery[-1, :3]) == "stove"
+    assert any(b.poses.shape[0] > 10 for b in rec.bodies if b.name.startswith("iiwa"))  # the arm moved
+    axes = [ln for ln in rec.lines if ln.kind in ("sampled", "rejected")]
+    assert rec.figures["affordance_axes_drawn"] > 0 and any(ln.kind == "sampled" for ln in axes)
+    assert not list(tmp_path.glob(".portfolio-*"))  # the racers' own files are gone

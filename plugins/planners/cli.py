@@ -1,10 +1,11 @@
 """``tooluse plan SCENE --planner taamp|tamp|portfolio --timeout S [--seed N] [--json] [--robot R] [--render OUT.png]
 [--record FILE]``.
 
-``--record FILE`` (taamp or tamp) writes a recording for ``tooluse view``: the plan replayed waypoint by
+``--record FILE`` writes a recording for ``tooluse view``: the plan replayed waypoint by
 waypoint (each labelled with its action), the goal regions (the sink the celery is washed in, the
 stove it is cooked on) and the affordances the planner tested: along each axis the stretches found
-feasible (green, "sampled") and those rejected (red).
+feasible (green, "sampled") and those rejected (red). With ``--planner portfolio`` each racing process
+records its own answer and the winner's recording is kept (with ``portfolio_winner`` in its figures).
 """
 
 from __future__ import annotations
@@ -36,12 +37,11 @@ def plan(scene: str = typer.Argument(..., help=f"one of {', '.join(SCENES)}"),
     from ._planner import KitchenPlanner, PortfolioPlanner
     from .scenes import make_scene
 
-    if record and planner == "portfolio":
-        typer.echo("error: --record needs --planner taamp or tamp", err=True)
-        raise typer.Exit(2)
     if planner == "portfolio":
-        out = PortfolioPlanner().plan(scene, timeout, seed, robot)
+        out = PortfolioPlanner().plan(scene, timeout, seed, robot, record=record)
         result = None
+        if record and out.get("recording") is None:
+            typer.echo("note: no recording written (no planner answered, or the winner wrote none in time)", err=True)
     elif record:
         from .record import plan_and_record
 
@@ -67,7 +67,7 @@ def plan(scene: str = typer.Argument(..., help=f"one of {', '.join(SCENES)}"),
             typer.echo(f"infeasible: {out['reason']}")
         elif out["status"] == "timeout":
             typer.echo(f"timeout: {out['reason']}")
-        if record:
+        if out.get("recording"):
             typer.echo(f"recording -> {record} (tooluse view {record})")
     sys.stdout.flush()
     raise typer.Exit(0 if out["status"] in ("solved", "infeasible") else 1)

@@ -66,10 +66,19 @@ def plan_and_record(scene: Scene, planner: str, timeout_s: float, seed: int, pat
     p = Planner(scene, planner == "taamp", seed)
     try:
         result = p.solve(timeout_s)
-        rec = Recorder("plan", f"{planner} plan of {scene.name}, seed {seed}", rate_hz=None, contacts=False)
-        drawn = record_affordances(rec, p)
+        record_result(p, planner, seed, result, path)
     finally:
         p.close()
+    return result
+
+
+def record_result(p: Planner, planner: str, seed: int, result: PlanResult, path: str) -> None:
+    """Write the recording of ``result`` (what planner ``p``, still open, answered) to ``path``: the
+    affordances in ``p``'s cache, a solved plan replayed in a fresh world (the replay that judges it)
+    and the figures. The portfolio's racing processes call this each for their own answer."""
+    scene = p.scene
+    rec = Recorder("plan", f"{planner} plan of {scene.name}, seed {seed}", rate_hz=None, contacts=False)
+    drawn = record_affordances(rec, p)
     rep: Any = None
     if result.status == "solved":
         rep = replay(scene, result.steps, recorder=rec)
@@ -90,4 +99,3 @@ def plan_and_record(scene: Scene, planner: str, timeout_s: float, seed: int, pat
     if rep is not None:
         rec.figures.update({"replay_ok": rep.ok, "replay_reason": rep.reason or "", "waypoints": rep.waypoints})
     rec.save(path)
-    return result
