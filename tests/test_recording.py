@@ -267,6 +267,10 @@ def test_the_viewer_puts_bodies_where_the_recording_has_them_at_each_time(push_t
             assert np.allclose(frame.position, P[k - first, :3], atol=1e-6)
             assert np.allclose(frame.wxyz, P[k - first, [6, 3, 4, 5]], atol=1e-6)
         assert v.slider.value == pytest.approx(rec.duration_s(), abs=1e-5)
+        func = next(s for s in rec.spans if s.label == "functional")  # the "go to" list of components
+        v.goto.value = next(c for c in v.goto.options if "functional" in c)
+        assert v.slider.value == pytest.approx(func.t0, abs=1e-5)
+        assert v.scene.k == v.scene.index(func.t0)
     finally:
         v.close()
 

@@ -54,33 +54,42 @@ def _dismiss_notifications(browser: Browser) -> None:
                      ".forEach(b => b.click())")
 
 
+def _save_shot(png: bytes, name: str | None) -> None:
+    where = os.environ.get("TOOLUSE_VIEWER_SHOTS")
+    if where and name:
+        Path(where).mkdir(parents=True, exist_ok=True)
+        (Path(where) / name).write_bytes(png)
+
+
 def shoot(rec, times: list[float], names: list[str] | None = None, settle_s: float = 1.0) -> list[np.ndarray]:
     """Serve ``rec`` (:func:`tooluse.core.recording.viewer.serve`), open it in headless Chromium and
     take a screenshot at each of ``times`` (moving the timeline as its slider does); saved as
     ``names`` under ``$TOOLUSE_VIEWER_SHOTS`` when that is set."""
+    with Browser(*SIZE) as b:
+        return shoot_in(b, rec, times, names, settle_s)
+
+
+def shoot_in(b: Browser, rec, times: list[float], names: list[str] | None = None, settle_s: float = 1.0) -> list[np.ndarray]:
+    """:func:`shoot` in the open browser ``b``."""
     from tooluse.core.recording.viewer import _free_port, serve
 
     viewer = serve(rec, port=_free_port(), t=times[0])
     out = []
     try:
-        with Browser(*SIZE) as b:
-            b.open(viewer.url)
-            deadline = time.monotonic() + 30
-            while time.monotonic() < deadline:  # until the scene has arrived and is drawn
-                time.sleep(0.5)
-                if grey_pixels(_pixels(b.screenshot())) > GREY_MIN_PIXELS:
-                    break
-            _dismiss_notifications(b)
-            for k, t in enumerate(times):
-                if k:
-                    viewer.set_time(t)
-                time.sleep(settle_s)
-                png = b.screenshot()
-                out.append(_pixels(png))
-                where = os.environ.get("TOOLUSE_VIEWER_SHOTS")
-                if where and names:
-                    Path(where).mkdir(parents=True, exist_ok=True)
-                    (Path(where) / names[k]).write_bytes(png)
+        b.open(viewer.url)
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:  # until the scene has arrived and is drawn
+            time.sleep(0.5)
+            if grey_pixels(_pixels(b.screenshot())) > GREY_MIN_PIXELS:
+                break
+        _dismiss_notifications(b)
+        for k, t in enumerate(times):
+            if k:
+                viewer.set_time(t)
+            time.sleep(settle_s)
+            png = b.screenshot()
+            out.append(_pixels(png))
+            _save_shot(png, names[k] if names else None)
     finally:
         viewer.close()
     return out
@@ -96,10 +105,17 @@ def push_recording(recorded_push):
     return rec
 
 
-def test_the_viewer_page_renders_the_push_trial_and_the_timeline_moves_it(push_recording):
+@pytest.fixture(scope="module")
+def browser():
+    """One headless Chromium for the module's tests (started once: about 1-2 s)."""
+    with Browser(*SIZE) as b:
+        yield b
+
+
+def test_the_viewer_page_renders_the_push_trial_and_the_timeline_moves_it(push_recording, browser):
     t0 = time.perf_counter()
     T = push_recording.duration_s()
-    first, last = shoot(push_recording, [0.0, T], ["viewer-push-start.png", "viewer-push-end.png"])
+    first, last = shoot_in(browser, push_recording, [0.0, T], ["viewer-push-start.png", "viewer-push-end.png"])
     took = time.perf_counter() - t0
     for img in (first, last):
         assert img[:, :CANVAS_W].std() > 20, "the canvas is blank"
@@ -109,6 +125,101 @@ def test_the_viewer_page_renders_the_push_trial_and_the_timeline_moves_it(push_r
     assert moved.sum() > 2000, moved.sum()  # the arm and the block moved between the two times
     assert took < 45, took
     print(f"browser test: {took:.1f} s")  # noqa: T201  (the figure in docs/status/i20.md)
+
+
+def _open_player(b: Browser, rec, path: Path) -> float:
+    """Write ``rec``'s player page to ``path`` (:func:`~tooluse.core.recording.viewer.export_html`),
+    open it and wait until its marked timeline is laid over viser's bar; returns the seconds taken."""
+    from tooluse.core.recording.viewer import export_html
+
+    t0 = time.perf_counter()
+    export_html(rec, path)
+    b.open(path.resolve().as_uri())
+    deadline = time.monotonic() + 30
+    while b.evaluate("document.querySelectorAll('.tooluse-mark').length") != len(rec.spans):
+        assert time.monotonic() < deadline, "the player page's timeline marks did not appear"
+        time.sleep(0.3)
+    _dismiss_notifications(b)
+    return time.perf_counter() - t0
+
+
+_MARKS_JS = """JSON.stringify({track: (r => [r.left, r.width])(document.querySelector('.mantine-Slider-track')
+  .getBoundingClientRect()), marks: [...document.querySelectorAll('.tooluse-mark')].map(e => ({label: e.dataset.label,
+  t0: +e.dataset.t0, left: e.getBoundingClientRect().left, title: e.title})),
+  labels: [...document.querySelectorAll('.tooluse-mark-label')].map(e => (r => ({text: e.textContent,
+  t0: +e.dataset.t0, box: [r.left, r.top, r.right, r.bottom]}))(e.getBoundingClientRect()))})"""
+
+
+def _seek_by_mark(b: Browser, label: str, settle_s: float = 1.0) -> tuple[np.ndarray, float]:
+    """Click the player timeline's mark of ``label`` (its first); the picture and the player's time after."""
+    assert b.evaluate(f"(m => m ? (m.click(), true) : false)(document.querySelector('.tooluse-mark[data-label=\"{label}\"]'))")
+    time.sleep(settle_s)
+    return _pixels(b.screenshot()), float(b.evaluate("toolusePlayerTime()"))
+
+
+def test_the_player_pages_timeline_marks_the_components_and_seeks_by_them(push_recording, browser, tmp_path):
+    """The player page (``tooluse view FILE --html``, the reports' links): the trial's components are
+    marked over viser's playback bar where the slider has their start times, labelled, and a click on
+    a mark moves the scene to that time and holds it there."""
+    import json
+
+    took = _open_player(browser, push_recording, tmp_path / "push.html")
+    got = json.loads(browser.evaluate(_MARKS_JS))
+    T = push_recording.duration_s()
+    (x0, w), spans = got["track"], push_recording.spans
+    assert [m["label"] for m in got["marks"]] == [s.label for s in spans]
+    for m, s in zip(got["marks"], spans):  # each mark where viser's slider has its start
+        assert abs(m["left"] - (x0 + w * s.t0 / T)) < 2.0, (m, s)
+    assert {lab["text"] for lab in got["labels"]} == {"prep", "contact", "function", "finish", "settle"}
+    start, t_start = _seek_by_mark(browser, "preparation")
+    end, t_end = _seek_by_mark(browser, "settle")
+    _save_shot(browser.screenshot(), "player-push-settle.png")
+    held = _pixels(browser.screenshot())
+    settle = next(s for s in spans if s.label == "settle")
+    assert t_start == pytest.approx(0.0, abs=0.06) and t_end == pytest.approx(settle.t0, abs=0.06)
+    view = (slice(0, 700), slice(0, CANVAS_W))  # the scene, above the bar and left of the figures
+    for img in (start, end):
+        assert img[view].std() > 20 and grey_pixels(img) > GREY_MIN_PIXELS and blue_pixels(img) > BLUE_MIN_PIXELS
+    moved = np.abs(start[view] - end[view]).max(axis=2) > 40
+    assert moved.sum() > 2000, moved.sum()  # the mark moved the arm and the block
+    still = np.abs(end[view] - held[view]).max(axis=2) > 40
+    assert still.sum() < 200, still.sum()  # and the playback stayed there (paused at the mark)
+    print(f"player page: {took:.1f} s to write, load and mark")  # noqa: T201
+
+
+def test_crowded_timelines_stagger_their_labels_without_overlap(browser, tmp_path):
+    """A plan's many short actions (40 spans, some 1 % of the timeline long): the labels go on rows so
+    that no two overlap; those with no room are left out and their marks keep the label as a tooltip."""
+    import json
+
+    from tooluse.core.recording import Recorder
+    from tooluse.core.recording._player import ROWS
+    from tooluse.core.sim import World
+
+    w = World(kinematic=True)
+    try:
+        box = w.add_box("box", (0.05, 0.05, 0.05), np.eye(4))
+        rec = Recorder("plan", "crowded", rate_hz=None, contacts=False)
+        rng = np.random.default_rng(0)
+        t = 0.0
+        for k in range(40):
+            for _ in range(int(rng.integers(1, 6))):
+                t += 0.05
+                w.client.resetBasePositionAndOrientation(box, (0.3 + 0.005 * k, 0.0, 0.05), (0, 0, 0, 1))
+                rec.sample(w, t, f"push thing{k}", force=True)
+        crowded = rec.recording()
+    finally:
+        w.close()
+    _open_player(browser, crowded, tmp_path / "crowded.html")
+    _save_shot(browser.screenshot(), "player-crowded.png")
+    got = json.loads(browser.evaluate(_MARKS_JS))
+    boxes = [lab["box"] for lab in got["labels"]]
+    assert 1 < len(boxes) < len(crowded.spans)  # some labelled, some left to their tooltips
+    assert len({round(b[1]) for b in boxes}) == ROWS  # on several rows
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1:]:
+            assert a[2] <= b[0] or b[2] <= a[0] or a[3] <= b[1] or b[3] <= a[1], (a, b)  # no two overlap
+    assert all(m["title"].startswith(m["label"]) for m in got["marks"])  # every mark's tooltip
 
 
 @pytest.mark.slow

@@ -161,6 +161,7 @@ class Viewer:
 
     def __init__(self, server: Any, scene: Scene, slider: Any, url: str) -> None:
         self.server, self.scene, self.slider, self.url = server, scene, slider, url
+        self.goto: Any = None  # the "go to" dropdown of the components (None without spans)
         self._stop = threading.Event()
 
     def set_time(self, t: float) -> int:
@@ -200,6 +201,10 @@ def serve(rec: Recording, host: str = "127.0.0.1", port: int = 8080, t: float = 
     slider = server.gui.add_slider("time (s)", float(times[0]), float(max(times[-1], times[0] + dt)), dt,
                                    float(np.clip(t, times[0], times[-1])), marks=_marks(rec))
     play = server.gui.add_checkbox("play", False)
+    goto = None
+    if rec.spans:  # every component or action by name: readable however crowded the slider's marks are
+        choices = [f"{i + 1}. {sp.label} ({sp.t0:.2f} s)" for i, sp in enumerate(rec.spans)]
+        goto = server.gui.add_dropdown("go to", ["-", *choices], initial_value="-")
     images = {im.name: im for im in rec.images}
     img_handle = None
     if images:
@@ -216,6 +221,13 @@ def serve(rec: Recording, host: str = "127.0.0.1", port: int = 8080, t: float = 
             if shown:
                 img_handle.image = _png(shown[-1].png)
                 img_handle.label = shown[-1].name
+
+    viewer.goto = goto
+    if goto is not None:
+        @goto.on_update
+        def _(_event: Any) -> None:
+            if goto.value in choices:
+                viewer.set_time(rec.spans[choices.index(goto.value)].t0)
 
     def playing() -> None:
         while not viewer._stop.is_set():
@@ -265,7 +277,10 @@ def export_html(rec: Recording, path: str | Path, fps: float = 20.0) -> Path:
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     page = html.replace("<head>", "<head>" + note, 1)
-    out.write_text(page.replace("</body>", figures_panel(rec) + "</body>", 1) if "</body>" in page else page)
+    from ._player import timeline_html
+
+    extra = figures_panel(rec) + timeline_html(rec)
+    out.write_text(page.replace("</body>", extra + "</body>", 1) if "</body>" in page else page + extra)
     return out
 
 
