@@ -149,6 +149,27 @@ def test_the_recorder_samples_at_its_rate_holds_still_bodies_once_and_marks_span
         w.close()
 
 
+def test_contacts_carry_the_friction_that_slows_a_sliding_box():
+    """A box sliding along +x on the table: at each contact the recorded friction lies in the table's
+    plane, the box feels it against its motion, and sliding it is mu_box * mu_table of the normal force."""
+    with World() as w:
+        w.add_table()
+        box = w.add_box("box", (0.02, 0.02, 0.02), np.array([[1, 0, 0, 0.5], [0, 1, 0, 0], [0, 0, 1, 0.0201], [0, 0, 0, 1.0]]),
+                        mass=0.2, friction=0.5)
+        w.step(60)  # settled on the table (its friction 0.6)
+        w.client.resetBaseVelocity(box, [0.5, 0, 0])
+        rec = Recorder("trial", rate_hz=None)
+        for k in range(30):  # it stops after about 40 steps (0.5 m/s at 0.3 g)
+            w.step(1)
+            rec.sample(w, k / 240)
+        c = rec.recording().contacts
+    fr, n, N, L = c.frame.array(), c.normal.array(), c.force.array(), c.friction.array()
+    assert len(fr) > 30 and np.abs(np.einsum("ij,ij->i", n, L)).max() < 1e-4  # lateral: across the normal
+    on_box = np.sign(n[:, 2:3]) * L  # on the first body (+L) where the normal points up to it, else -L
+    assert (on_box[:, 0] < 0).all() and np.abs(on_box[:, 1]).max() < 0.02 * np.abs(on_box[:, 0]).max()
+    assert np.linalg.norm(L, axis=1).sum() / N.sum() == pytest.approx(0.5 * 0.6, rel=0.03)
+
+
 def test_a_body_added_late_and_removed_is_shown_only_meanwhile():
     w = World(kinematic=True)
     try:
@@ -271,6 +292,14 @@ def test_the_viewer_puts_bodies_where_the_recording_has_them_at_each_time(push_t
         v.goto.value = next(c for c in v.goto.options if "functional" in c)
         assert v.slider.value == pytest.approx(func.t0, abs=1e-5)
         assert v.scene.k == v.scene.index(func.t0)
+        fr, lat = rec.contacts.frame.array(), rec.contacts.friction.array()
+        k = int(fr[np.argmax(np.linalg.norm(lat, axis=1))])  # the sample of the largest friction force
+        v.set_time(float(rec.times.array()[k]))
+        seg = np.asarray(v.scene._friction_node.points)  # its yellow strokes, one a contact point, along the force
+        assert v.scene._friction_node.visible and len(seg) == (fr == k).sum()
+        i = int(np.argmax(np.linalg.norm(lat[fr == k], axis=1)))
+        d = seg[i, 1] - seg[i, 0]
+        assert np.dot(d, lat[fr == k][i]) > 0.99 * np.linalg.norm(d) * np.linalg.norm(lat[fr == k][i])
     finally:
         v.close()
 

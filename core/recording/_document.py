@@ -106,12 +106,17 @@ class Marker(_Rec):
 
 class Contacts(_Rec):
     """Contact points over time: ``frame`` (M,) the index into ``times`` of each point, ``position``
-    (M, 3) world, ``normal`` (M, 3) unit, on the second body towards the first, ``force`` (M,) N."""
+    (M, 3) world, ``normal`` (M, 3) unit, on the second body towards the first, ``force`` (M,) N (the
+    normal force), ``friction`` (M, 3) N, world frame: the lateral (friction) force at the point, the
+    sum of pybullet's two lateral friction directions times their forces (absent in older files).
+    ``normal * force + friction`` is the force the second body puts on the first (pybullet's A, B);
+    the second body feels the opposite."""
 
     frame: Blob
     position: Blob
     normal: Blob
     force: Blob
+    friction: Optional[Blob] = None
 
 
 class Image(_Rec):

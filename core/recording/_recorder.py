@@ -104,7 +104,7 @@ class _Track:
 class Recorder:
     """Collects a recording (see the module docstring). ``kind`` is one of
     :data:`~._document.KINDS`; ``rate_hz`` the sampling rate of poses (None: every :meth:`sample` call);
-    ``contacts``: record contact points and normal forces at each sample."""
+    ``contacts``: record contact points, normal and friction forces at each sample."""
 
     def __init__(self, kind: str, title: str = "", rate_hz: float | None = 30.0, contacts: bool = True) -> None:
         self.kind, self.title = kind, title
@@ -118,7 +118,7 @@ class Recorder:
         self._markers: list[Marker] = []
         self._images: list[Image] = []
         self._clouds: list[Cloud] = []
-        self._contacts: list[tuple[int, list[float], list[float], float]] = []
+        self._contacts: list[tuple[int, list[float], list[float], float, list[float]]] = []
         self._t_offset = 0.0
         self._last_t = -np.inf
         self._clients: list[Any] = []  # every client seen, kept so that id() stays unique while recording
@@ -169,8 +169,9 @@ class Recorder:
                     self._pose(cid, body, j, _pq7(st[4], st[5]))
         if self.record_contacts:
             for pt in c.getContactPoints():
-                if pt[9] > 1e-6:
-                    self._contacts.append((k, list(pt[6]), list(pt[7]), float(pt[9])))
+                if pt[9] > 1e-6:  # pt[10:14]: the two lateral friction forces (N) and their unit directions
+                    lateral = pt[10] * np.asarray(pt[11], dtype=float) + pt[12] * np.asarray(pt[13], dtype=float)
+                    self._contacts.append((k, list(pt[6]), list(pt[7]), float(pt[9]), lateral.tolist()))
 
     def _add_body(self, c: Any, body: int, name: str, nj: int, k: int, known: Any) -> None:
         by_link: dict[int, list[MeshPart]] = {j: [] for j in range(-1, nj)}
@@ -254,8 +255,9 @@ class Recorder:
                                         last=last if last < len(times) - 1 else None))
         contacts = None
         if self._contacts:
-            fr, pos, nrm, f = zip(*self._contacts)
-            contacts = Contacts(frame=Blob.of(fr, "int32"), position=Blob.of(pos), normal=Blob.of(nrm), force=Blob.of(f))
+            fr, pos, nrm, f, lat = zip(*self._contacts)
+            contacts = Contacts(frame=Blob.of(fr, "int32"), position=Blob.of(pos), normal=Blob.of(nrm), force=Blob.of(f),
+                                friction=Blob.of(lat))
         spans = [Span(label=s[0], t0=s[1], t1=s[2]) for s in self._spans]
         figures = {k: (float(v) if isinstance(v, (np.floating, np.integer)) and not isinstance(v, bool) else v)
                    for k, v in self.figures.items()}

@@ -25,6 +25,7 @@ from ._document import Recording
 SPAN_NAMES = {"preparation": "prep", "contact": "contact", "functional": "function", "finishing": "finish",
               "settle": "settle"}
 _FORCE_M_PER_N = 0.01  # a contact force of 1 N is drawn 1 cm long, at most 10 cm
+_FRICTION_RGB = (230, 190, 0)  # friction (lateral) forces, beside the normal forces' red
 
 
 def _wxyz(q_xyzw: np.ndarray) -> np.ndarray:
@@ -75,13 +76,24 @@ class Scene:
         self._contacts = None
         if rec.contacts is not None:
             c = rec.contacts
-            self._contacts = (c.frame.array(), c.position.array(), c.normal.array(), c.force.array())
+            lateral = c.friction.array() if c.friction is not None else np.zeros((c.force.shape[0], 3), np.float32)
+            self._contacts = (c.frame.array(), c.position.array(), c.normal.array(), c.force.array(), lateral)
             self._contact_node = scene.add_line_segments("/contacts/forces", np.zeros((1, 2, 3)), (255, 0, 0),
                                                          thickness=3.0, thickness_units="screen", visible=False)
+            self._friction_node = scene.add_line_segments("/contacts/friction", np.zeros((1, 2, 3)), _FRICTION_RGB,
+                                                          thickness=3.0, thickness_units="screen", visible=False)
         self._scene = scene
         self._clouds = sorted(rec.clouds, key=lambda c: c.t)
         self._cloud_nodes: dict[str, Any] = {}
         self.k = -1
+
+    def _strokes(self, name: str, at: np.ndarray, force: np.ndarray, rgb: tuple[int, int, int]) -> Any:
+        """Forces (M, 3) N at points (M, 3) as strokes, 1 cm per newton, at most 10 cm (hidden when none)."""
+        n = np.linalg.norm(force, axis=1, keepdims=True) if len(force) else np.zeros((0, 1))
+        length = np.minimum(n * _FORCE_M_PER_N, 0.1)
+        d = np.divide(force, n, out=np.zeros_like(force, dtype=float), where=n > 1e-9)
+        seg = np.stack([at, at + d * length], axis=1) if len(at) else np.zeros((1, 2, 3))
+        return self._scene.add_line_segments(name, seg, rgb, thickness=3.0, thickness_units="screen", visible=len(at) > 0)
 
     def index(self, t: float) -> int:
         """The sample shown at time ``t`` (s): the last at or before it."""
@@ -100,16 +112,12 @@ class Scene:
                 q = P[min(k - first, len(P) - 1)]
                 frame.position, frame.wxyz = q[:3], _wxyz(q[3:])
         if self._contacts is not None:
-            fr, pos, nrm, f = self._contacts
+            fr, pos, nrm, f, lat = self._contacts
             at = fr == k
-            if at.any():
-                length = np.minimum(f[at] * _FORCE_M_PER_N, 0.1)[:, None]
-                seg = np.stack([pos[at], pos[at] + nrm[at] * length], axis=1)
-                self._contact_node.remove()
-                self._contact_node = self._scene.add_line_segments("/contacts/forces", seg, (255, 0, 0), thickness=3.0,
-                                                                   thickness_units="screen")
-            else:
-                self._contact_node.visible = False
+            self._contact_node.remove()
+            self._friction_node.remove()
+            self._contact_node = self._strokes("/contacts/forces", pos[at], nrm[at] * f[at, None], (255, 0, 0))
+            self._friction_node = self._strokes("/contacts/friction", pos[at], lat[at], _FRICTION_RGB)
         t_k = self.times[k]
         latest: dict[str, Any] = {}
         for c in self._clouds:
@@ -138,7 +146,7 @@ def figures_markdown(rec: Recording) -> str:
         lines += ["", "| component | from (s) | to (s) |", "|---|---|---|"]
         lines += [f"| {s.label} | {s.t0:.2f} | {s.t1:.2f} |" for s in rec.spans]
     lines += ["", "lines: blue commanded tool path, orange reached, magenta goal, green sampled, red rejected; "
-              "red strokes: contact forces (1 cm per N)"]
+              "red strokes: contact normal forces, yellow: friction forces (1 cm per N)"]
     return "\n".join(lines)
 
 
