@@ -258,6 +258,44 @@ def test_eval_record_writes_a_recording_of_the_trial_linked_from_results_and_rep
     assert 'href="../push.rec"' in page and "trial_00.png" in page and "tooluse view" in page
 
 
+def _world_points(track, k: int) -> np.ndarray:
+    """The track's mesh vertices (all parts) in the world at sample ``k``."""
+    from tooluse.core import se3
+
+    P = track.poses.array()
+    q = P[min(max(k - track.first, 0), len(P) - 1)].astype(float)
+    T = se3.transform_from_pq(q[:3], q[3:])
+    V = np.vstack([part.vertices.array() for part in track.parts])
+    return V @ T[:3, :3].T + T[:3, 3]
+
+
+def test_the_trial_draws_the_gripper_on_the_flange_closed_on_the_tool_and_says_it_is_drawn(push_trial):
+    """The physics holds the tool by friction constraints (no finger bodies): the recording draws a
+    gripper, marked visual-only and named so, whose two fingers touch the tool's handle from either side
+    at every sample and which moves with the flange (not with the tool, when it slips)."""
+    rec = load_recording(push_trial / "push.rec")
+    drawn = [b for b in rec.bodies if b.visual_only]
+    assert [b.name for b in drawn] == ["gripper (drawn, not simulated)"]
+    assert rec.figures["gripper"] == "drawn, not simulated" and "friction hold" in rec.figures["grip_model"] and not any(b.visual_only for b in rec.bodies if b is not drawn[0])
+    grip, flange = drawn[0], next(b for b in rec.bodies if b.name == "ur5e/flange")
+    tool = next(b for b in rec.bodies if b.name == "tool")
+    assert np.allclose(grip.poses.array(), flange.poses.array()[grip.first - flange.first:][:len(grip.poses.array())], atol=1e-6)
+    assert grip.poses.shape[0] > 10 and grip.last is None  # it moves along the whole trial
+    from tooluse.core import se3
+
+    for k in (0, len(rec.times.array()) // 2, len(rec.times.array()) - 1):  # in the flange's frame at sample k
+        q = flange.poses.array()[min(k - flange.first, flange.poses.shape[0] - 1)].astype(float)
+        T_flange_world = se3.inv(se3.transform_from_pq(q[:3], q[3:]))
+        T = _world_points(tool, k) @ T_flange_world[:3, :3].T + T_flange_world[:3, 3]
+        slab = T[(T[:, 2] > -1e-3) & (T[:, 2] < 0.045)]  # the handle between the fingers
+        a, b = (part.vertices.array() for part in grip.parts[:2])  # the fingers, already in the flange frame
+        across = int(np.argmax(np.abs(a.mean(axis=0) - b.mean(axis=0))))
+        lo, hi = sorted((a, b), key=lambda F: F[:, across].mean())
+        assert abs(lo[:, across].max() - slab[:, across].min()) < 1e-3  # each finger's inner face on the handle
+        assert abs(hi[:, across].min() - slab[:, across].max()) < 1e-3
+        assert hi[:, across].min() - lo[:, across].max() > 0.01  # on either side of it (the handle is 16 mm)
+
+
 def test_view_writes_a_self_contained_player_and_refuses_bad_files(push_trial, tmp_path):
     out = tmp_path / "p.html"
     r = runner.invoke(app, ["view", str(push_trial / "push.rec"), "--html", str(out)])

@@ -172,6 +172,7 @@ def test_the_player_pages_timeline_marks_the_components_and_seeks_by_them(push_r
         assert abs(m["left"] - (x0 + w * s.t0 / T)) < 2.0, (m, s)
     assert {lab["text"] for lab in got["labels"]} == {"prep", "contact", "function", "finish", "settle"}
     start, t_start = _seek_by_mark(browser, "preparation")
+    _save_shot(browser.screenshot(), "player-push-start.png")
     end, t_end = _seek_by_mark(browser, "settle")
     _save_shot(browser.screenshot(), "player-push-settle.png")
     held = _pixels(browser.screenshot())

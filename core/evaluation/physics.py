@@ -122,6 +122,9 @@ def run_trajectory(task: Task, robot: Robot, config: TaskConfig, T_flange_tool: 
         monitor = getattr(task, "monitor", None)
         if recorder is not None:
             recorder.sample(world, 0.0, labels[0], force=True)
+            if recorder.draw_gripper(world, arm.body, arm.flange_index, world.body("tool")):
+                recorder.figures["gripper"] = "drawn, not simulated"  # the physics: a friction hold at the flange
+                recorder.figures["grip_model"] = f"{gripper.name} friction hold" if gripper else "welded to the flange"
             monitor = _recording_monitor(recorder, monitor)
         reached = _drive(world, arm, joints, list(labels), prm, monitor, log, shoot if moments else None)
         log["tool_poses"] = np.array(reached)

@@ -76,13 +76,16 @@ class BodyTrack(_Rec):
 
     ``poses`` (K, 7) holds ``T_world_link`` at ``times[first:first + K]``; K == 1 for a link that did
     not move (one pose from ``times[first]`` on). ``last``: the index of the last time the link was
-    there (None: to the end; a body removed during the run)."""
+    there (None: to the end; a body removed during the run). ``visual_only``: drawn for the picture,
+    not a body of the physics (a gripper drawn at the flange where the physics holds the tool by a
+    friction constraint: :meth:`~tooluse.core.recording.Recorder.draw_gripper`)."""
 
     name: str = Field(min_length=1, max_length=300)
     parts: list[MeshPart]
     first: int = Field(0, ge=0)
     poses: Blob
     last: Optional[int] = Field(None, ge=0)
+    visual_only: bool = False
 
 
 class Polyline(_Rec):

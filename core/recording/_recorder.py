@@ -41,6 +41,13 @@ def _mat(T: np.ndarray) -> tuple[float, ...]:
     return tuple(_pq7(pos, quat))  # type: ignore[return-value]
 
 
+def _matrix(a: list[float]) -> np.ndarray:
+    """The (4, 4) transform of a 7-vector pose."""
+    from .. import se3
+
+    return se3.transform_from_pq(np.asarray(a[:3]), np.asarray(a[3:]))
+
+
 def _compose(a: list[float], b: list[float]) -> list[float]:
     """7-vector ``a @ b`` (pose composition)."""
     import pybullet as p
@@ -96,9 +103,10 @@ def shape_mesh(client: Any, body: int, shape: tuple, known: dict[int, Any] | Non
 
 
 class _Track:
-    def __init__(self, name: str, parts: list[MeshPart], first: int) -> None:
+    def __init__(self, name: str, parts: list[MeshPart], first: int, follows: Any = None) -> None:
         self.name, self.parts, self.first = name, parts, first
         self.poses: list[list[float]] = []
+        self.follows = follows  # a visual-only track: the key of the link track it moves with
 
 
 class Recorder:
@@ -122,6 +130,7 @@ class Recorder:
         self._t_offset = 0.0
         self._last_t = -np.inf
         self._clients: list[Any] = []  # every client seen, kept so that id() stays unique while recording
+        self._drawn: list[_Track] = []  # visual-only tracks (drawn grippers)
 
     # ------------------------------------------------------------------ time
     def sample(self, world: Any, t: float, label: str | None = None, force: bool = False) -> bool:
@@ -167,6 +176,12 @@ class Recorder:
             if nj:
                 for j, st in enumerate(c.getLinkStates(body, list(range(nj)), computeForwardKinematics=True)):
                     self._pose(cid, body, j, _pq7(st[4], st[5]))
+        for tr in self._drawn:  # drawn parts move with their link, while that link is recorded
+            src = self._tracks[tr.follows]
+            if src.first + len(src.poses) - 1 == k:
+                while tr.first + len(tr.poses) < k:
+                    tr.poses.append(tr.poses[-1])
+                tr.poses.append(src.poses[-1])
         if self.record_contacts:
             for pt in c.getContactPoints():
                 if pt[9] > 1e-6:  # pt[10:14]: the two lateral friction forces (N) and their unit directions
@@ -190,6 +205,29 @@ class Recorder:
         while tr.first + len(tr.poses) < k:  # a body that was not seen at some samples: hold its pose
             tr.poses.append(tr.poses[-1])
         tr.poses.append(pose)
+
+    def draw_gripper(self, world: Any, robot_body: int, flange_link: int, tool_body: int,
+                     name: str = "gripper (drawn, not simulated)") -> bool:
+        """Draw a parallel gripper at the flange link ``flange_link`` of ``robot_body``, its fingers
+        closed on ``tool_body`` where the tool meets the flange (:func:`~._drawn.parallel_gripper`),
+        moving with the flange from the last sample on. It is a picture only (``visual_only`` in the
+        recording): the physics holds the tool by a friction constraint, with no finger bodies.
+        Call it after a sample that saw both bodies; returns whether it was drawn."""
+        from ._drawn import parallel_gripper
+
+        cid = id(world.client)
+        flange, tool = self._tracks.get((cid, robot_body, flange_link)), self._tracks.get((cid, tool_body, -1))
+        k = len(self.times) - 1
+        if flange is None or tool is None or not flange.poses or not tool.poses or k < 0:
+            return False
+        T_world_flange, T_world_tool = _matrix(flange.poses[-1]), _matrix(tool.poses[-1])
+        T_flange_tool = np.linalg.inv(T_world_flange) @ T_world_tool
+        verts = [(T_flange_tool[:3, :3] @ part.vertices.array().T).T + T_flange_tool[:3, 3] for part in tool.parts]
+        parts = parallel_gripper(np.vstack(verts) if verts else np.zeros((0, 3)))
+        tr = _Track(name, parts, k, follows=(cid, robot_body, flange_link))
+        tr.poses.append(flange.poses[-1])
+        self._drawn.append(tr)
+        return True
 
     # ------------------------------------------------------------------ things to show
     def line(self, name: str, kind: str, points: Any, rgba: tuple[float, float, float, float] | None = None) -> None:
@@ -245,14 +283,14 @@ class Recorder:
         """The recording so far."""
         times = np.asarray(self.times or [0.0], dtype=float)
         bodies = []
-        for tr in self._tracks.values():
+        for tr in [*self._tracks.values(), *self._drawn]:
             P = np.asarray(tr.poses, dtype=float)
             last = tr.first + len(P) - 1
             if len(P) and np.allclose(P, P[:1], atol=1e-6):  # a body that did not move: one pose
                 P = P[:1]
             if len(P):
                 bodies.append(BodyTrack(name=tr.name, parts=tr.parts, first=tr.first, poses=Blob.of(P),
-                                        last=last if last < len(times) - 1 else None))
+                                        last=last if last < len(times) - 1 else None, visual_only=tr.follows is not None))
         contacts = None
         if self._contacts:
             fr, pos, nrm, f, lat = zip(*self._contacts)

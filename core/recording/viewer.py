@@ -303,7 +303,7 @@ def figures_panel(rec: Recording) -> str:
     rows = "".join(f"<tr><td>{_html.escape(k)}</td><td>{cell(v)}</td></tr>" for k, v in rec.figures.items())
     spans = "".join(f"<tr><td>{_html.escape(sp.label)}</td><td>{sp.t0:.2f}-{sp.t1:.2f} s</td></tr>" for sp in rec.spans)
     return ('<details open style="position:fixed;top:8px;right:8px;z-index:1000;max-height:60vh;overflow:auto;'
-            'background:rgba(255,255,255,0.92);font:12px sans-serif;padding:4px 8px;border:1px solid #ccc">'
+            'max-width:32vw;background:rgba(255,255,255,0.92);font:12px sans-serif;padding:4px 8px;border:1px solid #ccc">'
             f"<summary><b>{_html.escape(rec.title or rec.kind)}</b></summary><table>{rows}</table>"
             f"<table><tr><th>component</th><th>time</th></tr>{spans}</table></details>")
 
