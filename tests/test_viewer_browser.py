@@ -1,6 +1,9 @@
 """``tooluse view`` in a real browser (issue 20): Debian's Chromium, headless, software WebGL, opens
 the viewer's page for a short push trial; the screenshots must show the scene (not blank, the
-robot's grey and the block's blue present) and two times on the timeline must look different.
+robot's grey and the block's blue present) and two times on the timeline must look different. Then
+the player page (the offline HTML the reports link): the components marked on its timeline where
+viser's slider has them, seeking by a mark moves the scene there; a crowded timeline's labels do not
+overlap.
 
 The screenshots are written to ``$TOOLUSE_VIEWER_SHOTS`` when it is set (docs/viewer.md's pictures
 come from this run: ``TOOLUSE_VIEWER_SHOTS=docs/images pytest -m '' tests/test_viewer_browser.py``).
@@ -10,6 +13,7 @@ Skipped when ``chromium`` is not installed (``.ci/run`` installs it).
 from __future__ import annotations
 
 import io
+import json
 import os
 import time
 from pathlib import Path
@@ -61,16 +65,10 @@ def _save_shot(png: bytes, name: str | None) -> None:
         (Path(where) / name).write_bytes(png)
 
 
-def shoot(rec, times: list[float], names: list[str] | None = None, settle_s: float = 1.0) -> list[np.ndarray]:
-    """Serve ``rec`` (:func:`tooluse.core.recording.viewer.serve`), open it in headless Chromium and
-    take a screenshot at each of ``times`` (moving the timeline as its slider does); saved as
-    ``names`` under ``$TOOLUSE_VIEWER_SHOTS`` when that is set."""
-    with Browser(*SIZE) as b:
-        return shoot_in(b, rec, times, names, settle_s)
-
-
 def shoot_in(b: Browser, rec, times: list[float], names: list[str] | None = None, settle_s: float = 1.0) -> list[np.ndarray]:
-    """:func:`shoot` in the open browser ``b``."""
+    """Serve ``rec`` (:func:`tooluse.core.recording.viewer.serve`), open it in the headless Chromium ``b``
+    and take a screenshot at each of ``times`` (moving the timeline as its slider does); saved as
+    ``names`` under ``$TOOLUSE_VIEWER_SHOTS`` when that is set."""
     from tooluse.core.recording.viewer import _free_port, serve
 
     viewer = serve(rec, port=_free_port(), t=times[0])
@@ -150,7 +148,7 @@ _MARKS_JS = """JSON.stringify({track: (r => [r.left, r.width])(document.querySel
   t0: +e.dataset.t0, box: [r.left, r.top, r.right, r.bottom]}))(e.getBoundingClientRect()))})"""
 
 
-def _seek_by_mark(b: Browser, label: str, settle_s: float = 1.0) -> tuple[np.ndarray, float]:
+def _seek_by_mark(b: Browser, label: str, settle_s: float = 0.8) -> tuple[np.ndarray, float]:
     """Click the player timeline's mark of ``label`` (its first); the picture and the player's time after."""
     assert b.evaluate(f"(m => m ? (m.click(), true) : false)(document.querySelector('.tooluse-mark[data-label=\"{label}\"]'))")
     time.sleep(settle_s)
@@ -161,8 +159,6 @@ def test_the_player_pages_timeline_marks_the_components_and_seeks_by_them(push_r
     """The player page (``tooluse view FILE --html``, the reports' links): the trial's components are
     marked over viser's playback bar where the slider has their start times, labelled, and a click on
     a mark moves the scene to that time and holds it there."""
-    import json
-
     took = _open_player(browser, push_recording, tmp_path / "push.html")
     got = json.loads(browser.evaluate(_MARKS_JS))
     T = push_recording.duration_s()
@@ -172,10 +168,10 @@ def test_the_player_pages_timeline_marks_the_components_and_seeks_by_them(push_r
         assert abs(m["left"] - (x0 + w * s.t0 / T)) < 2.0, (m, s)
     assert {lab["text"] for lab in got["labels"]} == {"prep", "contact", "function", "finish", "settle"}
     start, t_start = _seek_by_mark(browser, "preparation")
-    _save_shot(browser.screenshot(), "player-push-start.png")
+    time.sleep(0.7)
+    held = _pixels(browser.screenshot())  # 0.7 s later: the arm moves fast in the preparation, unless paused
     end, t_end = _seek_by_mark(browser, "settle")
     _save_shot(browser.screenshot(), "player-push-settle.png")
-    held = _pixels(browser.screenshot())
     settle = next(s for s in spans if s.label == "settle")
     assert t_start == pytest.approx(0.0, abs=0.06) and t_end == pytest.approx(settle.t0, abs=0.06)
     view = (slice(0, 700), slice(0, CANVAS_W))  # the scene, above the bar and left of the figures
@@ -183,7 +179,7 @@ def test_the_player_pages_timeline_marks_the_components_and_seeks_by_them(push_r
         assert img[view].std() > 20 and grey_pixels(img) > GREY_MIN_PIXELS and blue_pixels(img) > BLUE_MIN_PIXELS
     moved = np.abs(start[view] - end[view]).max(axis=2) > 40
     assert moved.sum() > 2000, moved.sum()  # the mark moved the arm and the block
-    still = np.abs(end[view] - held[view]).max(axis=2) > 40
+    still = np.abs(start[view] - held[view]).max(axis=2) > 40
     assert still.sum() < 200, still.sum()  # and the playback stayed there (paused at the mark)
     print(f"player page: {took:.1f} s to write, load and mark")  # noqa: T201
 
@@ -191,8 +187,6 @@ def test_the_player_pages_timeline_marks_the_components_and_seeks_by_them(push_r
 def test_crowded_timelines_stagger_their_labels_without_overlap(browser, tmp_path):
     """A plan's many short actions (40 spans, some 1 % of the timeline long): the labels go on rows so
     that no two overlap; those with no room are left out and their marks keep the label as a tooltip."""
-    import json
-
     from tooluse.core.recording import Recorder
     from tooluse.core.recording._player import ROWS
     from tooluse.core.sim import World
@@ -212,19 +206,24 @@ def test_crowded_timelines_stagger_their_labels_without_overlap(browser, tmp_pat
     finally:
         w.close()
     _open_player(browser, crowded, tmp_path / "crowded.html")
-    _save_shot(browser.screenshot(), "player-crowded.png")
-    got = json.loads(browser.evaluate(_MARKS_JS))
+    got = _labels_do_not_overlap(browser)
+    assert 1 < len(got["labels"]) < len(crowded.spans)  # some labelled, some left to their tooltips
+    assert len({round(lab["box"][1]) for lab in got["labels"]}) == ROWS  # on several rows
+
+
+def _labels_do_not_overlap(b: Browser) -> dict:
+    """Check the player timeline's labels: no two overlap, every mark has its tooltip; the marks."""
+    got = json.loads(b.evaluate(_MARKS_JS))
     boxes = [lab["box"] for lab in got["labels"]]
-    assert 1 < len(boxes) < len(crowded.spans)  # some labelled, some left to their tooltips
-    assert len({round(b[1]) for b in boxes}) == ROWS  # on several rows
-    for i, a in enumerate(boxes):
-        for b in boxes[i + 1:]:
-            assert a[2] <= b[0] or b[2] <= a[0] or a[3] <= b[1] or b[3] <= a[1], (a, b)  # no two overlap
+    for i, p in enumerate(boxes):
+        for q in boxes[i + 1:]:
+            assert p[2] <= q[0] or q[2] <= p[0] or p[3] <= q[1] or q[3] <= p[1], (p, q)  # no two overlap
     assert all(m["title"].startswith(m["label"]) for m in got["marks"])  # every mark's tooltip
+    return got
 
 
 @pytest.mark.slow
-def test_cut_and_a_taamp_plan_render_for_the_docs(tmp_path):
+def test_cut_and_a_taamp_plan_render_for_the_docs(tmp_path, browser):
     """docs/viewer.md's pictures of a cut trial and a TAAMP plan (slow: a cut trial and planning)."""
     from tooluse.core.evaluation import evaluate_task
     from tooluse.core.plugins import get_plugin_manager
@@ -237,12 +236,17 @@ def test_cut_and_a_taamp_plan_render_for_the_docs(tmp_path):
     evaluate_task(pm.objects("tasks")["cut"], robot, None, 1, 0, "method", record=lambda i: tmp_path / "cut.rec")
     cut = load_recording(tmp_path / "cut.rec")
     func = next(s for s in cut.spans if s.label == "functional")
-    shots = shoot(cut, [func.t0, cut.duration_s()], ["viewer-cut-contact.png", "viewer-cut-end.png"])
+    shots = shoot_in(browser, cut, [func.t0, cut.duration_s()], ["viewer-cut-contact.png", "viewer-cut-end.png"])
     assert all(img[:, :CANVAS_W].std() > 20 for img in shots)
     res = plan_and_record(make_scene("constrained1-tool", "iiwa"), "taamp", 120.0, 0, str(tmp_path / "plan.rec"))
     assert res.status == "solved"
     plan = load_recording(tmp_path / "plan.rec")
     push = next(s for s in plan.spans if s.label.startswith("push"))
-    shots = shoot(plan, [push.t0, plan.duration_s()], ["viewer-plan-push.png", "viewer-plan-end.png"])
+    shots = shoot_in(browser, plan, [push.t0, plan.duration_s()], ["viewer-plan-push.png", "viewer-plan-end.png"])
     assert all(img[:, :CANVAS_W].std() > 20 for img in shots)
     assert np.abs(shots[0] - shots[1]).max(axis=2).__gt__(40).sum() > 2000
+    _open_player(browser, plan, tmp_path / "plan.html")  # the plan's player page: its actions on the timeline
+    img, t = _seek_by_mark(browser, push.label)
+    _save_shot(browser.screenshot(), "player-plan-push.png")
+    assert t == pytest.approx(push.t0, abs=0.06) and img[:700, :CANVAS_W].std() > 20
+    _labels_do_not_overlap(browser)
