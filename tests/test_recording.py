@@ -149,6 +149,27 @@ def test_the_recorder_samples_at_its_rate_holds_still_bodies_once_and_marks_span
         w.close()
 
 
+def test_contacts_carry_the_friction_that_slows_a_sliding_box():
+    """A box sliding along +x on the table: at each contact the recorded friction lies in the table's
+    plane, the box feels it against its motion, and sliding it is mu_box * mu_table of the normal force."""
+    with World() as w:
+        w.add_table()
+        box = w.add_box("box", (0.02, 0.02, 0.02), np.array([[1, 0, 0, 0.5], [0, 1, 0, 0], [0, 0, 1, 0.0201], [0, 0, 0, 1.0]]),
+                        mass=0.2, friction=0.5)
+        w.step(60)  # settled on the table (its friction 0.6)
+        w.client.resetBaseVelocity(box, [0.5, 0, 0])
+        rec = Recorder("trial", rate_hz=None)
+        for k in range(30):  # it stops after about 40 steps (0.5 m/s at 0.3 g)
+            w.step(1)
+            rec.sample(w, k / 240)
+        c = rec.recording().contacts
+    fr, n, N, L = c.frame.array(), c.normal.array(), c.force.array(), c.friction.array()
+    assert len(fr) > 30 and np.abs(np.einsum("ij,ij->i", n, L)).max() < 1e-4  # lateral: across the normal
+    on_box = np.sign(n[:, 2:3]) * L  # on the first body (+L) where the normal points up to it, else -L
+    assert (on_box[:, 0] < 0).all() and np.abs(on_box[:, 1]).max() < 0.02 * np.abs(on_box[:, 0]).max()
+    assert np.linalg.norm(L, axis=1).sum() / N.sum() == pytest.approx(0.5 * 0.6, rel=0.03)
+
+
 def test_a_body_added_late_and_removed_is_shown_only_meanwhile():
     w = World(kinematic=True)
     try:
@@ -237,6 +258,44 @@ def test_eval_record_writes_a_recording_of_the_trial_linked_from_results_and_rep
     assert 'href="../push.rec"' in page and "trial_00.png" in page and "tooluse view" in page
 
 
+def _world_points(track, k: int) -> np.ndarray:
+    """The track's mesh vertices (all parts) in the world at sample ``k``."""
+    from tooluse.core import se3
+
+    P = track.poses.array()
+    q = P[min(max(k - track.first, 0), len(P) - 1)].astype(float)
+    T = se3.transform_from_pq(q[:3], q[3:])
+    V = np.vstack([part.vertices.array() for part in track.parts])
+    return V @ T[:3, :3].T + T[:3, 3]
+
+
+def test_the_trial_draws_the_gripper_on_the_flange_closed_on_the_tool_and_says_it_is_drawn(push_trial):
+    """The physics holds the tool by friction constraints (no finger bodies): the recording draws a
+    gripper, marked visual-only and named so, whose two fingers touch the tool's handle from either side
+    at every sample and which moves with the flange (not with the tool, when it slips)."""
+    rec = load_recording(push_trial / "push.rec")
+    drawn = [b for b in rec.bodies if b.visual_only]
+    assert [b.name for b in drawn] == ["gripper (drawn, not simulated)"]
+    assert rec.figures["gripper"] == "drawn, not simulated" and "friction hold" in rec.figures["grip_model"] and not any(b.visual_only for b in rec.bodies if b is not drawn[0])
+    grip, flange = drawn[0], next(b for b in rec.bodies if b.name == "ur5e/flange")
+    tool = next(b for b in rec.bodies if b.name == "tool")
+    assert np.allclose(grip.poses.array(), flange.poses.array()[grip.first - flange.first:][:len(grip.poses.array())], atol=1e-6)
+    assert grip.poses.shape[0] > 10 and grip.last is None  # it moves along the whole trial
+    from tooluse.core import se3
+
+    for k in (0, len(rec.times.array()) // 2, len(rec.times.array()) - 1):  # in the flange's frame at sample k
+        q = flange.poses.array()[min(k - flange.first, flange.poses.shape[0] - 1)].astype(float)
+        T_flange_world = se3.inv(se3.transform_from_pq(q[:3], q[3:]))
+        T = _world_points(tool, k) @ T_flange_world[:3, :3].T + T_flange_world[:3, 3]
+        slab = T[(T[:, 2] > -1e-3) & (T[:, 2] < 0.045)]  # the handle between the fingers
+        a, b = (part.vertices.array() for part in grip.parts[:2])  # the fingers, already in the flange frame
+        across = int(np.argmax(np.abs(a.mean(axis=0) - b.mean(axis=0))))
+        lo, hi = sorted((a, b), key=lambda F: F[:, across].mean())
+        assert abs(lo[:, across].max() - slab[:, across].min()) < 1e-3  # each finger's inner face on the handle
+        assert abs(hi[:, across].min() - slab[:, across].max()) < 1e-3
+        assert hi[:, across].min() - lo[:, across].max() > 0.01  # on either side of it (the handle is 16 mm)
+
+
 def test_view_writes_a_self_contained_player_and_refuses_bad_files(push_trial, tmp_path):
     out = tmp_path / "p.html"
     r = runner.invoke(app, ["view", str(push_trial / "push.rec"), "--html", str(out)])
@@ -267,6 +326,18 @@ def test_the_viewer_puts_bodies_where_the_recording_has_them_at_each_time(push_t
             assert np.allclose(frame.position, P[k - first, :3], atol=1e-6)
             assert np.allclose(frame.wxyz, P[k - first, [6, 3, 4, 5]], atol=1e-6)
         assert v.slider.value == pytest.approx(rec.duration_s(), abs=1e-5)
+        func = next(s for s in rec.spans if s.label == "functional")  # the "go to" list of components
+        v.goto.value = next(c for c in v.goto.options if "functional" in c)
+        assert v.slider.value == pytest.approx(func.t0, abs=1e-5)
+        assert v.scene.k == v.scene.index(func.t0)
+        fr, lat = rec.contacts.frame.array(), rec.contacts.friction.array()
+        k = int(fr[np.argmax(np.linalg.norm(lat, axis=1))])  # the sample of the largest friction force
+        v.set_time(float(rec.times.array()[k]))
+        seg = np.asarray(v.scene._friction_node.points)  # its yellow strokes, one a contact point, along the force
+        assert v.scene._friction_node.visible and len(seg) == (fr == k).sum()
+        i = int(np.argmax(np.linalg.norm(lat[fr == k], axis=1)))
+        d = seg[i, 1] - seg[i, 0]
+        assert np.dot(d, lat[fr == k][i]) > 0.99 * np.linalg.norm(d) * np.linalg.norm(lat[fr == k][i])
     finally:
         v.close()
 
@@ -348,3 +419,30 @@ def test_eval_with_a_substitute_tool_records_the_substitutes_own_body(tmp_path, 
     widths = sorted(np.ptp(verts, axis=0))
     assert abs(widths[1] - (push.BAR[1] - 0.03)) < 0.004 or abs(widths[0] - (push.BAR[1] - 0.03)) < 0.004, widths
     assert len(rec.times.array()) > 10
+
+
+def test_a_portfolio_plan_records_the_winners_plan_as_its_process_replayed_it(tmp_path):
+    """``tooluse plan constrained1 --planner portfolio --record FILE``: TAAMP answers first (about 1 s
+    against TAMP's 8 s); its process replays its plan in its own world and that recording is kept, with
+    its tested affordance axes, the celery moving to the stove, and the race's figures."""
+    from tooluse.plugins.planners.cli import plan_app
+    from tooluse.plugins.planners.scenes import make_scene
+
+    path = tmp_path / "portfolio.rec"
+    r = runner.invoke(plan_app, ["constrained1", "--planner", "portfolio", "--timeout", "60", "--json",
+                                 "--record", str(path)])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output.strip().splitlines()[-1])
+    assert out["status"] == "solved" and out["winner"] == "taamp" and out["recording"] == str(path)
+    rec = load_recording(path)
+    assert rec.kind == "plan" and rec.figures["portfolio_winner"] == rec.figures["planner"] == "taamp"
+    assert rec.figures["replay_ok"] is True and rec.figures["status"] == "solved"
+    assert rec.figures["plan"] == "; ".join(f"{a['action']}({', '.join(a['args'])})" for a in out["plan"])
+    assert [s.label.split()[0] for s in rec.spans[1:]] == [a["action"] for a in out["plan"] if a["action"] not in ("wash", "cook")]
+    celery = next(b for b in rec.bodies if b.name == "celery").poses.array()
+    scene = make_scene("constrained1", "iiwa")
+    assert scene.region_of(celery[0, :3]) != "stove" and scene.region_of(celery[-1, :3]) == "stove"
+    assert any(b.poses.shape[0] > 10 for b in rec.bodies if b.name.startswith("iiwa"))  # the arm moved
+    axes = [ln for ln in rec.lines if ln.kind in ("sampled", "rejected")]
+    assert rec.figures["affordance_axes_drawn"] > 0 and any(ln.kind == "sampled" for ln in axes)
+    assert not list(tmp_path.glob(".portfolio-*"))  # the racers' own files are gone

@@ -76,13 +76,16 @@ class BodyTrack(_Rec):
 
     ``poses`` (K, 7) holds ``T_world_link`` at ``times[first:first + K]``; K == 1 for a link that did
     not move (one pose from ``times[first]`` on). ``last``: the index of the last time the link was
-    there (None: to the end; a body removed during the run)."""
+    there (None: to the end; a body removed during the run). ``visual_only``: drawn for the picture,
+    not a body of the physics (a gripper drawn at the flange where the physics holds the tool by a
+    friction constraint: :meth:`~tooluse.core.recording.Recorder.draw_gripper`)."""
 
     name: str = Field(min_length=1, max_length=300)
     parts: list[MeshPart]
     first: int = Field(0, ge=0)
     poses: Blob
     last: Optional[int] = Field(None, ge=0)
+    visual_only: bool = False
 
 
 class Polyline(_Rec):
@@ -106,12 +109,17 @@ class Marker(_Rec):
 
 class Contacts(_Rec):
     """Contact points over time: ``frame`` (M,) the index into ``times`` of each point, ``position``
-    (M, 3) world, ``normal`` (M, 3) unit, on the second body towards the first, ``force`` (M,) N."""
+    (M, 3) world, ``normal`` (M, 3) unit, on the second body towards the first, ``force`` (M,) N (the
+    normal force), ``friction`` (M, 3) N, world frame: the lateral (friction) force at the point, the
+    sum of pybullet's two lateral friction directions times their forces (absent in older files).
+    ``normal * force + friction`` is the force the second body puts on the first (pybullet's A, B);
+    the second body feels the opposite."""
 
     frame: Blob
     position: Blob
     normal: Blob
     force: Blob
+    friction: Optional[Blob] = None
 
 
 class Image(_Rec):
