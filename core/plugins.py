@@ -11,7 +11,9 @@ provides, by kind, e.g. ``{"push": {"tasks": ["push"]}, "taamp": {"planners": ["
 "commands": {"plan": "one line of help"}}}`` (kinds as in :data:`KINDS`, plus ``commands``:
 command name -> its help line). Such a plugin is imported only when something of a kind it
 declares is asked for (``objects("robots")`` imports the robot plugins and no task plugin; the
-command line lists commands from the manifest and imports a command's plugin when it runs). A
+command line lists commands from the manifest and imports a command's plugin when it runs;
+``light``: command words -> ``module:function`` answering them before typer loads, see
+:mod:`tooluse.core.cli.light`). A
 plugin without a manifest entry is imported at discovery, as before. What a plugin's hooks return
 is checked against its manifest when it is loaded (:meth:`PluginManager.check_manifests`).
 """
@@ -209,6 +211,16 @@ class PluginManager:
                 out.setdefault(n, (getattr(info, "help", None) or "").strip().split("\n")[0])
         return out
 
+    def light_commands(self) -> dict[tuple[str, ...], str]:
+        """Command words -> ``module:function`` of a handler that answers them before typer loads
+        (``"light": {"skills list": "pkg.listing:answer"}`` in a manifest; the function takes the
+        remaining arguments and returns the exit code, or None to let the typer command run)."""
+        out: dict[tuple[str, ...], str] = {}
+        for provides in self._manifests.values():
+            for words, ref in (provides.get("light") or {}).items():
+                out.setdefault(tuple(str(words).split()), str(ref))
+        return out
+
     def planner_robots(self) -> dict[str, tuple[int, str, str]]:
         """Robots the planners accept (``plan(robot=...)``): name -> (DoF, source, planner entry
         point), from the manifests' ``planner_robots`` and the ``robots`` attribute of planners
@@ -286,6 +298,8 @@ class PluginManager:
                     want_r = {n: [int(d), s] for n, (d, s) in (provides.get("planner_robots") or {}).items()}
                     if have_r != want_r:
                         problems.append(f"{ep_name}: manifest declares planner_robots {want_r}, the planners accept {have_r}")
+            for words, ref in (provides.get("light") or {}).items():
+                problems.extend(f"{ep_name}: {p}" for p in _check_light(str(words), str(ref), provides))
         for line in problems:
             name, msg = line.split(": ", 1)
             self.failures.append(PluginFailure(name, "manifest", self._dist_of(name), msg))
@@ -324,6 +338,29 @@ class PluginManager:
             hint = f"; some plugins could not load: {'; '.join(missing)}" if missing else ""
             raise PluginError(f"no {kind[:-1] if kind.endswith('s') else kind} plugin named {name!r} (found: {have}){hint}")
         return objs[name]
+
+
+def _check_light(words: str, ref: str, provides: dict[str, Any]) -> list[str]:
+    """What is wrong with a manifest's light handler ``words -> ref`` (empty when nothing)."""
+    if not words.split() or words.split()[0] not in (provides.get("commands") or {}):
+        return [f"manifest declares a light handler for {words!r}, not one of its commands"]
+    try:
+        if not callable(load_object(ref)):
+            return [f"manifest's light handler {ref!r} for {words!r} is not callable"]
+    except Exception as exc:
+        return [f"manifest's light handler {ref!r} for {words!r} cannot be loaded: {type(exc).__name__}: {exc}"]
+    return []
+
+
+def load_object(ref: str) -> Any:
+    """The object a ``module:attribute`` reference names (the form of an entry point's value)."""
+    import importlib
+
+    module, _, attr = ref.partition(":")
+    obj = importlib.import_module(module)
+    for part in attr.split(".") if attr else ():
+        obj = getattr(obj, part)
+    return obj
 
 
 def _why(exc: BaseException) -> str:

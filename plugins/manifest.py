@@ -6,7 +6,9 @@ is asked for (see :mod:`tooluse.core.plugins`). Keys are the ``tooluse`` entry-p
 command's value is the one line ``tooluse --help`` shows; ``planner_robots`` are the robots a planner's
 ``plan(robot=...)`` accepts (name -> (DoF, source)), listed by ``tooluse robots``; ``robot_info`` is
 what ``tooluse robots`` shows of each robot plugin (name -> (DoF or None when it comes from a URDF,
-source)), so listing robots imports none of them (nor numpy). ``tests/test_plugins.py`` checks every
+source)), so listing robots imports none of them (nor numpy); ``light`` maps command words to a
+``module:function`` that answers them before typer loads (it gets the remaining arguments and
+returns the exit code, or None to let the typer command run: see :mod:`tooluse.core.cli.light`). ``tests/test_plugins.py`` checks every
 entry against what the plugin's hooks return; a plugin missing here is simply imported at start-up.
 This module must import nothing.
 """
@@ -30,6 +32,7 @@ PROVIDES = {
         "demo_steps": ["registry"],
         "commands": {"skills": "Versioned, signed skills: list, show, export, import, push, pull, sync, yank.",
                      "registry": "The registry node and router, this installation's key and the keys it trusts."},
+        "light": {"skills list": "tooluse.registry.listing:answer"},
     },
     "causal": {
         "demo_steps": ["causal"],

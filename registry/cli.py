@@ -23,7 +23,7 @@ import typer
 from tooluse.core.clitools import guarded
 from tooluse.core.documents import Skill, load_document
 
-from . import client
+from . import client, listing
 from .errors import Equivocation, RegistryError, SkillNotFound, SyncIncomplete
 from .identity import ENV_PASSPHRASE, _KEY_RE, encrypt_identity, load_identity, parse_public_key
 from .index import DEFAULT_TTL_S, IndexFrozen, held_indexes, publish, resolve_latest, sign_index, yanked_ids
@@ -32,6 +32,8 @@ from .network import DEFAULT_NAMESPACE, NetworkConfig, open_session
 from .signing import MAX_ENVELOPE_BYTES, open_envelope, sign_skill, verify_envelope
 from .store import Store, StoredSkill
 from .trust import Trust
+
+_status = listing.status
 
 skills_app = typer.Typer(help="Versioned, signed skills: list, show, export, import, push, pull, sync, yank.", no_args_is_help=True, add_completion=False)
 registry_app = typer.Typer(help="The registry node and router, this installation's key and the keys it trusts.", no_args_is_help=True, add_completion=False)
@@ -64,14 +66,6 @@ def _client_net(connect: list[str] | None, listen: list[str], ns: str, ca: str |
                          user=user, password=pw, zenoh_config=zc)
 
 
-def _status(row: StoredSkill, trust: Trust, yanked: dict[str, str]) -> str:
-    if row.quarantined:
-        return "quarantined"
-    if row.author not in trust:
-        return "untrusted"
-    if row.id in yanked:
-        return "yanked"
-    return "ok"
 
 
 def _local_latest(store: Store, trust: Trust, name: str, pre: bool) -> tuple[StoredSkill, str]:
@@ -105,23 +99,7 @@ def _safe_pre(version: str) -> bool:
 @guarded
 def list_cmd(as_json: bool = typer.Option(False, "--json", help="One JSON object: {\"skills\": [...]}.")) -> None:
     """List the skills in the local store with their status (ok, yanked, quarantined, untrusted)."""
-    with Store() as store:
-        rows = store.list()
-        trust = client.trusted_keys(store, load_identity())
-        yanked = yanked_ids(held_indexes(store, trust))
-        legacy = store.legacy_count()
-        quarantine = {r.id: r.quarantined for r in rows if r.quarantined}
-    if as_json:  # one object, like `tooluse plugins --json` and `tooluse robots --json`; empty list when empty
-        typer.echo(json.dumps({"format": "tooluse.skill-list/1", "skills": [
-            {"name": r.name, "version": r.version, "id": r.id, "author": r.author, "stored_at": r.stored_at,
-             "status": _status(r, trust, yanked), "reason": yanked.get(r.id) or quarantine.get(r.id)} for r in rows]}))
-    else:
-        for r in rows:
-            typer.echo(f"{r.name}\t{r.version}\t{r.id[:19]}\t{r.author[:20]}\t{_status(r, trust, yanked)}\t{r.stored_at}")
-    if legacy:
-        typer.echo(f"{legacy} skill(s) in the format before DSSE are kept but not served; re-sign them with `tooluse skills push`", err=True)
-    if not rows and not as_json:
-        typer.echo("no skills stored", err=True)
+    listing.run(as_json)  # also answered before typer loads: listing.answer, declared in plugins/manifest.py
 
 
 @skills_app.command("show")

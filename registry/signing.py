@@ -30,19 +30,18 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any
+from functools import lru_cache
+from typing import TYPE_CHECKING, Any
 
 from packaging.version import InvalidVersion, Version
-
-from pydantic import TypeAdapter, ValidationError
-from pydantic_core import from_json
-
-from tooluse.core.documents import Skill, canonical_json
 
 from .errors import RegistryError, VerificationError
 from .identity import Identity, check_key_id, verify_signature
 from .names import qualified_name, split_name
 from .trust import Trust, as_trust
+
+if TYPE_CHECKING:  # pydantic and the document models load where a skill is validated, not to open
+    from tooluse.core.documents import Skill  # an envelope or check an index (`skills list` needs neither)
 
 SKILL_TYPE = "application/vnd.tooluse.skill+json"
 INDEX_TYPE = "application/vnd.tooluse.index+json"
@@ -195,10 +194,19 @@ class SignedSkill:
 
     def skill(self) -> Skill:
         """The skill document as a model (validated again)."""
+        from tooluse.core.documents import Skill
+
         return Skill.model_validate(self.raw)
 
 
-_SKILLS = TypeAdapter(list[Skill])
+@lru_cache(maxsize=1)
+def _skills_adapter() -> Any:
+    """pydantic's validator of a list of skills, built on first use."""
+    from pydantic import TypeAdapter
+
+    from tooluse.core.documents import Skill
+
+    return TypeAdapter(list[Skill])
 
 
 @contextmanager
@@ -222,10 +230,12 @@ def paused_gc() -> Iterator[None]:
 def validate_payloads(payloads: list[bytes]) -> list[Skill] | None:
     """Validate many skill payloads in one pydantic call (about twice as fast as one by one);
     None if any of them is invalid (then validate them one by one to say which)."""
+    from pydantic import ValidationError
+
     if not payloads:
         return []
     try:
-        return _SKILLS.validate_json(b"[" + b",".join(payloads) + b"]")
+        return _skills_adapter().validate_json(b"[" + b",".join(payloads) + b"]")
     except ValidationError:
         return None
 
@@ -261,6 +271,10 @@ def verify_skill(env: Envelope, data: bytes | str, trust: Trust, source: str = "
     same: the envelope is stored and served as it came, and a relay that swapped in a garbage
     signature would otherwise leave a copy nobody can verify from this node (a stored version that
     can never be replaced by the good one). ``sid``: :func:`skill_id` of ``env.payload``, if the caller has it."""
+    from pydantic import ValidationError
+
+    from tooluse.core.documents import Skill
+
     sid = sid or skill_id(env.payload)
     entry = covered.get(sid) if covered else None
     by_index = entry is not None and entry[0] == env.keyid
@@ -301,6 +315,8 @@ def _payload_dict(payload: bytes, source: str) -> dict[str, Any]:
     """The payload as a dict, for its content hash: parsed by pydantic's JSON parser, which has
     just validated the same bytes (its numbers and strings are those ``json.loads`` gives, at a
     third of the time; NaN and Infinity refused)."""
+    from pydantic_core import from_json
+
     try:
         doc = from_json(payload, allow_inf_nan=False)
     except ValueError as exc:
@@ -311,6 +327,8 @@ def _payload_dict(payload: bytes, source: str) -> dict[str, Any]:
 
 
 def _check_content_hash(raw: dict[str, Any], skill: Skill, source: str, what: str) -> None:
+    from tooluse.core.documents import canonical_json
+
     try:
         actual = "sha256:" + hashlib.sha256(canonical_json(raw, exclude={"content_hash"})).hexdigest()
     except (ValueError, TypeError) as exc:

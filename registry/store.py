@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
-from packaging.utils import canonicalize_version
 from packaging.version import InvalidVersion, Version
 
 from .errors import RegistryError, SkillNotFound, StoreConflict
@@ -79,6 +78,8 @@ def version_key(version: str) -> Version:
 
 def normal_version(version: str) -> str:
     """The PEP 440 normal form used for uniqueness (``1.0`` and ``1.0.0`` are one version)."""
+    from packaging.utils import canonicalize_version  # here: it loads packaging.tags, which listing needs not
+
     return canonicalize_version(version_key(version))
 
 

@@ -257,59 +257,7 @@ def test_old_module_paths_are_the_moved_modules():
         importlib.import_module("tooluse.core.cli_nothing")
 
 
-#: runs `tooluse ARGS` in this process and prints which heavy libraries it imported, at exit
-def _probe(heavy: set[str]) -> str:
-    """A program running `tooluse ARGS` in-process that prints, at exit, which of the modules (or
-    packages) ``heavy`` it imported."""
-    return ("import atexit, sys\n"
-            f"heavy = {sorted(heavy)!r}\n"
-            "loaded = lambda: sorted(h for h in heavy if any(m == h or m.startswith(h + '.') for m in sys.modules))\n"
-            "atexit.register(lambda: print('HEAVY', loaded(), file=sys.stderr))\n"
-            "sys.argv = ['tooluse'] + sys.argv[1:]\n"
-            "from tooluse.core.cli import main\n"
-            "main()\n")
-
-
-_PROBE = _probe({"open3d", "pybullet", "sklearn", "trimesh", "scipy", "viser"})
-
-
-@pytest.mark.parametrize("args", [["--help"], ["skills", "list"], ["robots"]])
-def test_light_commands_import_no_heavy_library(args, tmp_path):
-    """`tooluse --help`, `tooluse skills list` and `tooluse robots` in a fresh process: none of open3d, pybullet,
-    scikit-learn, trimesh, scipy or viser is imported (they made every start take seconds)."""
-    env = {**__import__("os").environ, "TOOLUSE_HOME": str(tmp_path / "home")}
-    r = subprocess.run([sys.executable, "-c", _PROBE, *args], capture_output=True, text=True, timeout=60,
-                       cwd=tmp_path, env=env)
-    assert r.returncode == 0, r.stderr
-    assert "HEAVY []" in r.stderr, r.stderr
-    if args == ["--help"]:
-        for name in ("learn", "eval", "robots", "skills", "plan", "handover"):
-            assert name in r.stdout
-
-
-def test_robots_listing_imports_no_robot_plugin_nor_numpy(tmp_path):
-    """`tooluse robots` lists the robot plugins from their manifests' robot_info: no robot plugin module
-    and not numpy is imported (they cost about half of its start)."""
-    probe = _probe({"numpy", "tooluse.plugins.robots"})
-    env = {**__import__("os").environ, "TOOLUSE_HOME": str(tmp_path / "home")}
-    r = subprocess.run([sys.executable, "-c", probe, "robots", "--json"], capture_output=True, text=True,
-                       timeout=60, cwd=tmp_path, env=env)
-    assert r.returncode == 0, r.stderr
-    assert "HEAVY []" in r.stderr, r.stderr
-    names = {x["name"] for x in json.loads(r.stdout)["robots"]}
-    assert {"ur5e", "baxter", "youbot", "urdf", "ros1:ur5e", "iiwa"} <= names
-
-
-@pytest.mark.parametrize("args", [["--help"], ["skills", "list"], ["robots"]])
-def test_light_commands_do_not_load_the_recorder(args, tmp_path):
-    """The recording document and viewer (tooluse.core.recording, viser) load only where a run is recorded
-    or viewed: documents' table of formats adds the recording when schemas are exported."""
-    probe = _probe({"viser", "tooluse.core.recording"})
-    env = {**__import__("os").environ, "TOOLUSE_HOME": str(tmp_path / "home")}
-    r = subprocess.run([sys.executable, "-c", probe, *args], capture_output=True, text=True, timeout=60,
-                       cwd=tmp_path, env=env)
-    assert r.returncode == 0, r.stderr
-    assert "HEAVY []" in r.stderr, r.stderr
+# what the light commands (--help, robots, skills list) import: tests/test_startup.py
 
 
 def test_lazy_commands_help_lines_are_the_commands_own():

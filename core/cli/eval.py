@@ -38,12 +38,14 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
-from typing import Any, Optional
+from typing import TYPE_CHECKING, Any, Optional
 
 import typer
 
-from ..documents import Skill, load_document
 from ..errors import DocumentError, PluginError, ToolUseError
+
+if TYPE_CHECKING:  # the document models (numpy, pydantic) load where a skill is read: not for --help
+    from ..documents import Skill
 
 ROBOTS = ("ur5e", "baxter", "youbot")
 
@@ -234,6 +236,8 @@ def resolve(task: str, robot: str, trials: int, skill_path: Optional[Path],
     if skill_path is not None:
         if len(chosen) != 1:
             raise DocumentError("--skill needs a single --task")
+        from ..documents import Skill, load_document
+
         skill = load_document(skill_path, Skill)
         if skill.content_hash is not None and not skill.verify_hash():
             raise DocumentError("content hash does not match the skill's content", file=str(skill_path))

@@ -77,26 +77,9 @@ def register(app: typer.Typer) -> None:
     def robots(as_json: bool = typer.Option(False, "--json", help="print one JSON object instead of the table")) -> None:
         """List robot plugins: name, degrees of freedom, where the numbers came from."""
         from ..plugins import get_plugin_manager
+        from .light import print_robots, robot_list  # also answered before typer loads (light.answer)
 
-        pm = get_plugin_manager()
-        rows = [{"name": name, "dof": dof, "source": source, "kind": "robot plugin"}
-                for name, (dof, source) in sorted(pm.robot_rows().items())]
-        have = {r["name"] for r in rows}
-        for name, (dof, source, plugin) in sorted(pm.planner_robots().items()):
-            if name not in have:  # a robot only a planner knows (tooluse plan --robot NAME)
-                have.add(name)
-                rows.append({"name": name, "dof": dof, "source": source, "kind": f"plan only ({plugin})"})
-        if as_json:
-            typer.echo(json.dumps({"format": "tooluse.robot-list/1", "robots": rows}))
-            return
-        from rich.console import Console
-        from rich.table import Table
-
-        table = Table("name", "DoF", "source", "use")
-        for r in rows:
-            table.add_row(r["name"], str(r["dof"]) if r["dof"] else "from URDF", r["source"],
-                          "everything" if r["kind"] == "robot plugin" else r["kind"])
-        Console().print(table)
+        print_robots(robot_list(get_plugin_manager()), as_json)
 
     @robot_app.command("fk")
     def fk(ctx: typer.Context,

@@ -21,20 +21,8 @@ from typer.core import TyperCommand, TyperGroup
 
 from ..errors import DocumentError
 from ..plugins import KINDS, get_plugin_manager
+from .light import APP_HELP, CORE_COMMANDS, ROOT_COMMANDS, lazy_commands
 from .tools import check_params, guarded, one_line, quiet_imports
-
-#: the core's command groups imported on first use: name -> (module in this package, help line)
-CORE_COMMANDS: dict[str, tuple[str, str]] = {
-    "robots": ("robots", "List robot plugins: name, degrees of freedom, where the numbers came from."),
-    "robot": ("robots", "Forward and inverse kinematics of one robot plugin."),
-    "eval": ("eval", "Measure task plugins in physics: the method against the baseline, on one robot or all."),
-    "substitute": ("substitute", "Adapt a learned skill to a substitute tool (and manipulandum) by aligning them "
-                                 "to the source's."),
-    "show-alignment": ("substitute", "Draw source and substitute point clouds, aligned, to a PNG (like figure 3.9)."),
-    "view": ("view", "Watch a recording of a run in the browser: 3-D scene, timeline with components, figures."),
-    "examples": ("examples", "Write example files (demonstrations, task configurations, meshes, a URDF arm, skills) "
-                             "to try every command on."),
-}
 
 #: commands listed but not imported yet: name -> help line (filled by :func:`_mount_subcommands`)
 _LAZY: dict[str, str] = {}
@@ -94,8 +82,8 @@ class LazyGroup(TyperGroup):
             return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         try:
             rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
-        except NoArgsIsHelpError as exc:
-            typer.echo(exc.ctx.get_help())
+        except NoArgsIsHelpError as exc:  # its message is the help (rich printed it already, then it is "")
+            typer.echo(exc.format_message())
             sys.exit(0)
         except ClickException as exc:
             typer.echo(f"error: {one_line(exc.format_message())}", err=True)
@@ -135,7 +123,7 @@ class LazyGroup(TyperGroup):
 
 app = typer.Typer(
     name="tooluse",
-    help="Robots that learn to use tools from a few demonstrations.",
+    help=APP_HELP,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     add_completion=False,
@@ -147,7 +135,7 @@ def _learner(name: str) -> Any:
     return get_plugin_manager().get("learners", name)
 
 
-@app.command()
+@app.command(help=ROOT_COMMANDS["learn"])  # the help lives in light.py, which --help reads
 @guarded
 def learn(
     demos: Path = typer.Argument(..., help="demonstrations file (tooluse.demonstrations/1)"),
@@ -156,7 +144,6 @@ def learn(
     version: str = typer.Option("1.0.0", "--version", help="skill version"),
     learner: str = typer.Option("tristar", "--learner", help="learner plugin"),
 ) -> None:
-    """Learn a tool-use skill from keyframe demonstrations."""
     from ..documents import Demonstrations, Skill, dump_document, load_document
 
     doc = load_document(demos, Demonstrations)
@@ -176,7 +163,7 @@ def _load_grasp(path: Path) -> Any:
     return load_document(path, Pose).matrix()
 
 
-@app.command()
+@app.command(help=ROOT_COMMANDS["apply"])  # the help lives in light.py, which --help reads
 @guarded
 def apply(
     skill_path: Path = typer.Argument(..., metavar="SKILL", help="skill file (tooluse.skill/1)"),
@@ -186,7 +173,6 @@ def apply(
     grasp: Optional[Path] = typer.Option(None, "--grasp", help="grasp pose T_flange_tool (pose JSON)"),
     learner: str = typer.Option("tristar", "--learner", help="learner plugin"),
 ) -> None:
-    """Generate the tool trajectory of a skill for a new configuration."""
     from ..documents import Pose, Skill, TaskConfig, dump_document, load_document
 
     sk = load_document(skill_path, Skill)
@@ -222,10 +208,9 @@ def apply(
     )
 
 
-@app.command()
+@app.command(help=ROOT_COMMANDS["plugins"])  # the help lives in light.py, which --help reads
 @guarded
 def plugins(as_json: bool = typer.Option(False, "--json", help="print one JSON object instead of the table")) -> None:
-    """List the plugins found through entry points, and those that failed to load."""
     pm = get_plugin_manager()
     pm.check_manifests()  # imports every plugin and records where a manifest disagrees with its hooks
     rows = []
@@ -271,24 +256,22 @@ def plugins(as_json: bool = typer.Option(False, "--json", help="print one JSON o
                       markup=True, highlight=False)
 
 
-@app.command()
+@app.command(help=ROOT_COMMANDS["demo"])  # the help lives in light.py, which --help reads
 @guarded
 def demo(
     out: Path = typer.Option(Path("tooluse-demo"), "--out", help="folder for the report and its files"),
     seed: int = typer.Option(0, "--seed", help="random seed"),
     quick: bool = typer.Option(False, "--quick", help="fewer demonstrations, for a fast look"),
 ) -> None:
-    """Run the main job end to end on embedded defaults and write a report."""
     from .demo import run_demo
 
     report = run_demo(out, seed=seed, quick=quick)
     typer.echo(f"report -> {report}")
 
 
-@app.command("schemas")
+@app.command("schemas", help=ROOT_COMMANDS["schemas"])
 @guarded
 def schemas(folder: Path = typer.Argument(Path("docs/schemas"), help="where to write the JSON Schemas")) -> None:
-    """Export the JSON Schemas of every document."""
     from ..documents import export_schemas
 
     for p in export_schemas(folder):
@@ -297,15 +280,14 @@ def schemas(folder: Path = typer.Argument(Path("docs/schemas"), help="where to w
 
 def _mount_subcommands() -> None:
     """List the core's command groups and the plugins' commands (names and help lines; nothing imported)."""
-    for name, (_, text) in CORE_COMMANDS.items():
-        _LAZY.setdefault(name, text)
-    for name, text in get_plugin_manager().command_help().items():
-        if name not in CORE_COMMANDS and name not in {c.name or c.callback.__name__ for c in app.registered_commands}:
+    own = {c.name or c.callback.__name__ for c in app.registered_commands}
+    for name, text in lazy_commands(get_plugin_manager()).items():
+        if name not in own:
             _LAZY.setdefault(name, text)
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Entry point of the ``tooluse`` script."""
+    """The ``tooluse`` app in typer (the script, :func:`tooluse.core.cli.main`, tries :mod:`.light` first)."""
     quiet_imports("pybullet")  # it prints its build time on stderr, where errors must be one line
     _mount_subcommands()
     app(args=argv, prog_name="tooluse")
