@@ -45,7 +45,7 @@ def home(tmp_path_factory):
 def _run(code: str, args: list, home, **env: str) -> subprocess.CompletedProcess:
     home.mkdir(exist_ok=True)
     full = {k: v for k, v in os.environ.items() if k not in ("FORCE_COLOR", "PY_COLORS", "GITHUB_ACTIONS",
-                                                            "TERMINAL_WIDTH", "COLUMNS")}
+                                                            "TERMINAL_WIDTH", "COLUMNS", "TOOLUSE_KEY_PASSPHRASE")}
     full.update(TOOLUSE_HOME=str(home), **env)
     return subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=120,
                           cwd=home, env=full)
@@ -164,3 +164,31 @@ def test_command_help_loads_no_document_models(args, home):
     r = _run(PROBE, ["numpy,tooluse.core.documents,scipy,pybullet,trimesh", *args], home, COLUMNS="100")
     assert r.returncode == 0, r.stderr
     assert "LOADED []" in r.stderr and "Usage: tooluse " + args[0] in r.stdout, r.stderr
+
+
+def test_light_path_steps_aside_when_a_plugin_was_imported_at_discovery(monkeypatch, capsys):
+    """A plugin without a manifest is imported at discovery and may add commands only typer can list:
+    then --help and an unknown command are left to typer (answer gives None and prints nothing)."""
+    from tooluse.core import plugins
+    from tooluse.core.cli import light
+
+    pm = plugins.PluginManager(load_entry_points=False)
+    pm.loaded.append(plugins.PluginInfo("third", "third_party.plugin", "third-party", "1.0"))
+    monkeypatch.setattr(plugins, "get_plugin_manager", lambda: pm)
+    assert light.answer(["--help"]) is None and light.answer([]) is None and light.answer(["no-such"]) is None
+    assert capsys.readouterr() == ("", "")
+    pm.loaded.clear()
+    assert light.answer(["no-such"]) == 2
+
+
+def test_skills_list_errors_are_left_to_typer(tmp_path):
+    """When the listing fails (an encrypted key and no passphrase), the light handler prints nothing and
+    typer's command reports it: the same single line and exit 2 as before."""
+    from tooluse.registry import load_identity
+
+    load_identity(tmp_path, passphrase="secret")
+    args = [json.dumps([["skills", "list"]]), json.dumps([80])]
+    light = json.loads(_run(COMPARE, ["light", *args], tmp_path).stdout)
+    typer_ = json.loads(_run(COMPARE, ["typer", *args], tmp_path).stdout)
+    assert light == [[2, "", typer_[0][2], False]] and typer_[0][0] == 2
+    assert typer_[0][2].startswith("error: the private key is encrypted") and typer_[0][2].count("\n") == 1
