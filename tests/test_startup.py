@@ -157,10 +157,10 @@ def test_a_wrong_light_handler_is_reported():
     assert "cannot be loaded: AttributeError" in problems[0] and "'plan x', not one of its commands" in problems[1]
 
 
-@pytest.mark.parametrize("args", [["learn", "--help"], ["eval", "--help"]])
+@pytest.mark.parametrize("args", [["learn", "--help"], ["eval", "--help"], ["substitute", "--help"]])
 def test_command_help_loads_no_document_models(args, home):
     """A command's --help goes through typer (and so pydantic), but neither the document models nor numpy
-    load for it (eval's --help had loaded both: 0.2 s)."""
+    load for it (eval's and substitute's --help had loaded both: 0.2-0.3 s)."""
     r = _run(PROBE, ["numpy,tooluse.core.documents,scipy,pybullet,trimesh", *args], home, COLUMNS="100")
     assert r.returncode == 0, r.stderr
     assert "LOADED []" in r.stderr and "Usage: tooluse " + args[0] in r.stdout, r.stderr

@@ -16,18 +16,20 @@ depth view instead of its full model. Exit 0 ok, 2 bad input (one line on stderr
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Optional
+from typing import TYPE_CHECKING, Any, Optional
 
-import numpy as np
 import typer
 
-from .. import se3
-from ..documents import ObjectRef, Skill, dump_document, load_document
 from ..errors import DocumentError, PluginError
 from .tools import guarded
 
+if TYPE_CHECKING:  # numpy and the document models load where a command runs, not for its --help
+    from ..documents import Skill
+
 
 def _skill(path: Path) -> Skill:
+    from ..documents import Skill, load_document
+
     sk = load_document(path, Skill)
     if sk.content_hash is not None and not sk.verify_hash():
         raise DocumentError("content hash does not match the skill's content", file=str(path))
@@ -38,6 +40,9 @@ def scanned_sources(task: Any, seed: int = 0) -> tuple[Any, Any]:
     """The source tool and manipulandum of a task plugin in their frames: the models the task
     offers (its optional ``tool_mesh()`` and ``manipulandum_body(scene)``), else point clouds
     (:class:`~tooluse.core.substitution.align.Cloud`) from simulated depth views of its bodies."""
+    import numpy as np
+
+    from .. import se3
     from ..evaluation import manipulandum_body
     from ..sim import World
     from ..substitution.align import Cloud
@@ -90,6 +95,7 @@ def source_objects(skill: Skill, source_tool: Optional[Path], source_man: Option
 def run_substitute(skill_path: Path, tool: Path, manipulandum: Optional[Path], source_tool: Optional[Path] = None,
                    source_man: Optional[Path] = None, partial: bool = False, seed: int = 0) -> Any:
     """Load everything and align: the :class:`~tooluse.core.substitution.skill.SubstituteResult`."""
+    from ..documents import ObjectRef
     from ..substitution._geometry import load_mesh
     from ..substitution.align import Cloud
     from ..substitution.partial import depth_view
@@ -111,6 +117,8 @@ def record_alignment(res: Any, path: Path, title: str = "") -> Path:
     """A recording (``tooluse view``) of a substitution: the source tool's points (green) and the
     substitute's, aligned as they will be used (blue), their contact areas (dark green, red), the same
     for the manipulandum 0.4 m along +x when it was aligned, and the alignment's figures."""
+    import numpy as np
+
     from ..recording import Recorder
 
     rec = Recorder("substitute", title or f"{res.skill.tool.name} for {res.source.tool.name}", rate_hz=None, contacts=False)
@@ -155,6 +163,8 @@ def register(app: typer.Typer) -> None:
         record: Optional[Path] = typer.Option(None, "--record", help="record the alignment for tooluse view (FILE)"),
     ) -> None:
         """Adapt a learned skill to a substitute tool (and manipulandum) by aligning them to the source's."""
+        from ..documents import dump_document
+
         res = run_substitute(skill, tool, manipulandum, source_tool, source_man, partial_view, seed)
         dump_document(res.skill, output)
         if record is not None:
