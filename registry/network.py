@@ -100,6 +100,19 @@ def free_port(host: str = "127.0.0.1") -> int:
         return s.getsockname()[1]
 
 
+#: a Zenoh locator as the CLI takes it: ``<protocol>/<address>[?<metadata>][#<config>]``
+_LOCATOR = re.compile(r"^[a-z][a-z0-9-]*/[^\s/?#][^\s]*$")
+
+
+def _zenoh_reason(exc: BaseException) -> str:
+    """Zenoh's own message of ``exc`` without the Rust debug wrapping (``Json5Err(Message { msg: ...``)
+    and the source location, on one line."""
+    text = " ".join(str(exc).split())
+    m = re.search(r'msg: "(.*?)"(?:, location|\s*\})', text)
+    text = m.group(1) if m else text
+    return re.sub(r"\s+at /\S+\.rs:\d+\.?", "", text).strip()[:300]
+
+
 @dataclass
 class NetworkConfig:
     """How a registry session joins the network.
@@ -137,6 +150,11 @@ class NetworkConfig:
                 raise RegistryError("file not found", file=path)
         if (self.user is None) != (self.password is None):
             raise RegistryError("give both a user and a password, or neither")
+        for option, endpoints in (("--listen", self.listen), ("--connect", self.connect)):
+            for ep in endpoints:
+                if not isinstance(ep, str) or not _LOCATOR.match(ep):
+                    raise RegistryError(f"{option}: expected a Zenoh locator <protocol>/<address> such as "
+                                        f"tcp/127.0.0.1:7447, got {ep!r}")
         try:
             cfg = zenoh.Config.from_file(self.zenoh_config) if self.zenoh_config else zenoh.Config()
             settings: dict[str, object] = {
@@ -159,7 +177,7 @@ class NetworkConfig:
                     continue
                 cfg.insert_json5(key, json.dumps(value))
         except (zenoh.ZError, ValueError, TypeError) as exc:
-            raise RegistryError(f"invalid network configuration: {exc}") from None
+            raise RegistryError(f"invalid network configuration: {_zenoh_reason(exc)}") from None
         return cfg
 
 
@@ -171,5 +189,4 @@ def open_session(net: NetworkConfig) -> zenoh.Session:
     try:
         return zenoh.open(cfg)
     except zenoh.ZError as exc:
-        first = " ".join(str(exc).split())[:300]
-        raise RegistryError(f"cannot open a Zenoh session: {first}") from None
+        raise RegistryError(f"cannot open a Zenoh session: {_zenoh_reason(exc)}") from None

@@ -190,3 +190,23 @@ def test_serve_then_pull_push_sync_over_the_network(tmp_path, skill_file):
     finally:
         out = _stop(proc)
     assert "stopped" in out and not (a / "node.json").exists()
+
+
+@pytest.mark.parametrize("option, value", [("--connect", "bogus"), ("--connect", ""), ("--connect", "tcp/1.2.3.4:7447 x"),
+                                           ("--listen", "127.0.0.1:7447")])
+def test_a_malformed_locator_is_refused_naming_the_option(tmp_path, option, value):
+    args = ["--connect", "tcp/127.0.0.1:1"] if option == "--listen" else []
+    r = run(tmp_path, "skills", "sync", *args, option, value, "--timeout", "1")
+    assert r.exit_code == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: {option}: expected a Zenoh locator") and repr(value) in lines[0]
+
+
+def test_zenohs_rust_wrapping_is_left_out_of_the_reason():
+    from tooluse.registry.network import _zenoh_reason
+
+    raw = ('Json5Err(Message { msg: "Endpoints must be of the form <protocol>/<address>: bogus at '
+           '/root/.cargo/git/checkouts/zenoh-9c599d5ef3e0480e/cc83980/commons/zenoh-protocol/src/core/endpoint.rs:615.", '
+           'location: Some(Location { line: 1, column: 2 }) })')
+    assert _zenoh_reason(ValueError(raw)) == "Endpoints must be of the form <protocol>/<address>: bogus"
+    assert _zenoh_reason(ValueError("invalid port value")) == "invalid port value"
