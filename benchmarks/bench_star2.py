@@ -5,7 +5,7 @@ Run: ``python benchmarks/bench_star2.py [--tasks knock,stir,push,scoop,cut] [--t
 picture per pair under ``--out``); no assertions.
 
 ``--generated N --seeds K`` (issue 14) measures generated substitutes instead of the catalogue: see
-:func:`generated`.
+:func:`generated`; with ``--ray ADDRESS`` each substitute is a task on that Ray cluster (the same rows).
 
 * **time**: median over the 15 pairs of :func:`~tooluse.core.substitution.align.align` (steps
   1-3, the tool's and the manipulandum's), and separately of preparing a cloud (sampling and
@@ -105,6 +105,62 @@ def right_answer(task: str, tool, P: np.ndarray) -> bool | None:
     return None
 
 
+_ROBOT: list = []  # the robot of a process that runs substitutes for :func:`generated` (made once)
+
+
+def one_generated(task: str, i: int, tool0, man, skill, args, robot=None) -> dict:
+    """One generated substitute pair of :func:`generated`: its ``--seeds`` alignments (each in another
+    random frame), their physics trials and the baseline's; the row of figures. ``robot``: the UR5e to
+    run on (None: one made in this process, as on a Ray node)."""
+    from tooluse.plugins.tasks.substitutes.generate import build
+
+    if robot is None:
+        if not _ROBOT:
+            from tooluse.plugins.robots import ur5e
+
+            _ROBOT.append(ur5e.create())
+        robot = _ROBOT[0]
+    st_mesh, sm_mesh = source_meshes(task)
+    placements, times, runs, res = [], [], [], None
+    for k in range(args.seeds):
+        tool = tool0 if k == 0 else build(task, "tool", tool0.family, tool0.params, tool0.name,
+                                          int(np.random.default_rng([args.seed, i, k, 99]).integers(2**31)))
+        held = None
+        if args.grasp_cue:  # where each is held: the flange origin in the tool's frame, first grasp
+            held = (se3.inv(make_task(task, tool, man).task.grasps()[0])[:3, 3], se3.inv(tool.grasps[0])[:3, 3])
+        res = substitute_skill(skill, st_mesh, tool.mesh(), sm_mesh, man.mesh(), tool.name, man.name, seed=k, held=held)
+        times.append(res.tool.time_s + (res.manipulandum.time_s if res.manipulandum is not None else 0.0))
+        placements.append(res.T_srctool_subtool @ se3.inv(tool.T_conv_obj))  # conv frame -> source frame
+        if not args.skip_eval:
+            runs.append(evaluate_substitute(make_task(task, tool, man), robot, res.skill, args.trials, args.seed, "method"))
+    pts = trimesh.sample.sample_surface(tool0.mesh().copy().apply_transform(tool0.T_conv_obj), 600, seed=0)[0]
+    right = [right_answer(task, tool0, Pk) for Pk in placements]
+    row = {"task": task, "tool": tool0.name, "family": tool0.family, "tags": list(tool0.tags), "manipulandum": man.name,
+           "manipulandum_family": man.family,
+           "same_on_all": same_answer(np.asarray(pts), placements, se3.inv(tool0.grasps[0] @ se3.inv(tool0.T_conv_obj))[:3, 3]),
+           "align_s": times,
+           "right": right, "right_on_all": None if right[0] is None else all(right)}
+    if runs:
+        base = evaluate_substitute(make_task(task, tool0, man), robot, res.skill, args.trials, args.seed, "baseline",
+                                   baseline=lambda rng, r=res: baseline_skill(r, rng))
+        ok = [t.result.success for r in runs for t in r.trials]
+        vals = [t.result.value for r in runs for t in r.trials if t.result.reachable]
+        row.update({"success_rate": float(np.mean(ok)),
+                    "per_alignment_success": [r.summary()["successes"] / max(1, args.trials) for r in runs],
+                    "mean_metric": float(np.mean(vals)) if vals else None,
+                    "baseline_success_rate": float(np.mean([t.result.success for t in base.trials])),
+                    "baseline_metric": float(np.mean([t.result.value for t in base.trials if t.result.reachable] or [np.nan])),
+                    "unit": runs[0].unit})
+    return row
+
+
+def _print_row(row: dict) -> None:
+    print(f"  {row['task']:6s} {row['family']:14s} {row['manipulandum_family']:16s} same={row['same_on_all']!s:5s} "
+          f"right={row['right']} align {statistics.median(row['align_s']):.2f} s"
+          + (f" method {row['success_rate']:.2f} {row['per_alignment_success']} metric {row['mean_metric']}"
+             f" baseline {row['baseline_success_rate']:.2f}" if "success_rate" in row else ""), flush=True)
+
+
 def generated(args, robot) -> list[dict]:
     """Per task: the skill learned once (``--seed``'s demonstrations); ``--generated N`` substitute pairs
     generated with a fresh seed (``10_000 + --seed``, never one the families were looked at with). Each
@@ -118,48 +174,21 @@ def generated(args, robot) -> list[dict]:
     mean metric, the share of substitutes whose alignment is the same on all K (:func:`same_answer`,
     compared in the tool's own convention frame), the baseline, and the alignment time (steps 1-3,
     tool and manipulandum)."""
-    from tooluse.core.substitution.align import Cloud  # noqa: F401  (imported above for the catalogue)
-    from tooluse.plugins.tasks.substitutes.generate import build, generate
+    from tooluse.plugins.tasks.substitutes.generate import generate
 
-    rows = []
+    rows, calls = [], []
     for task in args.tasks.split(","):
-        st_mesh, sm_mesh = source_meshes(task)
         pairs = generate(task, args.generated, 10_000 + args.seed)
         skill = learn_skill(make_task(task, *pairs[0]).task.demonstrate(20, args.seed))
-        for i, (tool0, man) in enumerate(pairs):
-            placements, times, runs, res = [], [], [], None
-            for k in range(args.seeds):
-                tool = tool0 if k == 0 else build(task, "tool", tool0.family, tool0.params, tool0.name,
-                                                  int(np.random.default_rng([args.seed, i, k, 99]).integers(2**31)))
-                held = None
-                if args.grasp_cue:  # where each is held: the flange origin in the tool's frame, first grasp
-                    held = (se3.inv(make_task(task, tool, man).task.grasps()[0])[:3, 3], se3.inv(tool.grasps[0])[:3, 3])
-                res = substitute_skill(skill, st_mesh, tool.mesh(), sm_mesh, man.mesh(), tool.name, man.name, seed=k, held=held)
-                times.append(res.tool.time_s + (res.manipulandum.time_s if res.manipulandum is not None else 0.0))
-                placements.append(res.T_srctool_subtool @ se3.inv(tool.T_conv_obj))  # conv frame -> source frame
-                if not args.skip_eval:
-                    runs.append(evaluate_substitute(make_task(task, tool, man), robot, res.skill, args.trials, args.seed, "method"))
-            pts = trimesh.sample.sample_surface(tool0.mesh().copy().apply_transform(tool0.T_conv_obj), 600, seed=0)[0]
-            right = [right_answer(task, tool0, Pk) for Pk in placements]
-            row = {"task": task, "tool": tool0.name, "family": tool0.family, "tags": list(tool0.tags), "manipulandum": man.name,
-                   "same_on_all": same_answer(np.asarray(pts), placements, se3.inv(tool0.grasps[0] @ se3.inv(tool0.T_conv_obj))[:3, 3]),
-                   "align_s": times,
-                   "right": right, "right_on_all": None if right[0] is None else all(right)}
-            if runs:
-                base = evaluate_substitute(make_task(task, tool0, man), robot, res.skill, args.trials, args.seed, "baseline",
-                                           baseline=lambda rng, r=res: baseline_skill(r, rng))
-                ok = [t.result.success for r in runs for t in r.trials]
-                vals = [t.result.value for r in runs for t in r.trials if t.result.reachable]
-                row.update({"success_rate": float(np.mean(ok)),
-                            "per_alignment_success": [r.summary()["successes"] / max(1, args.trials) for r in runs],
-                            "mean_metric": float(np.mean(vals)) if vals else None,
-                            "baseline_success_rate": float(np.mean([t.result.success for t in base.trials])),
-                            "baseline_metric": float(np.mean([t.result.value for t in base.trials if t.result.reachable] or [np.nan])),
-                            "unit": runs[0].unit})
-            rows.append(row)
-            print(f"  {task:6s} {tool0.family:14s} {man.family:16s} same={row['same_on_all']!s:5s} right={right} align {statistics.median(times):.2f} s"
-                  + (f" method {row['success_rate']:.2f} {row['per_alignment_success']} metric {row['mean_metric']}"
-                     f" baseline {row['baseline_success_rate']:.2f}" if runs else ""), flush=True)
+        calls += [(task, i, tool0, man, skill, args) for i, (tool0, man) in enumerate(pairs)]
+    if args.ray:  # one substitute a task on the cluster, rows printed as they arrive, kept in order
+        from tooluse.core.evaluation.parallel import ray_map
+
+        rows = ray_map(one_generated, calls, args.ray, on_result=lambda _i, row: _print_row(row))
+    else:
+        for c in calls:
+            rows.append(one_generated(*c, robot=robot))
+            _print_row(rows[-1])
     print(f"\ngenerated substitutes: N = {args.generated} per task (seed {10_000 + args.seed}), K = {args.seeds} alignments each "
           f"(seeds 0..{args.seeds - 1}, each in another random frame), {args.trials} trials per alignment, realism ideal")
     print(f"{'task':6s} {'success over subs':>17s} {'mean metric':>12s} {'same on all K':>13s} {'right on all K':>14s} "
@@ -190,6 +219,7 @@ def main() -> None:
     ap.add_argument("--generated", type=int, default=0, help="measure N generated substitutes per task instead of the catalogue")
     ap.add_argument("--seeds", type=int, default=3, help="alignment seeds per generated substitute (with --generated)")
     ap.add_argument("--grasp-cue", action="store_true", help="with --generated: give the alignment where each tool is held")
+    ap.add_argument("--ray", default=None, help="with --generated: one task per substitute on the Ray cluster at ADDRESS")
     ap.add_argument("--out", type=Path, default=Path("star2-bench"))
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
