@@ -1,6 +1,6 @@
-"""Bad input never gives a traceback: every command of ``tooluse --help``, every numeric or path
-option, driven with bad values (negative, huge, NaN, empty, wrong type, a file where a folder is
-expected and back), exits 2 with one line naming the option, and writes nothing.
+"""Bad input never gives a traceback: every command of ``tooluse --help``, every numeric, path or
+text option, driven with bad values (negative, huge, NaN, empty, blank, wrong type, a file where a
+folder is expected and back), exits 2 with one line naming the option, and writes nothing.
 
 The commands are walked from the root group (the core's and every installed plugin's), so a new
 command or option is covered without editing this file. Values are checked before a command
@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from tooluse.core.cli import root
-from tooluse.core.cli.tools import INT_LIMIT, POSITIVE, SEED_MAX, _base, _wants_file, _wants_folder
+from tooluse.core.cli.tools import INT_LIMIT, POSITIVE, SEED_MAX, _base, _is_text, _wants_file, _wants_folder
 
 runner = CliRunner()
 
@@ -74,6 +74,8 @@ def bad_values(p, tmp: Path) -> list[str]:
         if _wants_folder(p) or getattr(p.type_descriptor.parameter_info, "file_okay", True) is False:
             vals.append(str(tmp / "a-file.json"))
         return vals
+    if _is_text(p):  # names, locators, lists the command parses: typed empty or blank
+        return ["", " "]
     return []
 
 

@@ -192,7 +192,7 @@ def test_serve_then_pull_push_sync_over_the_network(tmp_path, skill_file):
     assert "stopped" in out and not (a / "node.json").exists()
 
 
-@pytest.mark.parametrize("option, value", [("--connect", "bogus"), ("--connect", ""), ("--connect", "tcp/1.2.3.4:7447 x"),
+@pytest.mark.parametrize("option, value", [("--connect", "bogus"), ("--connect", "tcp/1.2.3.4:7447 x"),
                                            ("--listen", "127.0.0.1:7447")])
 def test_a_malformed_locator_is_refused_naming_the_option(tmp_path, option, value):
     args = ["--connect", "tcp/127.0.0.1:1"] if option == "--listen" else []

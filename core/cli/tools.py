@@ -166,6 +166,26 @@ def _check(param: Any, value: Any) -> None:
             raise typer.BadParameter(f"expected a folder, got the file {str(value)!r}")
 
 
+def _is_text(param: Any) -> bool:
+    """A ``str`` (or list of ``str``) parameter: names, locators, lists the command parses itself."""
+    import typing
+
+    ann = _base(param.type_descriptor.annotation)
+    if typing.get_origin(ann) in (list, tuple):
+        ann = _base((typing.get_args(ann) or (None,))[0])
+    return ann is str and not param.type_descriptor.is_path
+
+
+def _typed_empty(ctx: Any, param: Any, value: Any) -> bool:
+    """Whether an empty (or blank) text was typed on the command line for ``param`` (a default of
+    ``""`` is the command's own business)."""
+    source = ctx.get_parameter_source(param.name)  # (typer 0.29 has its own copy of click's enum)
+    if getattr(source, "name", None) != "COMMANDLINE":
+        return False
+    values = value if isinstance(value, (list, tuple)) else [value]
+    return any(isinstance(v, str) and v.strip() == "" for v in values)
+
+
 def _wants_file(param: Any) -> bool:
     """An undeclared path option that names a file by convention (``-o/--output``, ``FILE`` arguments)."""
     info = param.type_descriptor.parameter_info
@@ -191,13 +211,15 @@ def check_params(command: Any) -> Any:
         if getattr(param, "_tooluse_checked", False) or not hasattr(param, "type_descriptor"):
             continue
         base = _base(param.type_descriptor.annotation)
-        if base not in (int, float) and not param.type_descriptor.is_path:
+        if base not in (int, float) and not param.type_descriptor.is_path and not _is_text(param):
             continue
         original = param.process_value
 
         def process_value(ctx: Any, value: Any, _orig: Any = original, _param: Any = param) -> Any:
             if isinstance(value, str) and value.strip() == "" and _param.type_descriptor.is_path:
                 raise typer.BadParameter("expected a path, got an empty string", ctx=ctx, param=_param)
+            if _is_text(_param) and _typed_empty(ctx, _param, value):
+                raise typer.BadParameter("expected a value, got an empty string", ctx=ctx, param=_param)
             out = _orig(ctx, value)
             try:
                 _check(_param, out)
