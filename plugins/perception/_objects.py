@@ -92,6 +92,13 @@ def pose_error(T_est: np.ndarray, T_true: np.ndarray, symmetries: tuple[np.ndarr
     return best
 
 
+def direction_error(T_est: np.ndarray, T_true: np.ndarray, d_obj: np.ndarray) -> float:
+    """The angle (rad) between an object-frame direction ``d_obj`` (3,) as posed by an estimate and
+    by the truth (e.g. a mug's upright axis, or the side its handle is on)."""
+    d = np.asarray(d_obj, dtype=float) / np.linalg.norm(d_obj)
+    return float(np.arccos(np.clip((T_est[:3, :3] @ d) @ (T_true[:3, :3] @ d), -1.0, 1.0)))
+
+
 def add_object(world: Any, obj: TestObject, T_world_obj: np.ndarray, name: str | None = None) -> str:
     """Add ``obj`` to a ``World`` (static) at ``T_world_obj``; returns the body name."""
     n = name or obj.name

@@ -121,6 +121,9 @@ class Model:
     fpfh: Any
     tree: cKDTree
     rests: list[np.ndarray]
+    #: the model's axis of nearest symmetry, ``(direction (3,), point (3,), residual m)`` in the object
+    #: frame, filled on first use by :func:`near_symmetry_axis`
+    axis: tuple[np.ndarray, np.ndarray, float] | None = None
 
 
 def prepare_model(mesh: Any, s: Settings = SETTINGS, seed: int = 0) -> Model:
@@ -222,20 +225,136 @@ def register(clouds: Clouds, model: Model, s: Settings = SETTINGS, seed: int = 0
 
     coarse = []
     for T0 in guesses:
-        T = _icp(src, model, T0, ((3 * s.voxel_m, 30), (1.5 * s.voxel_m, 20)))
+        T = _icp(src, model, T0, coarse_stages(s))
         key = rank(T)
         if key is not None:
             coarse.append((key, T))
     coarse.sort(key=lambda kt: kt[0], reverse=True)
     best, best_key = None, (-1.0, 0.0)
     for _, T0 in coarse[:s.refine_top]:
-        T = _icp(src_fine, model, T0, ((1.2 * s.voxel_m, 40), (0.5 * s.voxel_m, 30)))
+        T = _icp(src_fine, model, T0, fine_stages(s))
         key = rank(T)
         if key is not None and key > best_key:
             best, best_key = se3.inv(T), key
     if best is None:
         return np.eye(4), 0.0, 0.0
     return best, score(points, model, best, s.inlier_m), coverage(tree, model, best, eyes, s, support_z)
+
+
+def coarse_stages(s: Settings = SETTINGS) -> tuple[tuple[float, int], ...]:
+    """The coarse ICP's (correspondence distance m, iterations) stages, on the ``s.voxel_m`` cloud."""
+    return ((3 * s.voxel_m, 30), (1.5 * s.voxel_m, 20))
+
+
+def fine_stages(s: Settings = SETTINGS) -> tuple[tuple[float, int], ...]:
+    """The fine ICP's stages, on the ``s.voxel_m / 2`` cloud."""
+    return ((1.2 * s.voxel_m, 40), (0.5 * s.voxel_m, 30))
+
+
+def icp(pc: Any, model: Model, T_world_obj: np.ndarray, stages: tuple[tuple[float, int], ...]) -> np.ndarray:
+    """``T_world_obj`` refined by point-to-plane ICP of the scene cloud ``pc`` (from :func:`scene_cloud`)."""
+    return se3.inv(_icp(pc, model, se3.inv(T_world_obj), stages))
+
+
+def scene_cloud(clouds: Clouds, voxel_m: float) -> Any:
+    """One open3d cloud with normals of several cameras' ``(points (N, 3), eye (3,))`` (see :func:`register`)."""
+    return _scene_cloud(clouds, voxel_m)
+
+
+def on_support(model: Model, T_world_obj: np.ndarray, support_z: float) -> np.ndarray:
+    """``T_world_obj`` lowered so the posed model's lowest points (1st percentile) are on z = ``support_z``;
+    a pose already touching or sinking into it is kept. An object on the table does not float."""
+    z = model.points @ T_world_obj[2, :3] + T_world_obj[2, 3]
+    T = np.array(T_world_obj, dtype=float)
+    T[2, 3] -= max(0.0, float(np.percentile(z, 1)) - support_z)
+    return T
+
+
+def _turned(axis: np.ndarray, point: np.ndarray, angle: float) -> np.ndarray:
+    """The turn by ``angle`` (rad) about the line through ``point`` along unit ``axis`` (4, 4)."""
+    R = se3.so3_exp(angle * axis)
+    return se3.transform_from(R, point - R @ point)
+
+
+def _asymmetry(points: np.ndarray, tree: cKDTree, axis: np.ndarray, point: np.ndarray) -> float:
+    """Mean distance (m, each capped at 1 cm) from ``points`` turned a third, two thirds and a half
+    turn about the line (``axis``, ``point``) to the surface samples in ``tree``."""
+    out = 0.0
+    for angle in (2 * np.pi / 3, 4 * np.pi / 3, np.pi):
+        T = _turned(axis, point, angle)
+        d, _ = tree.query(points @ T[:3, :3].T + T[:3, 3], distance_upper_bound=0.01)
+        out += float(np.mean(np.minimum(d, 0.01)))
+    return out / 3
+
+
+def near_symmetry_axis(model: Model, samples: int = 500) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(direction, point, residual)``: the line (object frame) about which the model turns most
+    nearly onto itself, and the mean distance (m) left (:func:`_asymmetry`). Starts from each
+    of the two principal axes through the centroid it suits best; Nelder-Mead moves the line (two tilts, two shifts). A mug's
+    is its cup's axis (its handle tilts the principal axes and moves the centroid off it); a solid of
+    revolution's residual is about zero. Cached on the model."""
+    from scipy.optimize import minimize
+
+    if model.axis is not None:
+        return model.axis
+    pts = model.points[np.random.default_rng(0).choice(len(model.points), min(samples, len(model.points)), replace=False)]
+    c, Rm = _axes(model.points)
+    best = (np.inf, Rm[:, 0], c)
+    start = [_asymmetry(pts, model.tree, Rm[:, k], c) for k in range(3)]
+    for k in np.argsort(start)[:2]:  # the worst principal axis is not worth moving
+        u, v, w = Rm[:, k], Rm[:, (k + 1) % 3], Rm[:, (k + 2) % 3]
+
+        def line(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            d = u + x[0] * v + x[1] * w
+            return d / np.linalg.norm(d), c + x[2] * v + x[3] * w
+
+        res = minimize(lambda x: _asymmetry(pts, model.tree, *line(x)), np.zeros(4), method="Nelder-Mead",
+                       options={"initial_simplex": np.vstack([np.zeros(4), np.diag([0.1, 0.1, 0.01, 0.01])]),
+                                "xatol": 1e-4, "fatol": 1e-5, "maxiter": 300})
+        if res.fun < best[0]:
+            best = (float(res.fun), *line(res.x))
+    model.axis = (best[1], best[2], best[0])
+    return model.axis
+
+
+def on_rest(model: Model, T_world_obj: np.ndarray, support_z: float, max_tilt: float = np.deg2rad(10.0)) -> np.ndarray | None:
+    """``T_world_obj`` tilted onto the nearest of the model's resting poses (the least turn that
+    makes its down direction a rest's, about its centroid) and put on the support, or None when
+    no rest is within ``max_tilt`` (rad). An object lying on the table lies on a face it can rest on."""
+    down = T_world_obj[:3, :3].T @ np.array([0.0, 0.0, -1.0])  # object frame
+    best, best_a = None, max_tilt
+    for T_rest in model.rests:
+        d = T_rest[:3, :3].T @ np.array([0.0, 0.0, -1.0])
+        a = float(np.arccos(np.clip(d @ down, -1.0, 1.0)))
+        if a <= best_a:
+            best, best_a = d, a
+    if best is None:
+        return None
+    axis = np.cross(best, down)  # the object-frame turn taking ``best`` onto ``down`` is undone
+    n = np.linalg.norm(axis)
+    R = np.eye(3) if n < 1e-9 else se3.so3_exp(best_a * axis / n)
+    c = model.points.mean(axis=0)
+    return on_support(model, T_world_obj @ se3.transform_from(R, c - R @ c), support_z)
+
+
+def turn_hypotheses(model: Model, T_world_obj: np.ndarray, support_z: float, steps: int) -> list[np.ndarray]:
+    """``T_world_obj`` guesses near a fit of an object on the support z = ``support_z``, each put on
+    the support (:func:`on_support`): the fit turned about the model's axis of nearest symmetry
+    (:func:`near_symmetry_axis`) in ``steps`` equal steps, the fit itself first (a near-symmetric
+    object, a mug whose handle is its only cue, standing or lying); and its half turns about the
+    model's principal axes through the centroid (upside down, end over end)."""
+    d, q, _ = near_symmetry_axis(model)
+    out = [T_world_obj @ _turned(d, q, 2 * np.pi * k / steps) for k in range(steps)]
+    c, Rm = _axes(model.points)
+    for axis in range(3):
+        Rf = Rm @ se3.so3_exp(np.pi * np.eye(3)[axis]) @ Rm.T
+        out.append(T_world_obj @ se3.transform_from(Rf, c - Rf @ c))
+    return [on_support(model, T, support_z) for T in out]
+
+
+def penetration(model: Model, T_world_obj: np.ndarray, support_z: float) -> float:
+    """How deep (m) the posed model's lowest points (1st percentile) sink below z = ``support_z``."""
+    return _penetration(model, T_world_obj, support_z)
 
 
 def resting_hypotheses(points: np.ndarray, model: Model, support_z: float, yaw_steps: int) -> list[np.ndarray]:

@@ -45,6 +45,11 @@ FLIP_RATIO = 0.7
 FLIP_MIN_GAIN = 0.005
 #: a held tool's best fit contradicting more than this share of its facing points is "not found"
 MAX_FREE_SPACE_VIOLATION = 0.2
+#: an object on the table is checked against its turns about the vertical in this many headings
+#: (15 degrees apart: the handle of a mug pulls ICP in from about 10 degrees on either side);
+#: the turns closest to free space of this many are given the fine ICP
+TABLE_TURN_STEPS = 24
+TABLE_FINE_TOP = 3
 
 
 @dataclass
@@ -61,6 +66,9 @@ class RgbdPerception:
     workspace: Workspace = field(default_factory=Workspace)
     settings: R.Settings = field(default_factory=R.Settings)
     seed: int = 0
+    #: check an object on the table against free space (:meth:`_unflip_on_table`); off is the fit
+    #: alone, as before (kept to measure what the check does)
+    table_free_space: bool = True
 
     def __post_init__(self) -> None:
         self._calls = 0
@@ -157,7 +165,8 @@ class RgbdPerception:
         if model_mesh is None and name not in world.bodies:
             raise NotFound(f"{name} not found: no such body and no model given", perception=self.name)
         model = self.model(world, name, model_mesh)
-        fore = self.observe(world)
+        raw = self.observe_raw(world)
+        fore = {k: self.workspace.crop(v) for k, v in raw.items()}
         back = background if background is not None else self.background(world, [name])
         clouds, seen = {}, {}
         for cam in self.cameras:
@@ -169,7 +178,10 @@ class RgbdPerception:
             counts = ", ".join(f"{k} {v}" for k, v in seen.items())
             raise NotFound(f"{name} not found: no camera sees enough of it (points segmented: {counts}; "
                            f"{self.settings.min_points} needed)", perception=self.name)
-        return self._estimate(name, clouds, model, self.workspace.table_z)
+        est = self._estimate(name, clouds, model, self.workspace.table_z)
+        if not self.table_free_space:
+            return est
+        return self._unflip_on_table(est, list(clouds.values()), raw, model, self.workspace.table_z)
 
     def estimate_tool_in_gripper(self, world: Any, robot: Any, tool_name: str, tool_mesh: Any = None) -> GraspEstimate:
         """``T_flange_tool`` of the tool ``robot`` (a ``SimRobot``) holds, or :class:`NotFound`."""
@@ -216,6 +228,52 @@ class RgbdPerception:
             raise NotFound(f"tool not found: the best fit puts {best_v:.0%} of its visible surface where the cameras "
                            "saw through", perception=self.name)
         return best
+
+    def _unflip_on_table(self, est: PoseEstimate, clouds: list, raw: dict[str, np.ndarray], model: R.Model,
+                         support_z: float) -> PoseEstimate:
+        """An object on the table against its turns (:func:`_registration.turn_hypotheses`: the fit
+        turned about the vertical through its footprint at :data:`TABLE_TURN_STEPS` headings, its half
+        turns, each put on the table), refined by the coarse ICP, those sinking into the table
+        dropped. A near-symmetric object fits about as well turned (a mug with its handle moved to
+        the side a camera barely sees, or upside down) but the turned model puts surface where the
+        cameras looked through (:meth:`free_space_violation`). Among the candidates whose inlier
+        ratio times coverage is within :data:`FLIP_SCORE_SLACK` of the best, the ones contradicting
+        fewest points get the fine ICP (both versions stay candidates); the least contradicted
+        replaces the fit when it contradicts at most :data:`FLIP_RATIO` times the fit's share and
+        :data:`FLIP_MIN_GAIN` less (the same rule as a held tool's, :meth:`_unflip`)."""
+        s = self.settings
+        pts = np.concatenate([c[0] for c in clouds])
+        eyes = np.array([c[1] for c in clouds])
+        tree = R.cKDTree(pts)
+
+        def rank(T: np.ndarray) -> float:
+            return R.score(pts, model, T, s.inlier_m) * R.coverage(tree, model, T, eyes, s, support_z)
+
+        def resting(T: np.ndarray) -> list[np.ndarray]:
+            if R.penetration(model, T, support_z) > s.max_penetration_m:
+                return []
+            T_rest = R.on_rest(model, T, support_z)
+            return [T] if T_rest is None else [T, T_rest]
+
+        src = R.scene_cloud(clouds, s.voxel_m)
+        T_fit = R.on_rest(model, est.T_world_obj, support_z)
+        T_fit = est.T_world_obj if T_fit is None else T_fit
+        coarse = [(rank(T), T) for T0 in R.turn_hypotheses(model, T_fit, support_z, TABLE_TURN_STEPS)
+                  for T in resting(R.icp(src, model, T0, R.coarse_stages(s)))]
+        fit = (rank(est.T_world_obj), self.free_space_violation(raw, model, est.T_world_obj), est.T_world_obj)
+        top = max([fit[0]] + [r for r, _ in coarse])
+        near = sorted(((self.free_space_violation(raw, model, T), r, T) for r, T in coarse if r >= top - FLIP_SCORE_SLACK),
+                      key=lambda e: e[0])[:TABLE_FINE_TOP]
+        pool = [fit] + [(r, v, T) for v, r, T in near]
+        src_fine = R.scene_cloud(clouds, s.voxel_m / 2)
+        for _, _, T0 in near:
+            pool += [(rank(T), self.free_space_violation(raw, model, T), T)
+                     for T in resting(R.icp(src_fine, model, T0, R.fine_stages(s)))]
+        top = max(r for r, _, _ in pool)
+        _, v, T = min((e for e in pool if e[0] >= top - FLIP_SCORE_SLACK), key=lambda e: e[1])
+        if v < fit[1] - FLIP_MIN_GAIN and v <= FLIP_RATIO * fit[1]:
+            return PoseEstimate(T, R.score(pts, model, T, s.inlier_m), est.camera)
+        return est
 
     def _estimate(self, name: str, clouds: dict[str, R.Clouds], model: R.Model, support_z: float | None) -> PoseEstimate:
         """Register each camera's cloud, and their union seeded with the cameras' poses; score every

@@ -100,13 +100,16 @@ class SubObject:
     mass: float = 0.2
     #: ground truth for the evaluators, in the convention frame (e.g. the striking region)
     truth: dict = field(default_factory=dict)
-    #: T_conv_obj: the stored frame in the convention frame (identity for manipulanda)
+    #: T_conv_obj: the stored frame in the convention frame (identity for manipulanda by default)
     T_conv_obj: np.ndarray = field(default_factory=lambda: np.eye(4))
     #: the seed of a tool's random stored frame (default: from its name, the catalogue's)
     frame_seed: int | None = None
+    #: store the object in a random frame (default: tools only; a manipulandum with it arrives as a
+    #: scanned model would, e.g. for perception, but the task adapters assume the convention frame)
+    random_frame: bool | None = None
 
     def __post_init__(self) -> None:
-        if self.role == "tool":
+        if self.random_frame if self.random_frame is not None else self.role == "tool":
             rng = np.random.default_rng(sum(map(ord, self.name)) if self.frame_seed is None else self.frame_seed)
             R = Rotation.random(random_state=int(rng.integers(2**31))).as_matrix()
             self.T_conv_obj = se3.transform_from(R, rng.uniform(-0.05, 0.05, 3))

@@ -335,6 +335,21 @@ def _square_box(p: dict) -> tuple[list, dict, dict]:
     return _bowl(p, False)
 
 
+def _mug_params(rng: np.random.Generator) -> dict:
+    return {"inner": _u(rng, 0.04, 0.055), "height": _u(rng, 0.07, 0.095), "wall": _u(rng, 0.004, 0.007),
+            "reach": _u(rng, 0.018, 0.03), "grip_w": _u(rng, 0.008, 0.014), "grip_t": _u(rng, 0.006, 0.009)}
+
+
+def _mug(p: dict) -> tuple[list, dict, dict]:
+    # near-symmetric: a round bowl with a handle on its +x side (a loop of three boxes touching the wall)
+    parts, truth, extra = _bowl(p, True)
+    out, h, reach, w, t = p["inner"] + p["wall"], p["height"], p["reach"], p["grip_w"], p["grip_t"]
+    handle = [box((reach, w, t), Tr(out + reach / 2 - 0.002, 0, z)) for z in (0.8 * h, 0.3 * h)]
+    handle.append(box((t, w, 0.5 * h + t), Tr(out + reach - 0.002 - t / 2, 0, 0.55 * h)))
+    visual = trimesh.util.concatenate([extra["visual"]] + handle)
+    return parts + handle, dict(truth, handle=np.array([1.0, 0.0, 0.0])), {"visual": visual}
+
+
 def _block_params(rng: np.random.Generator) -> dict:
     return {"x": _u(rng, 0.03, 0.06), "y": _u(rng, 0.03, 0.06), "h": _u(rng, 0.03, 0.06), "r": _u(rng, 0.018, 0.03)}
 
@@ -402,7 +417,8 @@ FAMILIES: dict[str, dict[str, dict[str, Family]]] = {
     "stir": {"tool": {"spoon": (_stir_params, _spoon, (), WOOD), "ladle": (_stir_params, _ladle, (), PLASTIC),
                       "stick": (_stir_params, _stick, S + T_, WOOD), "whisk": (_stir_params, _whisk, S, STEEL),
                       "spatula": (_stir_params, _stir_spatula, T_, WOOD)},
-             "manipulandum": {"bowl": (_bowl_params, _round_bowl, S, 0.0), "square box": (_bowl_params, _square_box, S, 0.0)}},
+             "manipulandum": {"bowl": (_bowl_params, _round_bowl, S, 0.0), "square box": (_bowl_params, _square_box, S, 0.0),
+                              "mug": (_mug_params, _mug, N, 0.0)}},
     "push": {"tool": {"rake": (_push_params, _rake, (), WOOD), "hoe": (_push_params, _hoe, (), STEEL),
                       "paddle": (_push_params, _paddle, T_, WOOD), "spatula": (_push_params, _push_spatula, T_, STEEL),
                       "bar": (_push_params, _bar, S, WOOD), "t-bar": (_push_params, _tbar, N, WOOD)},
@@ -445,9 +461,10 @@ def _inside(cup: dict) -> Callable[[np.ndarray], np.ndarray]:
     return inside
 
 
-def build(task: str, role: str, family: str, params: dict, name: str, frame_seed: int | None = None) -> SubObject:
-    """One object of ``family`` from ``params`` (see :data:`FAMILIES`); a tool stored in the frame drawn
-    from ``frame_seed``."""
+def build(task: str, role: str, family: str, params: dict, name: str, frame_seed: int | None = None,
+          random_frame: bool | None = None) -> SubObject:
+    """One object of ``family`` from ``params`` (see :data:`FAMILIES`); a tool (or, with
+    ``random_frame``, any object) stored in the frame drawn from ``frame_seed``."""
     _, builder, tags, density = FAMILIES[task][role][family]
     parts, truth, extra = builder(params)
     if "edges" in truth:
@@ -459,9 +476,19 @@ def build(task: str, role: str, family: str, params: dict, name: str, frame_seed
     mass = (parts[0].volume * WOOD + sum(m.volume for m in parts[1:]) * density) if role == "tool" else volume * density
     kw: dict[str, Any] = {"grasps": GRASPS[task]()} if role == "tool" else {}
     obj = SubObject(name, task, role, parts, family in ("hammer", "mallet", "spoon", "rake", "scoop", "knife", "bell", "bowl", "block"),
-                    f"generated: {family}", mass=float(mass), truth=truth, frame_seed=frame_seed, **extra, **kw)
+                    f"generated: {family}", mass=float(mass), truth=truth, frame_seed=frame_seed, random_frame=random_frame,
+                    **extra, **kw)
     obj.family, obj.tags, obj.params, obj.density = family, tags, dict(params), density  # type: ignore[attr-defined]
     return obj
+
+
+def make(task: str, role: str, family: str, seed: int, random_frame: bool | None = None) -> SubObject:
+    """One object of ``family``, its parameters and frame from ``default_rng([seed, role, family])``
+    (a single object, e.g. a random-frame mug for perception, outside :func:`generate`'s sets)."""
+    rng = np.random.default_rng([seed, 0 if role == "tool" else 1, sum(family.encode())])
+    params = FAMILIES[task][role][family][0](rng)
+    return build(task, role, family, params, f"gen-{task}-{family.replace(' ', '-')}-s{seed}", int(rng.integers(2**31)),
+                 random_frame)
 
 
 def generate(task: str, n: int, seed: int = 0) -> list[tuple[SubObject, SubObject]]:
@@ -556,4 +583,5 @@ def load_set(manifest: str | Path) -> list[tuple[SubObject, SubObject]]:
             for p in doc.pairs]
 
 
-__all__ = ["FAMILIES", "GeneratedObject", "GeneratedPair", "GeneratedSet", "TASKS", "build", "generate", "load_set", "write_set"]
+__all__ = ["FAMILIES", "GeneratedObject", "GeneratedPair", "GeneratedSet", "TASKS", "build", "generate", "load_set", "make",
+           "write_set"]
