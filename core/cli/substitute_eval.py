@@ -4,10 +4,12 @@ The substitute is the body: physics simulates the substitute's own mesh (its con
 concave one-piece mesh decomposed by V-HACD), with a mass from its volume and a stated density
 (:data:`TOOL_DENSITY_KG_M3`), held where the alignment puts it. Where a task's evaluator measures
 a feature of the tool in the tool frame, the feature is taken from the substitute's geometry, not
-the source's: the stir's tip (the substitute's point farthest along the source's tip direction)
-and the cut's edge (the substitute's points farthest along the edge's outward direction, as the
-segment along the source edge's direction the material is cut by). The task's own thresholds
-judge it. Kept apart from ``eval.py`` so the substitute logic stays in one place.
+the source's: the stir's tip (the substitute's point farthest along the source's tip direction),
+the cut's edge (the substitute's points farthest along the edge's outward direction, as the
+segment along the source edge's direction the material is cut by and the line mask follows) and
+the knock's striking face (the substitute's highest points along the face normal across the
+alignment's contact area on it) with the substitute's mass behind a strike. The task's own
+thresholds judge it. Kept apart from ``eval.py`` so the substitute logic stays in one place.
 """
 
 from __future__ import annotations
@@ -72,6 +74,22 @@ def substitute_edge(points: Any, edge: tuple, outward: Any, band_m: float = 0.00
     return base + u.min() * d, base + u.max() * d
 
 
+def substitute_face(points: Any, contact: Any, band_m: float = 0.004) -> tuple:
+    """The substitute's striking face in the tool frame (its outward normal tool +z, the knock's):
+    of ``points`` (K, 3) across the alignment's contact area ``contact`` (J, 3; its x-y extent, 5 mm
+    around), those within ``band_m`` of the highest along +z. Returns its centre (3,) at that height
+    and half its sides along tool x and y (2,)."""
+    import numpy as np
+
+    P, C = np.asarray(points, float), np.asarray(contact, float)
+    lo, hi = C[:, :2].min(axis=0) - 0.005, C[:, :2].max(axis=0) + 0.005
+    near = P[np.all((P[:, :2] >= lo) & (P[:, :2] <= hi), axis=1)]
+    top = float(near[:, 2].max())
+    f = near[near[:, 2] >= top - band_m, :2]
+    a, b = f.min(axis=0), f.max(axis=0)
+    return np.array([(a[0] + b[0]) / 2, (a[1] + b[1]) / 2, top]), (b - a) / 2
+
+
 def substitute_tip(points: Any, tip: Any) -> Any:
     """The substitute's tip in the tool frame: its point farthest along the source tip's direction
     from the tool origin (the stir's spatula tip is on the tool's +z)."""
@@ -84,14 +102,19 @@ def substitute_tip(points: Any, tip: Any) -> Any:
 class _SubstituteMeasure:
     """A wrapped task whose tool-frame features are the substitute's (see the module docstring)."""
 
-    def __init__(self, task: Any, points: Any) -> None:
+    def __init__(self, task: Any, points: Any, contact: Any = None, mass: float | None = None) -> None:
         self.task = task
         import numpy as np
 
         self.tip = None
-        if task.name == "cut" and hasattr(task, "edge"):  # the material is cut by the substitute's own edge
+        if task.name == "cut" and hasattr(task, "edge"):  # the material and the line mask: the substitute's edge
             self.task = copy.copy(task)
             self.task.edge = substitute_edge(points, task.edge, getattr(task, "edge_outward", np.array([0, 0, 1.0])))
+        elif task.name == "knock" and hasattr(task, "face") and contact is not None and len(contact):
+            # the substitute's own striking face, and its own mass behind a strike
+            self.task = copy.copy(task)
+            self.task.face, self.task.face_half_m = substitute_face(points, contact)
+            self.task.strike_mass_kg = mass
         elif task.name == "stir":  # the tip the evaluator follows is the substitute's own
             task_mod = __import__(type(task).__module__, fromlist=["TIP_Z"])
             self.tip = substitute_tip(points, np.array([0.0, 0.0, float(task_mod.TIP_Z)]))
@@ -140,7 +163,8 @@ def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: 
     import trimesh
 
     pts = trimesh.util.concatenate(parts).sample(4000) if len(parts) else np.zeros((0, 3))
-    meas = _SubstituteMeasure(tk, np.vstack([pts] + [m.vertices for m in parts]))
+    sub_contact = res.clouds["sub_tool"].points[res.tool.sub_contact] @ A[:3, :3].T + A[:3, 3]
+    meas = _SubstituteMeasure(tk, np.vstack([pts] + [m.vertices for m in parts]), sub_contact, mass)
     wrapped = SubstituteTask(meas.task, parts, tk.grasps(), convex_parts(sub_man) if sub_man is not None else None,
                              tool_mass=mass, monitor=meas.monitor if meas.tip is not None else None)
     c_tool = res.clouds["src_tool"].points[res.src_tool_contact].mean(axis=0)
@@ -163,4 +187,5 @@ def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: 
     return runs, res, skill
 
 
-__all__ = ["TOOL_DENSITY_KG_M3", "convex_parts", "parts_volume", "substitute_edge", "substitute_runs", "substitute_tip"]
+__all__ = ["TOOL_DENSITY_KG_M3", "convex_parts", "parts_volume", "substitute_edge", "substitute_face", "substitute_runs",
+           "substitute_tip"]

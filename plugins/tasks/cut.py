@@ -85,12 +85,13 @@ def line_points() -> np.ndarray:
     return -PUTTY[1] / 2 + (np.arange(k) + 0.5) * LINE_STEP_M
 
 
-def cut_mask(T_putty_tools: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, float]:
-    """Which line points (``ys``, block frame) the edge reached at least 1 mm deep within 1.5 mm of
-    the line, over tool poses ``T_putty_tools`` (N, 4, 4) in the block frame; and the deepest
-    depth (m below the top face) reached near the line."""
-    u = np.linspace(0.0, 1.0, int(BLADE[0] / 0.0005) + 1)
-    pts_tool = EDGE[0][None] + u[:, None] * (EDGE[1] - EDGE[0])[None]  # (M, 3)
+def cut_mask(T_putty_tools: np.ndarray, ys: np.ndarray, edge: tuple = EDGE) -> tuple[np.ndarray, float]:
+    """Which line points (``ys``, block frame) the edge (its two ends in the tool frame; default the
+    knife's) reached at least 1 mm deep within 1.5 mm of the line, over tool poses ``T_putty_tools``
+    (N, 4, 4) in the block frame; and the deepest depth (m below the top face) reached near the line."""
+    a, b = np.asarray(edge[0], dtype=float), np.asarray(edge[1], dtype=float)
+    u = np.linspace(0.0, 1.0, int(np.linalg.norm(b - a) / 0.0005) + 1)
+    pts_tool = a[None] + u[:, None] * (b - a)[None]  # (M, 3)
     P = np.einsum("nij,mj->nmi", T_putty_tools[:, :3, :3], pts_tool) + T_putty_tools[:, None, :3, 3]
     P = P.reshape(-1, 3)
     near = np.abs(P[:, 0]) <= LINE_TOL_M
@@ -113,7 +114,7 @@ class Cut(TaskBase):
     success_label = "cut through"
     tool_model = KNIFE
     manipulandum_name = "putty"
-    #: the edge's ends and the way it faces (tool frame), for the material
+    #: the edge's ends and the way it faces (tool frame), for the material and the line mask
     edge = EDGE
     edge_outward = np.array([0.0, 0.0, 1.0])
     _grasps = (grasp(0.0, 0.0), grasp(0.01, 180.0, 0.02), grasp(0.02, 90.0, -0.015))
@@ -186,7 +187,7 @@ class Cut(TaskBase):
                                      "material": _putty.CutState(np.zeros(len(lay.centres), bool))}
         _putty.cut_step(world, "putty", "tool", lay, st["material"], self.edge, BLADE[1], self.edge_outward)
         T = se3.inv(world.pose("putty")) @ world.pose("tool")
-        done, depth = cut_mask(T[None], st["ys"])
+        done, depth = cut_mask(T[None], st["ys"], self.edge)
         st["deep"] |= done
         st["depth"] = max(st["depth"], depth)
 

@@ -56,7 +56,16 @@ def _contact(angle: float) -> np.ndarray:
 
 
 class Knock(TaskBase):
-    """The knock task plugin (see the module docstring)."""
+    """The knock task plugin (see the module docstring).
+
+    The striking face (:attr:`face` its centre, :attr:`face_half_m` half its sides along tool x and
+    y) and the mass a strike's momentum is measured against (:attr:`strike_mass_kg`, None: the
+    tool model's) are the source hammer's; a substitute tool's path sets its own (``tooluse eval
+    --tool``), judged by the same thresholds."""
+
+    face = FACE
+    face_half_m = np.array([HEAD[0] / 2, HEAD[1] / 2])
+    strike_mass_kg: float | None = None
 
     name = "knock"
     metric = "peak contact impulse"
@@ -112,6 +121,11 @@ class Knock(TaskBase):
         bell.apply_translation([0, 0, TARGET_H / 2])
         return "bell", bell
 
+    def on_face(self, a_tool: np.ndarray) -> bool:
+        """Whether a contact point (3,) in the tool frame is on the striking face (within 4 mm of its
+        plane, 2 mm of its sides)."""
+        return bool(a_tool[2] > self.face[2] - 0.004 and np.all(np.abs(a_tool[:2] - self.face[:2]) <= self.face_half_m + 0.002))
+
     def monitor(self, world: Any, log: dict[str, Any]) -> None:
         """Per physics step: the impulse of contacts on the striking face, other tool contacts, and
         strikes (see the module docstring)."""
@@ -127,8 +141,7 @@ class Knock(TaskBase):
             for pt in pts:
                 a = (T_tool_world @ np.append(pt[5], 1.0))[:3]
                 n_tool = T_tool_world[:3, :3] @ np.asarray(pt[7])  # on the bell, towards the hammer
-                on_face = a[2] > FACE[2] - 0.004 and np.all(np.abs(a[:2] - FACE[:2]) <= HEAD[0] / 2 + 0.002)
-                if on_face and pt[6][2] > top - 0.004 and -n_tool[2] >= cos_min:
+                if self.on_face(a) and pt[6][2] > top - 0.004 and -n_tool[2] >= cos_min:
                     face += pt[9]
                 else:
                     other += pt[9]
@@ -146,7 +159,7 @@ class Knock(TaskBase):
         # the face's velocity along its outward normal (tool +z), for the next step
         v, om = c.getBaseVelocity(world.body("tool"))
         com = np.asarray(c.getBasePositionAndOrientation(world.body("tool"))[0])
-        p_face = (T_world_tool @ np.append(FACE, 1.0))[:3]
+        p_face = (T_world_tool @ np.append(self.face, 1.0))[:3]
         st["vn_prev"] = float((np.asarray(v) + np.cross(om, p_face - com)) @ T_world_tool[:3, 2])
 
     def evaluate(self, world: Any, config: TaskConfig, log: dict[str, Any]) -> TrialResult:
@@ -154,7 +167,7 @@ class Knock(TaskBase):
         peak = float(log.get("peak_impulse", 0.0))
         landed = log.get("face_steps", 0) > 0
         strikes = log.get("knock", {}).get("strikes", [])
-        j_min = self.tool_model.mass * STRIKE_SPEED_M_S
+        j_min = (self.tool_model.mass if self.strike_mass_kg is None else self.strike_mass_kg) * STRIKE_SPEED_M_S
         good = [s for s in strikes if s["speed"] >= STRIKE_SPEED_M_S and s["impulse"] >= j_min]
         best = max(strikes, key=lambda s: (s["speed"], s["impulse"]), default={"speed": 0.0, "impulse": 0.0})
         return TrialResult(peak, bool(good), True,
