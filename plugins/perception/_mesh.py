@@ -52,9 +52,10 @@ def mesh_from_cloud(points: np.ndarray, samples: int = 5000, taubin_iterations: 
     return mesh, np.asarray(T_model_cloud)
 
 
-def chamfer_mm(a: Any, b: Any, n: int = 20000, seed: int = 0) -> float:
-    """Chamfer distance (mm) between two meshes in the same frame: the mean of the two mean
-    nearest-neighbour distances between ``n`` surface samples of each."""
+def surface_distances_mm(a: Any, b: Any, n: int = 20000, seed: int = 0) -> tuple[float, float]:
+    """``(Chamfer, Hausdorff)`` distances (mm) between two meshes in the same frame, from ``n``
+    surface samples of each: Chamfer is the mean of the two mean nearest-neighbour distances,
+    Hausdorff the larger of the two largest."""
     from scipy.spatial import cKDTree
     import trimesh
 
@@ -62,4 +63,9 @@ def chamfer_mm(a: Any, b: Any, n: int = 20000, seed: int = 0) -> float:
     pb, _ = trimesh.sample.sample_surface(b, n, seed=seed + 1)
     d_ab, _ = cKDTree(pb).query(pa)
     d_ba, _ = cKDTree(pa).query(pb)
-    return float((d_ab.mean() + d_ba.mean()) / 2 * 1000)
+    return float((d_ab.mean() + d_ba.mean()) / 2 * 1000), float(max(d_ab.max(), d_ba.max()) * 1000)
+
+
+def chamfer_mm(a: Any, b: Any, n: int = 20000, seed: int = 0) -> float:
+    """Chamfer distance (mm) between two meshes in the same frame (see :func:`surface_distances_mm`)."""
+    return surface_distances_mm(a, b, n, seed)[0]

@@ -7,7 +7,9 @@ the self-filter) are taken back to the first pose with the *modelled* motion
 flange frame). The robot does not turn about exactly the nominal axis (``axis_error_deg`` and
 ``axis_offset_m`` tilt and shift the true one, as an unmodelled wrist offset would), so S is
 refined with BFGS minimising the summed distances between each view's bounding box and the
-merged cloud's (both in the first pose's flange frame). Two scans with different grasps (the
+merged cloud's (both in the first pose's flange frame), when asked (``refine_axis``; off by default:
+on the benchmark's objects and seeds the refined axis measured worse against the true mesh than the
+nominal one, see docs/perception.md). Two scans with different grasps (the
 second turned a quarter about the flange x axis) are registered to each other (FPFH + RANSAC,
 ICP) to fill what the gripper hid, and :mod:`._mesh` turns the cloud into a smooth mesh.
 """
@@ -73,7 +75,7 @@ def bbox_mismatch(x: np.ndarray, views: list[np.ndarray], thetas: np.ndarray) ->
 
 def scan_once(mesh: Any, robot: Any, T_flange_obj: np.ndarray, steps: int = 12, noise: DepthNoise | None = None,
               axis_error_deg: float = 1.5, axis_offset_m: float = 0.002, rng: np.random.Generator | None = None,
-              refine_axis: bool = True, recorder: Any = None, label: str = "scan") -> tuple[np.ndarray, dict[str, float]]:
+              refine_axis: bool = False, recorder: Any = None, label: str = "scan") -> tuple[np.ndarray, dict[str, float]]:
     """One scan with grasp ``T_flange_obj``: the merged cloud (N, 3) in the first flange frame and figures.
     ``recorder`` (a ``tooluse.core.recording.Recorder``): every view recorded (the arm turning the
     object, the camera, its colour image and the object's points it kept, 0.5 s a view, ``label``)."""
@@ -145,7 +147,7 @@ def register_clouds(src: np.ndarray, tgt: np.ndarray, s: R.Settings = R.SETTINGS
 
 
 def scan_object(mesh: Any, robot: Any, grasps: tuple[np.ndarray, np.ndarray] | None = None, steps: int = 12,
-                seed: int = 0, noise: DepthNoise | None = None, refine_axis: bool = True, recorder: Any = None) -> ScanResult:
+                seed: int = 0, noise: DepthNoise | None = None, refine_axis: bool = False, recorder: Any = None) -> ScanResult:
     """Two scans of ``mesh`` held by ``robot`` (a core ``Robot``) with two grasps, registered, meshed;
     ``recorder``: both scans recorded one after the other (see :func:`scan_once`)."""
     from ._mesh import mesh_from_cloud

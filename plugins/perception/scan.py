@@ -1,6 +1,6 @@
 """``tooluse scan``: the robot scans an object into a 3-D model (see :mod:`._scan`).
 
-``tooluse scan --object MESH --robot ur5e -o MODEL.ply [--steps 12 --seed 0 --no-refine-axis] [--record FILE]``
+``tooluse scan --object MESH --robot ur5e -o MODEL.ply [--steps 12 --seed 0 --refine-axis] [--record FILE]``
 
 The object (any mesh trimesh reads, metres) is simulated in the robot's grasp; the command
 writes the scanned, meshed model and prints its Chamfer distance to the true mesh. ``--record FILE``
@@ -28,7 +28,8 @@ def scan(
     out: Path = typer.Option(..., "-o", "--out", help="the model to write (.ply, .obj or .stl)"),
     steps: int = typer.Option(12, "--steps", help="views per turn (each of the two scans)"),
     seed: int = typer.Option(0, "--seed", help="random seed (sensor noise, axis error)"),
-    refine_axis: bool = typer.Option(True, "--refine-axis/--no-refine-axis", help="refine the turning axis (BFGS)"),
+    refine_axis: bool = typer.Option(False, "--refine-axis/--no-refine-axis",
+                                     help="refine the turning axis (BFGS; off by default: it measured worse)"),
     record: Path = typer.Option(None, "--record", help="record both scans for tooluse view (FILE)"),
 ) -> None:
     """Two turns of the held object before a depth camera, registered and meshed."""
