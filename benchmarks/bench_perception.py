@@ -3,13 +3,15 @@ a scanned model against the true mesh, and Star 2's alignment of scanned substit
 the alignment of their true meshes. Prints figures; asserts nothing.
 
     /work/venv/bin/python benchmarks/bench_perception.py [--placements 50] [--grasps 50] [--no-scan]
-        [--align knock,push,cut]
+        [--scan-seeds 0,1,2 --scan-objects bunny,hook,block,mug --scan-steps 12] [--mug 12] [--align knock,push,cut]
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -80,25 +82,61 @@ def grasps(n: int, seed: int) -> None:
     print(_row("hook in gripper", errs, misses, (time.perf_counter() - t0) / n), flush=True)
 
 
-def scans(seed: int) -> None:
-    """Scanned models of the bunny and the hook against their true meshes, with and without the
-    BFGS axis refinement."""
+def mugs(n: int) -> None:
+    """A generated mug in a random frame on the table (tests/test_perception_table.py's placements:
+    upright and upside down, then lying on its side), perceived with and without the free-space
+    check over its turns: the functional error (upright axis, handle side) per placement."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+    from test_perception_table import TOL_DEG, perceive
+
+    print(f"\nA generated mug on the table (random frame), {n} placements upright / upside down and 4 on the side:"
+          " functional error deg (max of axis and handle), with / without the table free-space check\n"
+          "| placements | check | within 5 deg | median deg | max deg | errors deg | CPU s/estimate |\n|---|---|---|---|---|---|---|")
+    for label, ks, rest in ((f"upright/upside down, {n}", range(n), None), ("on the side, 4", range(4), 2)):
+        for check in (True, False):
+            t0, errs = time.process_time(), []
+            for k in ks:
+                errs.append(max(perceive(k, check, None if rest is None else rest + k % 2)))
+            e = np.array(errs)
+            print(f"| {label} | {'on' if check else 'off'} | {int(np.sum(e < TOL_DEG))}/{len(e)} | {np.median(e):.1f} | "
+                  f"{e.max():.1f} | {', '.join(f'{x:.1f}' for x in e)} | {(time.process_time() - t0) / len(e):.1f} |", flush=True)
+
+
+def scans(seeds: list[int], names: list[str], steps: int = 12) -> None:
+    """Scanned models against their true meshes (Chamfer and Hausdorff, mm), with the BFGS axis
+    refinement and with the nominal axis, per object and seed; then the mean and SD over seeds."""
     robot = get_plugin_manager().get("robots", "ur5e").create()
-    print("\nScanned models (UR5e, 2 x 12 views, one camera)\n"
-          "| object | axis refinement | Chamfer mm | scan registration mm / deg | axis error before -> after deg | s |\n"
-          "|---|---|---|---|---|---|")
-    for obj in (O.bunny(), O.hook()):
+    objs = {o.name: o.mesh for o in O.all_objects()}
+    if "mug" in names:
+        from tooluse.plugins.tasks.substitutes.generate import make
+
+        objs["mug"] = make("stir", "manipulandum", "mug", seed=0).mesh()
+    print(f"\nScanned models (UR5e, 2 x {steps} views, one camera), seeds {seeds}\n"
+          "| object | seed | axis | Chamfer mm | Hausdorff mm | scan registration mm / deg | axis error before -> after deg | CPU s |\n"
+          "|---|---|---|---|---|---|---|---|")
+    figs: dict[tuple[str, bool], list[tuple[float, float]]] = {}
+    for name in names:
+        mesh = objs[name]
+        for seed in seeds:
+            for refine in (True, False):
+                t0 = time.process_time()
+                res = S.scan_object(mesh, robot, steps=steps, seed=seed, refine_axis=refine)
+                true = mesh.copy()
+                true.apply_transform(res.T_model_flange @ S.default_grasps(mesh)[0])
+                ch, hd = M.surface_distances_mm(res.mesh, true)
+                figs.setdefault((name, refine), []).append((ch, hd))
+                d = res.details
+                print(f"| {name} | {seed} | {'BFGS' if refine else 'nominal'} | {ch:.2f} | {hd:.1f} | "
+                      f"{d['registration_error_mm']:.1f} / {d['registration_error_deg']:.1f} | "
+                      f"{d['scan1_axis_error_before_deg']:.2f} -> {d['scan1_axis_error_after_deg']:.2f}, "
+                      f"{d['scan2_axis_error_before_deg']:.2f} -> {d['scan2_axis_error_after_deg']:.2f} | "
+                      f"{time.process_time() - t0:.0f} |", flush=True)
+    print("\n| object | axis | Chamfer mm mean (SD) | Hausdorff mm mean (SD) | seeds where it is the better (Chamfer) |\n|---|---|---|---|---|")
+    for name in names:
         for refine in (True, False):
-            t0 = time.perf_counter()
-            res = S.scan_object(obj.mesh, robot, seed=seed, refine_axis=refine)
-            true = obj.mesh.copy()
-            true.apply_transform(res.T_model_flange @ S.default_grasps(obj.mesh)[0])
-            d = res.details
-            print(f"| {obj.name} | {'BFGS' if refine else 'nominal axis'} | {M.chamfer_mm(res.mesh, true):.2f} | "
-                  f"{d['registration_error_mm']:.1f} / {d['registration_error_deg']:.1f} | "
-                  f"{d['scan1_axis_error_before_deg']:.2f} -> {d['scan1_axis_error_after_deg']:.2f}, "
-                  f"{d['scan2_axis_error_before_deg']:.2f} -> {d['scan2_axis_error_after_deg']:.2f} | "
-                  f"{time.perf_counter() - t0:.0f} |", flush=True)
+            e, o = np.array(figs[(name, refine)]), np.array(figs[(name, not refine)])
+            print(f"| {name} | {'BFGS' if refine else 'nominal'} | {e[:, 0].mean():.2f} ({e[:, 0].std(ddof=1) if len(e) > 1 else 0:.2f}) | "
+                  f"{e[:, 1].mean():.1f} ({e[:, 1].std(ddof=1) if len(e) > 1 else 0:.1f}) | {int(np.sum(e[:, 0] < o[:, 0]))}/{len(e)} |")
 
 
 def scan_alignment(tasks: list[str], seed: int) -> None:
@@ -141,14 +179,20 @@ def main() -> None:
     ap.add_argument("--grasps", type=int, default=50)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-scan", action="store_true")
+    ap.add_argument("--scan-seeds", default="0", help="seeds of the scans, e.g. 0,1,2")
+    ap.add_argument("--scan-objects", default="bunny,hook", help="objects scanned: bunny, hook, block, mug")
+    ap.add_argument("--scan-steps", type=int, default=12)
+    ap.add_argument("--mug", type=int, default=0, help="placements of the generated mug (12: the test's)")
     ap.add_argument("--align", default="", help="tasks whose first substitute tool is scanned and aligned, e.g. knock,push,cut")
     a = ap.parse_args()
     if a.placements:
         objects(a.placements, a.seed)
     if a.grasps:
         grasps(a.grasps, a.seed)
+    if a.mug:
+        mugs(a.mug)
     if not a.no_scan:
-        scans(a.seed)
+        scans([int(x) for x in a.scan_seeds.split(",")], a.scan_objects.split(","), a.scan_steps)
     if a.align:
         scan_alignment(a.align.split(","), a.seed)
 

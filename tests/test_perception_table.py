@@ -74,9 +74,7 @@ def test_a_mug_seen_with_its_handle_turned_is_turned_back_by_free_space():
 
 @pytest.mark.slow
 def test_a_generated_mug_on_the_table_is_perceived_within_5_degrees():
-    # benchmarks/bench_perception.py --mug prints the same placements with and without the check
-    # (without: 7 of 12 beyond 5 degrees, four of them 105-123). Measured with it: 11 of 12 within
-    # 5 degrees; placement 11 (upside down) 7.6 degrees, which is where ICP's minimum is (the
-    # truth refined by ICP lands at 6.2): not a flip, but not within 5 either.
+    # benchmarks/bench_perception.py --mug 12 prints the same placements with and without the check
+    # (without: 7 of 12 beyond 5 degrees, five of them 30-123)
     errs = [max(perceive(k)) for k in range(12)]
-    assert sum(e < TOL_DEG for e in errs) >= 11 and max(errs) < 10.0, errs
+    assert max(errs) < TOL_DEG, errs

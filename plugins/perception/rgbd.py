@@ -14,6 +14,10 @@ Tool in the gripper: the same without the table step, the robot's own points rem
 self-filter (the robot and scene rendered at the current joints without the tool, without noise,
 as a robot's model would predict them), and ``T_flange_tool = inv(T_world_flange) @ T_world_tool``
 with ``T_world_flange`` from the robot's forward kinematics at its measured joints.
+
+Both fits are checked against free space (a fit that puts surface where a camera looked through is
+not there): a held tool against its half turns, an object on the table against its turns about its
+model's axis of nearest symmetry and its half turns, put on the table and onto its resting poses.
 """
 
 from __future__ import annotations
@@ -45,11 +49,16 @@ FLIP_RATIO = 0.7
 FLIP_MIN_GAIN = 0.005
 #: a held tool's best fit contradicting more than this share of its facing points is "not found"
 MAX_FREE_SPACE_VIOLATION = 0.2
-#: an object on the table is checked against its turns about the vertical in this many headings
-#: (15 degrees apart: the handle of a mug pulls ICP in from about 10 degrees on either side);
-#: the turns closest to free space of this many are given the fine ICP
+#: an object on the table is checked against its turns about its model's axis of nearest symmetry
+#: in this many steps (15 degrees apart: the handle of a mug pulls ICP in from about 10 degrees on
+#: either side); the candidates least contradicted by free space, this many, get the fine ICP
 TABLE_TURN_STEPS = 24
 TABLE_FINE_TOP = 3
+#: then the choice is turned about that axis by up to this many degrees (2 degree steps, no ICP) to
+#: where free space is contradicted least (at most FLIP_RATIO times as much, rank within the slack)
+TABLE_POLISH_DEG = 12.0
+#: ... and by this share of the facing points less (about five points: below it is the sensor's noise)
+POLISH_MIN_GAIN = 0.001
 
 
 @dataclass
@@ -231,16 +240,19 @@ class RgbdPerception:
 
     def _unflip_on_table(self, est: PoseEstimate, clouds: list, raw: dict[str, np.ndarray], model: R.Model,
                          support_z: float) -> PoseEstimate:
-        """An object on the table against its turns (:func:`_registration.turn_hypotheses`: the fit
-        turned about the vertical through its footprint at :data:`TABLE_TURN_STEPS` headings, its half
-        turns, each put on the table), refined by the coarse ICP, those sinking into the table
-        dropped. A near-symmetric object fits about as well turned (a mug with its handle moved to
+        """An object on the table against its turns (:func:`_registration.turn_hypotheses`: the fit,
+        first tilted onto its nearest resting pose when within 10 degrees (:func:`_registration.on_rest`),
+        turned about the model's axis of nearest symmetry in :data:`TABLE_TURN_STEPS` steps, and its
+        half turns, each put on the table), refined by the coarse ICP (each result also tilted onto
+        its nearest rest), those sinking into the table dropped. A near-symmetric object fits about as well turned (a mug with its handle moved to
         the side a camera barely sees, or upside down) but the turned model puts surface where the
         cameras looked through (:meth:`free_space_violation`). Among the candidates whose inlier
         ratio times coverage is within :data:`FLIP_SCORE_SLACK` of the best, the ones contradicting
         fewest points get the fine ICP (both versions stay candidates); the least contradicted
         replaces the fit when it contradicts at most :data:`FLIP_RATIO` times the fit's share and
-        :data:`FLIP_MIN_GAIN` less (the same rule as a held tool's, :meth:`_unflip`)."""
+        :data:`FLIP_MIN_GAIN` less (the same rule as a held tool's, :meth:`_unflip`). Last, the pose
+        is turned about the axis by up to :data:`TABLE_POLISH_DEG` to where free space is
+        contradicted least."""
         s = self.settings
         pts = np.concatenate([c[0] for c in clouds])
         eyes = np.array([c[1] for c in clouds])
@@ -270,10 +282,22 @@ class RgbdPerception:
             pool += [(rank(T), self.free_space_violation(raw, model, T), T)
                      for T in resting(R.icp(src_fine, model, T0, R.fine_stages(s)))]
         top = max(r for r, _, _ in pool)
-        _, v, T = min((e for e in pool if e[0] >= top - FLIP_SCORE_SLACK), key=lambda e: e[1])
-        if v < fit[1] - FLIP_MIN_GAIN and v <= FLIP_RATIO * fit[1]:
-            return PoseEstimate(T, R.score(pts, model, T, s.inlier_m), est.camera)
-        return est
+        r, v, T = min((e for e in pool if e[0] >= top - FLIP_SCORE_SLACK), key=lambda e: e[1])
+        if not (v < fit[1] - FLIP_MIN_GAIN and v <= FLIP_RATIO * fit[1]):
+            r, v, T = fit
+        # the last few degrees about the axis: ICP's minimum can sit off the handle (its points are
+        # few beside the cup's), free space has its minimum there
+        d, q, _ = R.near_symmetry_axis(model)
+        for a in np.deg2rad(np.arange(-TABLE_POLISH_DEG, TABLE_POLISH_DEG + 1e-9, 2.0)):
+            Ta = T @ R._turned(d, q, a)
+            ra = rank(Ta)
+            if ra >= r - FLIP_SCORE_SLACK:
+                va = self.free_space_violation(raw, model, Ta)
+                if va <= FLIP_RATIO * v and va < v - POLISH_MIN_GAIN:
+                    T, v = Ta, va
+        if T is est.T_world_obj:
+            return est
+        return PoseEstimate(T, R.score(pts, model, T, s.inlier_m), est.camera)
 
     def _estimate(self, name: str, clouds: dict[str, R.Clouds], model: R.Model, support_z: float | None) -> PoseEstimate:
         """Register each camera's cloud, and their union seeded with the cameras' poses; score every
