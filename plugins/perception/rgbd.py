@@ -59,6 +59,10 @@ TABLE_FINE_TOP = 3
 TABLE_POLISH_DEG = 12.0
 #: ... and by this share of the facing points less (about five points: below it is the sensor's noise)
 POLISH_MIN_GAIN = 0.001
+#: ... within this much of the rank, and only for an object standing on its axis (within this many
+#: degrees of vertical: a turn about it is then a heading, the pose still rests on the table)
+POLISH_SCORE_SLACK = 0.015
+POLISH_VERTICAL_DEG = 5.0
 
 
 @dataclass
@@ -288,10 +292,11 @@ class RgbdPerception:
         # the last few degrees about the axis: ICP's minimum can sit off the handle (its points are
         # few beside the cup's), free space has its minimum there
         d, q, _ = R.near_symmetry_axis(model)
-        for a in np.deg2rad(np.arange(-TABLE_POLISH_DEG, TABLE_POLISH_DEG + 1e-9, 2.0)):
+        standing = abs((T[:3, :3] @ d)[2]) >= np.cos(np.deg2rad(POLISH_VERTICAL_DEG))
+        for a in np.deg2rad(np.arange(-TABLE_POLISH_DEG, TABLE_POLISH_DEG + 1e-9, 2.0)) if standing else ():
             Ta = T @ R._turned(d, q, a)
             ra = rank(Ta)
-            if ra >= r - FLIP_SCORE_SLACK:
+            if ra >= r - POLISH_SCORE_SLACK:
                 va = self.free_space_violation(raw, model, Ta)
                 if va <= FLIP_RATIO * v and va < v - POLISH_MIN_GAIN:
                     T, v = Ta, va
