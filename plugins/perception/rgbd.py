@@ -14,6 +14,10 @@ Tool in the gripper: the same without the table step, the robot's own points rem
 self-filter (the robot and scene rendered at the current joints without the tool, without noise,
 as a robot's model would predict them), and ``T_flange_tool = inv(T_world_flange) @ T_world_tool``
 with ``T_world_flange`` from the robot's forward kinematics at its measured joints.
+
+Both fits are checked against free space (a fit that puts surface where a camera looked through is
+not there): a held tool against its half turns, an object on the table against its turns about its
+model's axis of nearest symmetry and its half turns, put on the table and onto its resting poses.
 """
 
 from __future__ import annotations
@@ -45,6 +49,20 @@ FLIP_RATIO = 0.7
 FLIP_MIN_GAIN = 0.005
 #: a held tool's best fit contradicting more than this share of its facing points is "not found"
 MAX_FREE_SPACE_VIOLATION = 0.2
+#: an object on the table is checked against its turns about its model's axis of nearest symmetry
+#: in this many steps (15 degrees apart: the handle of a mug pulls ICP in from about 10 degrees on
+#: either side); the candidates least contradicted by free space, this many, get the fine ICP
+TABLE_TURN_STEPS = 24
+TABLE_FINE_TOP = 3
+#: then the choice is turned about that axis by up to this many degrees (2 degree steps, no ICP) to
+#: where free space is contradicted least (at most FLIP_RATIO times as much, rank within the slack)
+TABLE_POLISH_DEG = 12.0
+#: ... and by this share of the facing points less (about five points: below it is the sensor's noise)
+POLISH_MIN_GAIN = 0.001
+#: ... within this much of the rank, and only for an object standing on its axis (within this many
+#: degrees of vertical: a turn about it is then a heading, the pose still rests on the table)
+POLISH_SCORE_SLACK = 0.015
+POLISH_VERTICAL_DEG = 5.0
 
 
 @dataclass
@@ -61,6 +79,9 @@ class RgbdPerception:
     workspace: Workspace = field(default_factory=Workspace)
     settings: R.Settings = field(default_factory=R.Settings)
     seed: int = 0
+    #: check an object on the table against free space (:meth:`_unflip_on_table`); off is the fit
+    #: alone, as before (kept to measure what the check does)
+    table_free_space: bool = True
 
     def __post_init__(self) -> None:
         self._calls = 0
@@ -157,7 +178,8 @@ class RgbdPerception:
         if model_mesh is None and name not in world.bodies:
             raise NotFound(f"{name} not found: no such body and no model given", perception=self.name)
         model = self.model(world, name, model_mesh)
-        fore = self.observe(world)
+        raw = self.observe_raw(world)
+        fore = {k: self.workspace.crop(v) for k, v in raw.items()}
         back = background if background is not None else self.background(world, [name])
         clouds, seen = {}, {}
         for cam in self.cameras:
@@ -169,7 +191,10 @@ class RgbdPerception:
             counts = ", ".join(f"{k} {v}" for k, v in seen.items())
             raise NotFound(f"{name} not found: no camera sees enough of it (points segmented: {counts}; "
                            f"{self.settings.min_points} needed)", perception=self.name)
-        return self._estimate(name, clouds, model, self.workspace.table_z)
+        est = self._estimate(name, clouds, model, self.workspace.table_z)
+        if not self.table_free_space:
+            return est
+        return self._unflip_on_table(est, list(clouds.values()), raw, model, self.workspace.table_z)
 
     def estimate_tool_in_gripper(self, world: Any, robot: Any, tool_name: str, tool_mesh: Any = None) -> GraspEstimate:
         """``T_flange_tool`` of the tool ``robot`` (a ``SimRobot``) holds, or :class:`NotFound`."""
@@ -216,6 +241,68 @@ class RgbdPerception:
             raise NotFound(f"tool not found: the best fit puts {best_v:.0%} of its visible surface where the cameras "
                            "saw through", perception=self.name)
         return best
+
+    def _unflip_on_table(self, est: PoseEstimate, clouds: list, raw: dict[str, np.ndarray], model: R.Model,
+                         support_z: float) -> PoseEstimate:
+        """An object on the table against its turns (:func:`_registration.turn_hypotheses`: the fit,
+        first tilted onto its nearest resting pose when within 10 degrees (:func:`_registration.on_rest`),
+        turned about the model's axis of nearest symmetry in :data:`TABLE_TURN_STEPS` steps, and its
+        half turns, each put on the table), refined by the coarse ICP (each result also tilted onto
+        its nearest rest), those sinking into the table dropped. A near-symmetric object fits about as well turned (a mug with its handle moved to
+        the side a camera barely sees, or upside down) but the turned model puts surface where the
+        cameras looked through (:meth:`free_space_violation`). Among the candidates whose inlier
+        ratio times coverage is within :data:`FLIP_SCORE_SLACK` of the best, the ones contradicting
+        fewest points get the fine ICP (both versions stay candidates); the least contradicted
+        replaces the fit when it contradicts at most :data:`FLIP_RATIO` times the fit's share and
+        :data:`FLIP_MIN_GAIN` less (the same rule as a held tool's, :meth:`_unflip`). Last, the pose
+        is turned about the axis by up to :data:`TABLE_POLISH_DEG` to where free space is
+        contradicted least."""
+        s = self.settings
+        pts = np.concatenate([c[0] for c in clouds])
+        eyes = np.array([c[1] for c in clouds])
+        tree = R.cKDTree(pts)
+
+        def rank(T: np.ndarray) -> float:
+            return R.score(pts, model, T, s.inlier_m) * R.coverage(tree, model, T, eyes, s, support_z)
+
+        def resting(T: np.ndarray) -> list[np.ndarray]:
+            if R.penetration(model, T, support_z) > s.max_penetration_m:
+                return []
+            T_rest = R.on_rest(model, T, support_z)
+            return [T] if T_rest is None else [T, T_rest]
+
+        src = R.scene_cloud(clouds, s.voxel_m)
+        T_fit = R.on_rest(model, est.T_world_obj, support_z)
+        T_fit = est.T_world_obj if T_fit is None else T_fit
+        coarse = [(rank(T), T) for T0 in R.turn_hypotheses(model, T_fit, support_z, TABLE_TURN_STEPS)
+                  for T in resting(R.icp(src, model, T0, R.coarse_stages(s)))]
+        fit = (rank(est.T_world_obj), self.free_space_violation(raw, model, est.T_world_obj), est.T_world_obj)
+        top = max([fit[0]] + [r for r, _ in coarse])
+        near = sorted(((self.free_space_violation(raw, model, T), r, T) for r, T in coarse if r >= top - FLIP_SCORE_SLACK),
+                      key=lambda e: e[0])[:TABLE_FINE_TOP]
+        pool = [fit] + [(r, v, T) for v, r, T in near]
+        src_fine = R.scene_cloud(clouds, s.voxel_m / 2)
+        for _, _, T0 in near:
+            pool += [(rank(T), self.free_space_violation(raw, model, T), T)
+                     for T in resting(R.icp(src_fine, model, T0, R.fine_stages(s)))]
+        top = max(r for r, _, _ in pool)
+        r, v, T = min((e for e in pool if e[0] >= top - FLIP_SCORE_SLACK), key=lambda e: e[1])
+        if not (v < fit[1] - FLIP_MIN_GAIN and v <= FLIP_RATIO * fit[1]):
+            r, v, T = fit
+        # the last few degrees about the axis: ICP's minimum can sit off the handle (its points are
+        # few beside the cup's), free space has its minimum there
+        d, q, _ = R.near_symmetry_axis(model)
+        standing = abs((T[:3, :3] @ d)[2]) >= np.cos(np.deg2rad(POLISH_VERTICAL_DEG))
+        for a in np.deg2rad(np.arange(-TABLE_POLISH_DEG, TABLE_POLISH_DEG + 1e-9, 2.0)) if standing else ():
+            Ta = T @ R._turned(d, q, a)
+            ra = rank(Ta)
+            if ra >= r - POLISH_SCORE_SLACK:
+                va = self.free_space_violation(raw, model, Ta)
+                if va <= FLIP_RATIO * v and va < v - POLISH_MIN_GAIN:
+                    T, v = Ta, va
+        if T is est.T_world_obj:
+            return est
+        return PoseEstimate(T, R.score(pts, model, T, s.inlier_m), est.camera)
 
     def _estimate(self, name: str, clouds: dict[str, R.Clouds], model: R.Model, support_z: float | None) -> PoseEstimate:
         """Register each camera's cloud, and their union seeded with the cameras' poses; score every
