@@ -21,7 +21,6 @@ from typing import Optional
 import typer
 
 from tooluse.core.clitools import guarded
-from tooluse.core.documents import Skill, load_document
 
 from . import client, listing
 from .errors import Equivocation, RegistryError, SkillNotFound, SyncIncomplete
@@ -198,6 +197,8 @@ def push_cmd(
 ) -> None:
     """Sign SKILL.json with this installation's key, store it, re-sign the index of its owner
     namespace, and announce both (a push to --connect waits for a node's signed receipt)."""
+    from tooluse.core.documents import Skill, load_document  # (numpy and the models: not for --help)
+
     skill = load_document(skill_file, Skill)
     net = NetworkConfig(listen=listen if mode == "peer" else [], connect=list(connect or []), namespace=namespace, mode=mode,
                         tls_root_ca=tls_ca, user=user, password=password, zenoh_config=zenoh_config) if connect else None

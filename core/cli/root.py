@@ -22,7 +22,7 @@ from typer.core import TyperCommand, TyperGroup
 from ..errors import DocumentError
 from ..plugins import KINDS, get_plugin_manager
 from .light import APP_HELP, CORE_COMMANDS, ROOT_COMMANDS, lazy_commands
-from .tools import check_params, guarded, one_line, quiet_imports
+from .tools import check_params, guarded, one_line, plain_help, quiet_imports
 
 #: commands listed but not imported yet: name -> help line (filled by :func:`_mount_subcommands`)
 _LAZY: dict[str, str] = {}
@@ -65,6 +65,7 @@ class LazyGroup(TyperGroup):
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
+        plain_help(self)
         for cmd in self.commands.values():
             check_params(cmd)
 

@@ -205,8 +205,34 @@ def _wants_folder(param: Any) -> bool:
     return (param.name or "").lower() in ("out", "out_dir", "folder") and isinstance(default, Path) and not default.suffix
 
 
+def plain_help(command: Any) -> Any:
+    """``command``'s ``--help`` flag, when not given (None), skips typer 0.29's value coercion, which
+    imports pydantic (about 0.2 s) for a flag whose unset value stays None anyway; ``tooluse CMD
+    --help`` went through it at the root group. Its callback still sees the value. Returns ``command``."""
+    if getattr(command, "_tooluse_plain_help", False) or not hasattr(command, "get_help_option"):
+        return command
+    original = command.get_help_option
+
+    def get_help_option(ctx: Any, _orig: Any = original) -> Any:
+        opt = _orig(ctx)
+        if opt is not None and not getattr(opt, "_tooluse_plain", False):
+            process = opt.process_value
+
+            def process_value(ctx: Any, value: Any, _process: Any = process, _opt: Any = opt) -> Any:
+                if value is not None:
+                    return _process(ctx, value)
+                return _opt.callback(ctx, _opt, None) if _opt.callback is not None else None
+
+            opt.process_value, opt._tooluse_plain = process_value, True
+        return opt
+
+    command.get_help_option, command._tooluse_plain_help = get_help_option, True
+    return command
+
+
 def check_params(command: Any) -> Any:
     """Give ``command`` (a click command or group, recursively) the contract's checks; returns it."""
+    plain_help(command)
     for param in getattr(command, "params", []):
         if getattr(param, "_tooluse_checked", False) or not hasattr(param, "type_descriptor"):
             continue

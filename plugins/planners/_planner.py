@@ -9,9 +9,12 @@ import shutil
 import tempfile
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .scenes import make_scene
-from .search import PlanResult, Planner, run
+
+if TYPE_CHECKING:  # the search (Star 1, scipy) is imported where a plan is made: not for tooluse plan --help
+    from .search import PlanResult
 
 
 def _as_scene(scene, robot: str):
@@ -30,11 +33,15 @@ class KitchenPlanner:
 
     def plan(self, scene, timeout_s: float, seed: int = 0, robot: str = "iiwa") -> PlanResult:
         """Plan ``scene`` (a name of :data:`~.scenes.SCENES` or a :class:`~.scenes.Scene`)."""
+        from .search import run
+
         return run(_as_scene(scene, robot), self.name, timeout_s, seed)
 
 
 def _worker(name: str, scene: str, robot: str, timeout_s: float, seed: int, ready, go, out,
             record_to: str | None = None, recorded=None) -> None:
+    from .search import Planner
+
     p = Planner(make_scene(scene, robot), name == "taamp", seed)
     try:
         ready.put(name)
