@@ -255,28 +255,68 @@ def test_whole_test_set(robot) -> None:
 # ------------------------------------------------------------------ the receiver
 
 
-def test_the_arm_has_winters_segments_and_aaos_limits() -> None:
+def test_the_person_has_winters_segments_and_aaos_limits() -> None:
     arm = hu.receiver_arm(np.array([0.5, 0.0, 0.35]))
-    assert arm.dof == 7 and arm.name == "receiver"
-    T = arm.fk(np.zeros(7))  # hanging straight down: the grip below the shoulder by the arm's length
+    assert arm.dof == hu.DOF == 12 and arm.name == "receiver"
+    T = arm.fk(np.zeros(12))  # upright, the arm hanging: the grip below the right shoulder by the arm's length
     length = 0.186 * 1.75 + 0.146 * 1.75 + 0.4 * 0.108 * 1.75
-    assert T[:3, 3] == pytest.approx([0.0, 0.0, -length], abs=1e-6)
-    assert np.degrees(arm.upper[3]) == pytest.approx(150.0) and np.degrees(arm.lower[3]) == pytest.approx(0.0)
-    assert np.degrees(arm.upper[5]) == pytest.approx(80.0) and np.degrees(arm.lower[5]) == pytest.approx(-70.0)
-    # the shoulder stands across the table from the robot, above the table at Winter's height
-    assert arm.T_world_base[0, 3] > 0.5 and arm.T_world_base[2, 3] == pytest.approx(0.818 * 1.75 - hu.TABLE_HEIGHT_M)
+    assert T[:3, 3] == pytest.approx([0.0, -0.259 * 1.75 / 2, (0.818 - 0.530) * 1.75 - length], abs=1e-6)
+    lim = {n: (np.degrees(lo), np.degrees(hi)) for n, lo, hi in zip(arm.joint_names, arm.lower, arm.upper)}
+    assert lim["elbow_flexion"] == pytest.approx((0.0, 150.0)) and lim["wrist_flexion"] == pytest.approx((-70.0, 80.0))
+    assert lim["trunk_flexion"] == pytest.approx((-25.0, 80.0)) and lim["trunk_rotation"] == pytest.approx((-45.0, 45.0))
+    assert lim["girdle_elevation"] == pytest.approx((-10.0, 45.0))
+    # bending the trunk forward 30 degrees brings the shoulder forward (+x, the person's front) and down
+    q = np.zeros(12)
+    q[hu.J["trunk_flexion"]] = np.deg2rad(30.0)
+    shoulder = hu._rotation_of(arm, q, 3) @ np.array([0.0, -hu.SEGMENTS["clavicle"], hu.SEGMENTS["trunk"]])
+    assert shoulder[0] == pytest.approx(hu.SEGMENTS["trunk"] * 0.5) and shoulder[2] < hu.SEGMENTS["trunk"]
+    hanging = arm.fk(q)[:3, 3] - shoulder
+    assert np.linalg.norm(hanging) == pytest.approx(length, abs=1e-6)
+    # standing across the table from the robot, the shoulder at Winter's height above the table top
+    sh = hu.shoulder_position(np.array([0.5, 0.0, 0.35]))
+    assert sh[2] == pytest.approx(0.818 * 1.75 - hu.TABLE_HEIGHT_M) and sh[0] > 0.5
+    assert (arm.T_world_base @ np.r_[0.0, -hu.SEGMENTS["clavicle"], hu.SEGMENTS["trunk"], 1.0])[:3] == pytest.approx(sh)
 
 
 def test_rula_scores_follow_the_published_tables() -> None:
     arm = hu.receiver_arm(np.array([0.5, 0.0, 0.35]))
-    relaxed = np.deg2rad([0.0, 0.0, 0.0, 80.0, 0.0, 0.0, 0.0])   # upper arm down, elbow 80, wrist straight
-    r = hu.rula(arm, relaxed)
-    assert (r.upper_arm, r.lower_arm, r.wrist, r.twist, r.score_a, r.grand) == (1, 1, 1, 1, 1, 1)
-    raised = np.deg2rad([120.0, 0.0, 0.0, 30.0, 75.0, 40.0, 0.0])  # arm overhead, elbow nearly straight, bent wrist
-    r = hu.rula(arm, raised)
+
+    def q(arm_deg, trunk=(0.0, 0.0, 0.0), girdle=(0.0, 0.0)):
+        return np.deg2rad(np.r_[trunk, girdle, arm_deg])
+
+    r = hu.rula(arm, q([0.0, 0.0, 0.0, 80.0, 0.0, 0.0, 0.0]))   # upright, upper arm down, elbow 80, wrist straight
+    assert (r.upper_arm, r.lower_arm, r.wrist, r.twist, r.score_a, r.trunk, r.grand) == (1, 1, 1, 1, 1, 1, 1)
+    r = hu.rula(arm, q([120.0, 0.0, 0.0, 30.0, 75.0, 40.0, 0.0]))  # arm overhead, elbow nearly straight, bent wrist
     assert (r.upper_arm, r.lower_arm, r.wrist, r.twist) == (4, 2, 3, 2)
     assert r.score_a == hu.TABLE_A[3, 1, 2, 1] == 5 and r.grand == 4
-    assert hu.rula(arm, np.deg2rad([30.0, 40.0, 0.0, 80.0, 0.0, 0.0, 0.0])).upper_arm == 3   # flexed and abducted
+    assert hu.rula(arm, q([30.0, 40.0, 0.0, 80.0, 0.0, 0.0, 0.0])).upper_arm == 3   # flexed and abducted
+    assert hu.rula(arm, q([30.0, 40.0, 0.0, 80.0, 0.0, 0.0, 0.0], girdle=(20.0, 0.0))).upper_arm == 4   # raised
+    # the trunk: flexed 40 degrees (3), twisted (+1): table B 5; table C row 1, column 5 = 4
+    r = hu.rula(arm, q([0.0, 0.0, 0.0, 80.0, 0.0, 0.0, 0.0], trunk=(40.0, 0.0, 20.0)))
+    assert (r.trunk, r.score_b, r.score_a, r.grand) == (4, 5, 1, 4)
+    # the upper arm is scored against the trunk: bent forward 40 with the arm hanging from it, still 1
+    r = hu.rula(arm, q([0.0, 0.0, 0.0, 80.0, 0.0, 0.0, 0.0], trunk=(40.0, 0.0, 0.0)))
+    assert (r.upper_arm, r.trunk, r.score_b, r.grand) == (1, 3, 3, 3)
+    assert hu.TABLE_C[6, 5] == 7 and hu.TABLE_C[2, 3] == 4 and hu.TABLE_C_B1 == (1, 2, 3, 3, 4, 4, 5, 5)
+
+
+def test_the_tools_own_symmetry_is_found_from_its_shape() -> None:
+    import trimesh
+
+    assert hu.axis_symmetries(tl.load_tool("screwdriver").mesh) == (0.0, 180.0)   # round handle, flat blade
+    assert hu.axis_symmetries(tl.load_tool("spoon").mesh) == (0.0,)
+    assert 90.0 in hu.axis_symmetries(trimesh.creation.cylinder(0.01, 0.2, sections=24))
+    # a half turn of the wrist about a screwdriver's axis is no rotation the receiver must make
+    mesh = tl.load_tool("screwdriver").mesh
+    T_tool_box, _ = cf.primary_axis(mesh)
+    G = hu.symmetric_turns(mesh)[1]
+    T_tool_grip = T_tool_box @ se3.transform_from(p=[0.02, 0.0, 0.0])
+    T_take = se3.transform_from(se3.so3_exp([0.2, 0.1, 0.3]), [0.5, 0.1, 0.2])
+    T_contact = T_take @ se3.inv(T_tool_grip) @ G @ T_tool_grip   # the same placement of the tool, turned
+    rot, raw = nt.wrist_rotation_deg(mesh, T_tool_grip, T_take, T_contact)
+    assert raw == pytest.approx(180.0, abs=0.1) and rot == pytest.approx(0.0, abs=1e-6)
+    rot, raw = nt.wrist_rotation_deg(tl.load_tool("spoon").mesh, T_tool_grip, T_take, T_contact)
+    assert rot == pytest.approx(180.0, abs=0.1)   # a spoon turned over is not the same placement
 
 
 def test_the_handle_is_found_from_the_shape_alone() -> None:

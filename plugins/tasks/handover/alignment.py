@@ -30,7 +30,7 @@ from tooluse.core import se3
 from tooluse.core.documents import Skill
 
 __all__ = ["ToolAlignment", "align_tool", "principal_axis_alignment", "star2_alignment", "oriented_box", "STAND_IN",
-           "STAR2", "METHODS"]
+           "STAR2", "METHODS", "refine_roll"]
 
 STAND_IN = "stand-in: principal axes"
 STAR2 = "star2: three-step"
@@ -123,6 +123,63 @@ def star2_alignment(skill: Skill, source_mesh: trimesh.Trimesh, man_mesh: trimes
                          f"{STAR2} ({res.tool.step} step)")
 
 
+#: the working end's cross-section: surface samples this far (m) back from the contact area's far end
+END_DEPTH_M = 0.005
+#: a cross-section has a direction when its principal second moments differ by this factor
+FLAT_RATIO = 4.0
+#: the roll refinement corrects at most this (rad)
+MAX_ROLL_RAD = np.deg2rad(30.0)
+
+
+def _end_direction(points: np.ndarray, contact: np.ndarray, p0: np.ndarray, axis: np.ndarray,
+                   basis: np.ndarray) -> float | None:
+    """The principal direction (rad, in ``basis`` (2, 3) across ``axis``) of the cross-section of
+    ``points`` within :data:`END_DEPTH_M` of the far end of ``contact`` along ``axis``; None if round."""
+    t_far = float(((contact - p0) @ axis).max())
+    t = (points - p0) @ axis
+    sel = points[(t >= t_far - END_DEPTH_M) & (t <= t_far + 1e-3)]
+    if len(sel) < 10:
+        return None
+    uv = (sel - sel.mean(axis=0)) @ basis.T
+    w, V = np.linalg.eigh(np.cov(uv.T))
+    if w[1] < FLAT_RATIO * max(w[0], 1e-12):
+        return None
+    return float(np.arctan2(V[1, 1], V[0, 1]))
+
+
+def refine_roll(al: ToolAlignment, source_mesh: trimesh.Trimesh, source_contact: np.ndarray,
+                tool_mesh: trimesh.Trimesh) -> ToolAlignment:
+    """Turn the aligned tool about its own primary axis so that its working end's flat cross-section
+    (a screwdriver's blade) lies along the source's: for a tool nearly round along its length the
+    global alignment leaves this roll to chance, and a blade 13 degrees off a 1.2 mm slot cannot
+    enter it. Both ends' cross-sections (surface samples within :data:`END_DEPTH_M` of the contact
+    area's far end) must be flat (:data:`FLAT_RATIO`); the smaller of the two turns matching their
+    principal directions is applied if within :data:`MAX_ROLL_RAD`; otherwise ``al`` is returned."""
+    from .configure import primary_axis
+
+    A = al.T_srctool_subtool
+    T_tool_box, _ = primary_axis(tool_mesh)
+    axis = A[:3, :3] @ T_tool_box[:3, 0]
+    p0 = A[:3, :3] @ T_tool_box[:3, 3] + A[:3, 3]
+    c_sub = al.contact_points @ A[:3, :3].T + A[:3, 3]
+    if (c_sub.mean(axis=0) - p0) @ axis < 0:
+        axis = -axis
+    u = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    basis = np.array([u, np.cross(axis, u)])
+    src_pts = np.asarray(trimesh.sample.sample_surface(source_mesh, 4 * SAMPLES, seed=3)[0])
+    sub_pts = np.asarray(trimesh.sample.sample_surface(tool_mesh, 4 * SAMPLES, seed=4)[0]) @ A[:3, :3].T + A[:3, 3]
+    a_src = _end_direction(src_pts, np.asarray(source_contact, dtype=float), p0, axis, basis)
+    a_sub = _end_direction(sub_pts, c_sub, p0, axis, basis)
+    if a_src is None or a_sub is None:
+        return al
+    d = (a_src - a_sub + np.pi / 2) % np.pi - np.pi / 2   # a direction is a line: modulo a half turn
+    if abs(d) > MAX_ROLL_RAD or abs(d) < 1e-4:
+        return al
+    T_turn = se3.transform_from(p=p0) @ se3.transform_from(se3.so3_exp(axis * d)) @ se3.transform_from(p=-p0)
+    return ToolAlignment(T_turn @ A, al.contact_points, al.score, f"{al.method}, roll refined {np.degrees(d):+.1f} deg")
+
+
 METHODS = ("star2", "stand-in")
 
 
@@ -130,9 +187,12 @@ def align_tool(skill: Skill, source_mesh: trimesh.Trimesh, source_contact: np.nd
                tool_mesh: trimesh.Trimesh, method: str = "star2", seed: int = 0) -> ToolAlignment:
     """``T_srctool_subtool`` and the contact area of ``tool_mesh`` for ``skill``, learned with
     ``source_mesh`` on ``man_mesh`` (``source_contact`` (K, 3): the source's contact area, used by
-    the stand-in). ``method`` is ``"star2"`` (default) or ``"stand-in"`` (see the module docstring)."""
+    the stand-in). ``method`` is ``"star2"`` (default) or ``"stand-in"`` (see the module docstring);
+    either is followed by :func:`refine_roll`."""
     if method == "star2":
-        return star2_alignment(skill, source_mesh, man_mesh, tool_mesh, seed)
+        return refine_roll(star2_alignment(skill, source_mesh, man_mesh, tool_mesh, seed), source_mesh,
+                           source_contact, tool_mesh)
     if method == "stand-in":
-        return principal_axis_alignment(source_mesh, source_contact, tool_mesh, seed)
+        return refine_roll(principal_axis_alignment(source_mesh, source_contact, tool_mesh, seed), source_mesh,
+                           source_contact, tool_mesh)
     raise ValueError(f"alignment method: expected one of {', '.join(METHODS)}, got {method!r}")

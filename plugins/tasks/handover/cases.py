@@ -71,13 +71,21 @@ SETUPS = {
 DEFAULT_SETUP = SETUPS["ur5e"]
 
 
+#: where the receiver does the next task: this far in front of their right shoulder's plane and this far
+#: from it towards their midline (m), on the table (a person's normal working area: within the
+#: forearm's sweep with the upper arm near the body: R. M. Barnes, *Motion and Time Study*, 1968)
+TASK_FORWARD_M = 0.30
+TASK_INWARD_M = 0.12
+
+
 def receiver_task_xy(setup: Setup) -> tuple[float, float]:
-    """Where the receiver does the next task (x, y on the table, m): 25 cm in front of their right
-    shoulder and 12 cm towards their midline (see :func:`.human.shoulder_position`)."""
+    """Where the receiver does the next task (x, y on the table, m): :data:`TASK_FORWARD_M` in front of
+    their right shoulder and :data:`TASK_INWARD_M` towards their midline (see
+    :func:`.human.shoulder_position`)."""
     from .human import shoulder_position
 
     s = shoulder_position(np.asarray(setup.handover, dtype=float))
-    return float(s[0] - 0.25), float(s[1] - 0.12)
+    return float(s[0] - TASK_FORWARD_M), float(s[1] - TASK_INWARD_M)
 
 
 def receiver_config(source: SourceSkill, setup: Setup, seed: int = CONFIG_SEED) -> TaskConfig:

@@ -19,7 +19,8 @@
    (:func:`tooluse.core.evaluation.run_trajectory`). The tool's body has the source tool's frame under
    the alignment (as in ``tooluse eval --tool``), so the evaluator's tool features apply.
 3. **Measured.** The wrist's rotation (degrees) and translation (m) from the grip pose at taking to
-   the grip pose at the first functional pose of the task (the contact pose); RULA at taking and
+   the grip pose at the first functional pose of the task (the contact pose), the rotation without
+   turns about the tool's own symmetry axis (:func:`wrist_rotation_deg`); RULA at taking and
    the worst RULA over the functional part; the task's success and value.
 """
 
@@ -34,10 +35,10 @@ from tooluse.core import se3
 from tooluse.core.errors import TaskFailed
 
 from .configure import FINGER_WIDTH_M, primary_axis
-from .human import Handle, Rula, find_handle, receiver_arm, rula
+from .human import Handle, Rula, find_handle, receiver_arm, rula, symmetric_turns
 from .receiver import HAND_CLEARANCE_M, HAND_M
 
-__all__ = ["ReceiverResult", "receive", "grip_options", "take_position", "flipped", "LOOKAHEAD_CANDIDATES"]
+__all__ = ["ReceiverResult", "receive", "wrist_rotation_deg", "grip_options", "take_position", "flipped", "LOOKAHEAD_CANDIDATES"]
 
 ROLLS_DEG = np.arange(0.0, 360.0, 45.0)
 #: how obliquely the handle may lie across the palm (degrees about the palm's normal): a power grip
@@ -71,6 +72,7 @@ class ReceiverResult:
         """The figures for JSON and reports (NaN as None)."""
         f = lambda x: None if x is None or (isinstance(x, float) and not np.isfinite(x)) else round(float(x), 4)  # noqa: E731
         return {"took": self.took, "reason": self.reason, "wrist_rotation_deg": f(self.rotation_deg),
+                "wrist_rotation_raw_deg": f(self.details.get("wrist_rotation_raw_deg")),
                 "wrist_translation_m": f(self.translation_m), "slide_m": f(self.slide_m),
                 "rula_take": self.rula_take.grand if self.rula_take else None,
                 "rula_task": self.rula_task.grand if self.rula_task else None,
@@ -193,6 +195,19 @@ def _plan_use(plan: Any, arm: Any, cfg: Any, T_grip_src: np.ndarray, q_take: np.
     return choice.joints, labels, np.asarray(cand.poses)[mask], choice.report
 
 
+def wrist_rotation_deg(mesh, T_tool_grip: np.ndarray, T_world_grip_take: np.ndarray,  # noqa: ANN001
+                       T_world_grip_contact: np.ndarray) -> tuple[float, float]:
+    """The wrist's rotation (degrees) from taking to contact, without turns about the tool's own
+    symmetry axis (:func:`.human.symmetric_turns`): the tool at contact turned by one of its
+    symmetries is the same placement, so the least rotation to any of them counts; and the raw angle.
+    ``T_tool_grip`` (4, 4) is the grip held during the task."""
+    R_take = T_world_grip_take[:3, :3]
+    T_world_tool = T_world_grip_contact @ se3.inv(T_tool_grip)
+    angles = [se3.rotation_angle(R_take.T @ (T_world_tool @ G @ T_tool_grip)[:3, :3]) for G in symmetric_turns(mesh)]
+    raw = se3.rotation_angle(R_take.T @ T_world_grip_contact[:3, :3])
+    return float(np.degrees(min(angles))), float(np.degrees(raw))
+
+
 def receive(plan: Any, T_world_tool: np.ndarray, s_gripper_m: float, run_task: bool = True,
             config: Any = None, look_ahead: bool = True, recorder: Any = None) -> ReceiverResult:
     """The receiver of ``plan`` (a :class:`.run.HandoverPlan`) takes the tool presented at
@@ -231,8 +246,8 @@ def receive(plan: Any, T_world_tool: np.ndarray, s_gripper_m: float, run_task: b
         return res
     func = [i for i, lb in enumerate(labels) if lb == "functional"] or [0]
     T_world_grip_contact = arm.fk_world(joints[func[0]])
-    dR = T_world_grip_take[:3, :3].T @ T_world_grip_contact[:3, :3]
-    res.rotation_deg = float(np.degrees(se3.rotation_angle(dR)))
+    res.rotation_deg, res.details["wrist_rotation_raw_deg"] = wrist_rotation_deg(
+        mesh, T_tool_grip, T_world_grip_take, T_world_grip_contact)
     res.translation_m = float(np.linalg.norm(T_world_grip_contact[:3, 3] - T_world_grip_take[:3, 3]))
     res.rula_task = max((rula(arm, joints[i]) for i in func), key=lambda r: (r.grand, r.score_a))
     parts = [m.copy().apply_transform(A) for m in mesh.split(only_watertight=False)]
@@ -242,5 +257,6 @@ def receive(plan: Any, T_world_tool: np.ndarray, s_gripper_m: float, run_task: b
     except TaskFailed as exc:
         res.reason = f"the task failed to run: {exc}"
         return res
-    res.success, res.value, res.details = bool(out.success), float(out.value), dict(out.details)
+    res.success, res.value = bool(out.success), float(out.value)
+    res.details.update(out.details)
     return res

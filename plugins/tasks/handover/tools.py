@@ -75,7 +75,7 @@ def screwdriver_mesh() -> trimesh.Trimesh:
     handle = _cyl_x(0.015, 0.0, 0.10)
     collar = _cyl_x(0.008, 0.10, 0.11)
     shaft = _cyl_x(0.0035, 0.11, 0.195)
-    blade = _box((0.008, 0.007, 0.0012), (0.199, 0.0, 0.0))
+    blade = _box((0.008, 0.0055, 0.001), (0.199, 0.0, 0.0))   # ISO 2380-1: 1.0 x 5.5 mm
     return trimesh.util.concatenate([handle, collar, shaft, blade])
 
 
