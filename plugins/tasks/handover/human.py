@@ -92,6 +92,18 @@ JOINT_BALL_M = 0.05
 LIMB_BALL_M = {"forearm_f": 0.035, "hand_f": 0.03}
 
 
+#: body mass (kg) for the segment masses: Winter's fractions of it (table 4.1) for the trunk (0.497, shared
+#: by the trunk's three joint links), upper arm 0.028, forearm 0.016, hand 0.006
+BODY_MASS_KG = 70.0
+#: the links' masses (kg); the girdle's and shoulder's joint links 2 kg each, heavier than the clavicle and
+#: scapula are: a numerical choice, as pybullet's iterative solver (the task's 20-30 iterations) leaves a
+#: light link between heavy ones behind its motor (2.3 degrees of girdle protraction, 15 mm at the hand,
+#: with 0.5 kg links; 0.3 degrees, 2 mm with these)
+LINK_MASS_KG = {**{k: 0.497 * BODY_MASS_KG / 3 for k in ("trunk_f", "trunk_s", "trunk_r")},
+                **{k: 2.0 for k in ("girdle_e", "shoulder", "shoulder_a", "shoulder_b")},
+                "upper_arm_r": 0.028 * BODY_MASS_KG, "forearm_p": 0.016 * BODY_MASS_KG, "hand_d": 0.006 * BODY_MASS_KG}
+
+
 def _urdf_text() -> str:
     ua, fa, hd = SEGMENTS["upper_arm"], SEGMENTS["forearm"], SEGMENTS["hand"]
     tr, cl = SEGMENTS["trunk"], SEGMENTS["clavicle"]
@@ -108,7 +120,8 @@ def _urdf_text() -> str:
            '  <material name="shirt"><color rgba="0.3 0.45 0.7 1"/></material>']
 
     def link(name: str) -> str:
-        body = '<inertial><mass value="0.5"/><inertia ixx="0.002" iyy="0.002" izz="0.002" ixy="0" ixz="0" iyz="0"/></inertial>'
+        body = (f'<inertial><mass value="{LINK_MASS_KG.get(name, 0.5)}"/>'
+                '<inertia ixx="0.002" iyy="0.002" izz="0.002" ixy="0" ixz="0" iyz="0"/></inertial>')
         if name in shapes:
             r, length = shapes[name]
             geo = f'<origin xyz="0 0 {-length / 2:.4f}"/><geometry><cylinder radius="{r}" length="{length:.4f}"/></geometry>'
