@@ -49,7 +49,7 @@ from tooluse.core.robot import UrdfRobot
 
 __all__ = ["STATURE_M", "SEGMENTS", "LIMITS_DEG", "receiver_arm", "rula", "Rula", "Handle", "find_handle",
            "shoulder_position", "hip_position", "TABLE_HEIGHT_M", "J", "DOF", "trunk_score", "axis_symmetries",
-           "symmetric_turns"]
+           "symmetric_turns", "LEAN_PLAY_DEG"]
 
 STATURE_M = 1.75
 #: Winter's segment-length ratios (fractions of stature)
@@ -87,6 +87,11 @@ DOF = len(JOINTS)
 R_HAND_GRIP = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 
 
+#: the closed hand (m): its breadth along the handle (about an adult's hand breadth, a choice), its depth
+#: across the handle, and how far the curled fingers reach past the handle's axis
+FIST_BREADTH_M = 0.08
+FIST_DEPTH_M = 0.06
+FIST_BEYOND_M = 0.03
 #: the radius (m) of the ball at each joint-only link (see :func:`_urdf_text`)
 JOINT_BALL_M = 0.05
 LIMB_BALL_M = {"forearm_f": 0.035, "hand_f": 0.03}
@@ -104,14 +109,18 @@ LINK_MASS_KG = {**{k: 0.497 * BODY_MASS_KG / 3 for k in ("trunk_f", "trunk_s", "
                 "upper_arm_r": 0.028 * BODY_MASS_KG, "forearm_p": 0.016 * BODY_MASS_KG, "hand_d": 0.006 * BODY_MASS_KG}
 
 
-def _urdf_text() -> str:
+def _urdf_text(limits: tuple[tuple[float, float], ...] | None = None) -> str:
     ua, fa, hd = SEGMENTS["upper_arm"], SEGMENTS["forearm"], SEGMENTS["hand"]
     tr, cl = SEGMENTS["trunk"], SEGMENTS["clavicle"]
     # joint origins in the parent link: the trunk joints at the hips, the girdle at the top of the trunk
     # (the midline, shoulder height), the shoulder at the clavicle's end, then the arm as before
     offsets = [(0, 0, 0), (0, 0, 0), (0, 0, 0), (0, 0, tr), (0, 0, 0), (0, -cl, 0), (0, 0, 0), (0, 0, 0),
                (0, 0, -ua), (0, 0, 0), (0, 0, -fa), (0, 0, 0)]
-    shapes = {"upper_arm_r": (0.045, ua), "forearm_p": (0.035, fa), "hand_d": (0.03, hd)}
+    shapes = {"upper_arm_r": (0.045, ua), "forearm_p": (0.035, fa)}
+    # the hand closed around a handle: a fist from the wrist to the curled fingers past the handle
+    fist_z = GRIP_FRACTION * hd + FIST_BEYOND_M
+    fist = (f'<origin xyz="0 0 {-fist_z / 2:.4f}"/><geometry><box size="{FIST_BREADTH_M:.4f} {FIST_DEPTH_M:.4f} '
+            f'{fist_z:.4f}"/></geometry>')
     drawn = {"trunk_r": (0.12, -tr)}   # drawn only (see the module docstring)
     links = ["pelvis", "trunk_f", "trunk_s", "trunk_r", "girdle_e", "shoulder", "shoulder_a", "shoulder_b", "upper_arm_r", "forearm_f", "forearm_p", "hand_f", "hand_d"]
     out = ['<?xml version="1.0"?>', "<!-- a person: trunk, shoulder girdle and right arm; Winter's segment lengths"
@@ -130,14 +139,17 @@ def _urdf_text() -> str:
             r, length = drawn[name]
             geo = f'<origin xyz="0 0 {-length / 2:.4f}"/><geometry><cylinder radius="{r}" length="{abs(length):.4f}"/></geometry>'
             body += f"<visual>{geo}<material name=\"shirt\"/></visual>"
-        if name not in shapes:
+        if name == "hand_d":
+            body += f"<visual>{fist}<material name=\"skin\"/></visual><collision>{fist}</collision>"
+        elif name not in shapes and name not in ("grip", "pelvis"):   # not the fixed frames
             # pybullet takes a link's inertia from its collision shape: a joint's small ball inside the
             # body, so the links between coincident joints are not near-massless (unstable motors)
             body += f'<collision><geometry><sphere radius="{LIMB_BALL_M.get(name, JOINT_BALL_M)}"/></geometry></collision>'
         return f'  <link name="{name}">{body}</link>'
 
     out += [link(n) for n in links]
-    for (name, axis, (lo, hi)), parent, child, off in zip(JOINTS, links[:-1], links[1:], offsets):
+    lims = limits or tuple(lim for _, _, lim in JOINTS)
+    for (name, axis, _), (lo, hi), parent, child, off in zip(JOINTS, lims, links[:-1], links[1:], offsets):
         out.append(f'  <joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
                    f'<origin xyz="{off[0]} {off[1]:.6f} {off[2]:.6f}"/><axis xyz="{axis[0]} {axis[1]} {axis[2]}"/>'
                    f'<limit lower="{np.deg2rad(lo):.8f}" upper="{np.deg2rad(hi):.8f}" effort="20" velocity="3.0"/></joint>')
@@ -149,11 +161,11 @@ def _urdf_text() -> str:
     return "\n".join(out) + "\n"
 
 
-@lru_cache(maxsize=1)
-def _urdf_path() -> Path:
+@lru_cache(maxsize=64)
+def _urdf_path(limits: tuple[tuple[float, float], ...] | None = None) -> Path:
     folder = Path(tempfile.mkdtemp(prefix="tooluse-receiver-"))
     path = folder / "receiver.urdf"
-    path.write_text(_urdf_text())
+    path.write_text(_urdf_text(limits))
     return path
 
 
@@ -182,12 +194,31 @@ def shoulder_position(handover: np.ndarray) -> np.ndarray:
 NEUTRAL_DEG = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 30.0, 10.0, 0.0, 90.0, 0.0, 0.0, 0.0])
 
 
-def receiver_arm(handover: np.ndarray) -> UrdfRobot:
+#: while doing a task the person holds the trunk and girdle within this (degrees) of the lean they chose
+LEAN_PLAY_DEG = 4.0
+
+
+def receiver_arm(handover: np.ndarray, lean: np.ndarray | None = None) -> UrdfRobot:
     """The receiver (trunk, girdle and right arm) as a robot, its base (the hips) placed for the
-    handover point."""
+    handover point. With ``lean`` (5,) (rad: the trunk's and girdle's joints) the person holds that
+    lean: those joints' ranges shrink to :data:`LEAN_PLAY_DEG` about it (within their own ranges),
+    so the work is done by the arm, as a person leans over a table and then works with the arm."""
     R_world_base = se3.so3_exp([0.0, 0.0, np.pi])   # the person faces -x (the robot)
     T = se3.transform_from(R_world_base, hip_position(handover))
-    return UrdfRobot(_urdf_path(), "grip", name="receiver", T_world_base=T, home=np.deg2rad(NEUTRAL_DEG),
+    limits = None
+    home = np.deg2rad(NEUTRAL_DEG)
+    if lean is not None:
+        lean_deg = np.degrees(np.asarray(lean, dtype=float).reshape(5))
+        lims = []
+        for k, (_, _, (lo, hi)) in enumerate(JOINTS):
+            if k < 5:
+                c = float(np.clip(lean_deg[k], lo + LEAN_PLAY_DEG, hi - LEAN_PLAY_DEG))
+                lims.append((round(c - LEAN_PLAY_DEG, 3), round(c + LEAN_PLAY_DEG, 3)))
+            else:
+                lims.append((lo, hi))
+        limits = tuple(lims)
+        home = np.r_[np.deg2rad([0.5 * (a + b) for a, b in lims[:5]]), home[5:]]
+    return UrdfRobot(_urdf_path(limits), "grip", name="receiver", T_world_base=T, home=home,
                      source="a person: trunk, shoulder girdle, right arm (Winter's segment ratios, AAOS ranges of motion)")
 
 

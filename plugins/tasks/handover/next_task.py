@@ -10,8 +10,12 @@
    on :data:`LOOKAHEAD_CANDIDATES` of the skill's candidates) come first, by the sum of RULA at taking
    and at contact; then RULA at taking and the least joint motion from a relaxed posture. With no
    such grip the person takes the most comfortable one and the task will fail.
-2. **Use.** If the grip is off the handle's middle the tool slides in the hand to it (``slide_m``);
-   the grip then stays. The skill (learned with the task plugin's source tool, carried to this tool
+2. **Use.** The tool slides in the hand to where it is held for the task (``slide_m``): the
+   handle's middle, unless the hand there would cover the tool's part that meets the manipulandum
+   (:func:`use_position`); the grip then stays. The person leans as in the contact posture they foresaw for that grip and
+   holds the trunk and shoulder girdle there (within :data:`.human.LEAN_PLAY_DEG`), working with the
+   arm: left free, the IK bows the trunk to strike or to turn a screw, a lever of a metre that the
+   physics cannot follow at a strike's speed (35 mm behind at the knock, so it never lands). The skill (learned with the task plugin's source tool, carried to this tool
    by the alignment) is applied to the task's configuration and the candidate the receiver's arm can
    execute with that grip, with the least joint motion from the taking posture, is chosen by the
    core (:func:`tooluse.core.robot.choose_candidate`); the
@@ -35,10 +39,10 @@ from tooluse.core import se3
 from tooluse.core.errors import TaskFailed
 
 from .configure import FINGER_WIDTH_M, primary_axis
-from .human import Handle, Rula, find_handle, receiver_arm, rula, symmetric_turns
+from .human import FIST_BREADTH_M, Handle, Rula, find_handle, receiver_arm, rula, symmetric_turns
 from .receiver import HAND_CLEARANCE_M, HAND_M
 
-__all__ = ["ReceiverResult", "receive", "wrist_rotation_deg", "grip_options", "take_position", "flipped", "LOOKAHEAD_CANDIDATES"]
+__all__ = ["ReceiverResult", "receive", "wrist_rotation_deg", "use_position", "grip_options", "take_position", "flipped", "LOOKAHEAD_CANDIDATES"]
 
 ROLLS_DEG = np.arange(0.0, 360.0, 45.0)
 #: how obliquely the handle may lie across the palm (degrees about the palm's normal): a power grip
@@ -93,6 +97,21 @@ def take_position(handle: Handle, s_gripper_m: float) -> float:
     # no room on the handle: beside the fingers, on the handle's side
     side = 1.0 if handle.s_mid >= s_gripper_m else -1.0
     return float(s_gripper_m + side * keep)
+
+
+def use_position(handle: Handle, T_tool_box: np.ndarray, contact_points: np.ndarray) -> float:
+    """Where along the primary axis (m, box frame) the hand holds the tool for the task: the handle's
+    middle, or, where the closed hand (:data:`.human.FIST_BREADTH_M`) there would cover the part of
+    the tool that touches the manipulandum (``contact_points`` (K, 3), tool frame: the alignment's
+    contact area), the point of the handle nearest its middle that keeps the hand off it, as one
+    chokes up on a hammer; the middle if the handle has no such point."""
+    c = (se3.inv(T_tool_box) @ np.c_[contact_points, np.ones(len(contact_points))].T)[0]
+    half = FIST_BREADTH_M / 2
+    options = np.linspace(handle.s_lo, handle.s_hi, 101)
+    clear = options[(options - half >= c.max()) | (options + half <= c.min())]
+    if abs(handle.s_mid - np.clip(handle.s_mid, c.min() - half, c.max() + half)) > 0 or not len(clear):
+        return handle.s_mid
+    return float(clear[np.argmin(np.abs(clear - handle.s_mid))])
 
 
 def grip_options(mesh, s_m: float) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
@@ -153,6 +172,7 @@ def _take(arm, T_world_tool: np.ndarray, mesh, s_take: float, A: np.ndarray | No
     if not ok.any():
         return None
     ahead: dict[int, float] = {}
+    q_ahead: dict[int, np.ndarray] = {}
     if contact is not None and A is not None:
         keep = np.flatnonzero(ok)
         T_use = T_tool_grip[keep] if shift is None else shift[None] @ T_tool_grip[keep]
@@ -163,15 +183,16 @@ def _take(arm, T_world_tool: np.ndarray, mesh, s_take: float, A: np.ndarray | No
         good = ((s2.position_error_m <= TAKE_POS_TOL_M) & (s2.rotation_error_rad <= TAKE_ROT_TOL_RAD)).reshape(n, m)
         for j, k in enumerate(keep):
             if good[j].any():
-                best = min(rula(arm, s2.q[j * m + i]).grand for i in np.flatnonzero(good[j]))
+                best, i = min((rula(arm, s2.q[j * m + i]).grand, i) for i in np.flatnonzero(good[j]))
                 ahead[int(k)] = float(best)
+                q_ahead[int(k)] = s2.q[j * m + i].copy()
     scored = []
     for k in np.flatnonzero(ok):
         r = rula(arm, sol.q[k])
         look = (0, ahead[int(k)] + r.grand) if int(k) in ahead else (1, 0.0)
         scored.append(((look, r.grand, r.score_a, float(np.abs(sol.q[k] - arm.home).sum())), int(k), r))
     _, k, r = min(scored, key=lambda t: t[0])
-    return sol.q[k].copy(), T_tool_grip[k], labels[k], r, int(k) in ahead
+    return sol.q[k].copy(), T_tool_grip[k], labels[k], r, q_ahead.get(int(k))
 
 
 #: at most this many of the skill's candidates are offered to the receiver's arm (evenly spaced)
@@ -208,12 +229,45 @@ def wrist_rotation_deg(mesh, T_tool_grip: np.ndarray, T_world_grip_take: np.ndar
     return float(np.degrees(min(angles))), float(np.degrees(raw))
 
 
+#: the leans a person tries (degrees): trunk flexion, and turning towards the task; no side bend, the
+#: shoulder girdle neutral (their play, :data:`.human.LEAN_PLAY_DEG`, is left to the arm)
+LEAN_FLEXION_DEG = (0.0, 10.0, 20.0, 30.0, 40.0, 55.0)
+LEAN_TURN_DEG = (-15.0, 0.0, 15.0)
+
+
+def choose_lean(plan: Any, cfg: Any, T_src_grip: np.ndarray, q_take: np.ndarray) -> Any:
+    """The receiver holding the lean (trunk flexion and turn, :data:`LEAN_FLEXION_DEG` x
+    :data:`LEAN_TURN_DEG`) from which the arm reaches most of the skill's contact poses
+    (:func:`_contact_poses`) with the grip ``T_src_grip`` (the grip in the source tool's frame), then
+    the best RULA there, then the least lean; None if no lean reaches one."""
+    contact = _contact_poses(plan, cfg)
+    handover = np.asarray(plan.setup.handover, dtype=float)
+    best = None
+    for flex in LEAN_FLEXION_DEG:
+        for turn in LEAN_TURN_DEG:
+            arm = receiver_arm(handover, np.deg2rad([flex, 0.0, turn, 0.0, 0.0]))
+            T_base = se3.inv(arm.T_world_base)
+            tg = T_base[None] @ contact @ T_src_grip[None]
+            seed = np.clip(q_take, arm.lower, arm.upper)
+            sol = arm.ik_many(tg, np.repeat(seed[None], len(tg), axis=0))
+            ok = (sol.position_error_m <= TAKE_POS_TOL_M) & (sol.rotation_error_rad <= TAKE_ROT_TOL_RAD)
+            if not ok.any():
+                continue
+            r = min(rula(arm, sol.q[i]).grand for i in np.flatnonzero(ok))
+            key = (-int(ok.sum()), r, abs(flex) + abs(turn))
+            if best is None or key < best[0]:
+                best = (key, arm)
+    return None if best is None else best[1]
+
+
 def receive(plan: Any, T_world_tool: np.ndarray, s_gripper_m: float, run_task: bool = True,
-            config: Any = None, look_ahead: bool = True, recorder: Any = None) -> ReceiverResult:
+            config: Any = None, look_ahead: bool = True, recorder: Any = None, lean: bool = True) -> ReceiverResult:
     """The receiver of ``plan`` (a :class:`.run.HandoverPlan`) takes the tool presented at
     ``T_world_tool`` (4, 4), held by the robot at ``s_gripper_m`` (box frame), and does the task
     (``config``: default the plan's); see the module docstring. ``recorder``: the task's physics is
-    recorded (``tooluse.core.recording.Recorder``)."""
+    recorded (``tooluse.core.recording.Recorder``). ``lean``: the task is done with the trunk and
+    girdle held near the lean of the foreseen contact posture (:func:`.human.receiver_arm`); without
+    it (or with no foreseen contact) every joint moves freely."""
     from tooluse.core.evaluation import run_trajectory
     from tooluse.core.substitution.evaluate import SubstituteTask
 
@@ -225,22 +279,30 @@ def receive(plan: Any, T_world_tool: np.ndarray, s_gripper_m: float, run_task: b
     A = plan.alignment.T_srctool_subtool
     T_tool_box, _ = primary_axis(mesh)
     # after taking, the tool slides in the hand to the handle's middle (the robot has let go)
-    shift = T_tool_box @ se3.transform_from(p=[handle.s_mid - s_take, 0.0, 0.0]) @ se3.inv(T_tool_box)
+    s_use = use_position(handle, T_tool_box, plan.alignment.contact_points)
+    shift = T_tool_box @ se3.transform_from(p=[s_use - s_take, 0.0, 0.0]) @ se3.inv(T_tool_box)
     contact = _contact_poses(plan, cfg) if look_ahead else None
     took = _take(arm, np.asarray(T_world_tool, dtype=float), mesh, s_take, A, contact, shift)
     if took is None:
         return ReceiverResult(False, "the receiver's arm cannot reach a grip on the presented tool", s_take_m=s_take)
-    q_take, T_tool_grip_take, (roll, thumb, tilt), r_take, foresaw = took
+    q_take, T_tool_grip_take, (roll, thumb, tilt), r_take, q_contact = took
+    foresaw = q_contact is not None
     T_world_grip_take = T_world_tool @ T_tool_grip_take
     T_tool_grip = shift @ T_tool_grip_take
     res = ReceiverResult(True, roll_deg=float(roll), thumb=int(thumb), tilt_deg=float(tilt), s_take_m=s_take,
-                         slide_m=abs(handle.s_mid - s_take), rula_take=r_take)
+                         slide_m=abs(s_use - s_take), rula_take=r_take)
     res.details["grip_reaches_the_task"] = foresaw
     if not run_task:
         return res
     T_grip_src = se3.inv(A @ T_tool_grip)   # T_flange_tool for a body in the source tool's frame
+    if foresaw and lean:
+        # the person leans for the contact poses and does the task with the arm
+        chosen = choose_lean(plan, cfg, A @ T_tool_grip, q_take)
+        if chosen is not None:
+            arm = chosen
+            res.details["lean_deg"] = [round(float(x), 1) for x in np.degrees(arm.home[:5])]
     try:
-        joints, labels, commanded, rep = _plan_use(plan, arm, cfg, T_grip_src, q_take)
+        joints, labels, commanded, rep = _plan_use(plan, arm, cfg, T_grip_src, np.clip(q_take, arm.lower, arm.upper))
     except TaskFailed as exc:
         res.reason = f"the receiver cannot do the task with this grip: {exc}"
         return res
