@@ -383,3 +383,31 @@ def test_the_receiver_does_the_task_and_a_flipped_tool_makes_it_worse(task, tool
     worse_posture = bad.rula_task is None or bad.rula_task.grand >= ours.rula_task.grand
     worse_motion = not np.isfinite(bad.rotation_deg) or bad.rotation_deg > ours.rotation_deg
     assert (not bad.success) or (worse_posture and worse_motion), bad.as_dict()
+
+
+def test_the_hand_is_held_off_the_part_that_meets_the_manipulandum() -> None:
+    """Knocking with the screwdriver's handle side (where Star 2 puts the contact), the hand chokes up
+    towards the shaft so that the closed hand clears the contact area; stirring, it holds the middle."""
+    mesh = tl.load_tool("screwdriver").mesh
+    h = hu.find_handle(mesh)
+    T_tool_box, _ = cf.primary_axis(mesh)
+    near_butt = np.c_[np.linspace(0.0, 0.035, 5), np.full(5, 0.015), np.zeros(5)]   # tool frame: the handle's side
+    s = nt.use_position(h, T_tool_box, near_butt)
+    c = (se3.inv(T_tool_box) @ np.c_[near_butt, np.ones(5)].T)[0]
+    assert min(abs(s - c.max()), abs(s - c.min())) >= hu.FIST_BREADTH_M / 2 - 1e-9 and h.s_lo <= s <= h.s_hi
+    assert not (c.min() - hu.FIST_BREADTH_M / 2 < s < c.max() + hu.FIST_BREADTH_M / 2)
+    assert abs(s - h.s_mid) > 0.01   # it moved off the middle
+    assert nt.use_position(h, T_tool_box, np.array([[0.2, 0.0, 0.0]])) == pytest.approx(h.s_mid)   # the blade's end
+
+
+def test_the_screwdrivers_blade_is_turned_onto_the_sources() -> None:
+    """Star 2 leaves the roll of a nearly round tool about its axis to chance (13 degrees off here);
+    a 1 mm blade so far off a 1.2 mm slot cannot enter it. The refined alignment lies the blade's
+    width along the source's (its x), within 3 degrees."""
+    from tooluse.plugins.tasks.handover.run import tool_alignment
+    from tooluse.plugins.tasks.handover.source import source_skill
+
+    ali = tool_alignment(source_skill("screw"), tl.load_tool("screwdriver"))
+    width = ali.T_srctool_subtool[:3, :3] @ np.array([0.0, 1.0, 0.0])   # the blade's width (tools.py: along y)
+    assert abs(width[0]) >= np.cos(np.deg2rad(3.0)), (width, ali.method)
+    assert "roll refined" in ali.method
