@@ -5,7 +5,8 @@ with ``--flipped``, ours presented flipped on purpose (no assertions).
     python benchmarks/bench_handover.py [--robots ur5e baxter youbot] [--trials 1] [--flipped]
                                         [--cases stir,screw] [--out DIR]
 
-Per row: the receiver's wrist rotation (deg) and translation (cm) from taking the tool to the task's
+Per row: the receiver's wrist rotation (deg; turns about the tool's own symmetry axis, found from
+its shape, removed; the raw angle in brackets) and translation (cm) from taking the tool to the task's
 contact pose, RULA at taking and the worst during the task, and how many trials the task plugin's
 own evaluator judged a success; ``-`` where the receiver could not take the tool or reach the task
 (the task then fails). ``*`` marks a presentation whose orientation the robot could not reach
@@ -96,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
                     why = "the task plugin's evaluator: " + ", ".join(
                         f"{key} {val:.2f}" for key, val in list(next(d for d in v if not d["task_success"]).get("details", {}).items())[:3])
                 why = why.replace("|", "/")[:140]
-                rows.append(f"| {robot} | {case.level} | {case.label} | {c}{star} | {mean('wrist_rotation_deg')} | "
+                rows.append(f"| {robot} | {case.level} | {case.label} | {c}{star} | {mean('wrist_rotation_deg')} "
+                            f"({mean('wrist_rotation_raw_deg')}) | "
                             f"{mean('wrist_translation_m', 100.0)} | {mean('rula_take')} | {mean('rula_task')} | "
                             f"{ok}/{len(v)} | {dt:.0f} | {why} |")
                 print(rows[-1], file=sys.stderr, flush=True)
@@ -111,7 +113,8 @@ def main(argv: list[str] | None = None) -> int:
             xs = [d[key] for d in v if d.get(key) is not None]
             return "-" if not xs else f"{scale * np.mean(xs):.1f}"
         ok = sum(bool(d["task_success"]) for d in v)
-        print(f"| {robot} | {level} | {c} | {m('wrist_rotation_deg')} | {m('wrist_translation_m', 100.0)} | "
+        print(f"| {robot} | {level} | {c} | {m('wrist_rotation_deg')} ({m('wrist_rotation_raw_deg')}) | "
+              f"{m('wrist_translation_m', 100.0)} | "
               f"{m('rula_take')} | {m('rula_task')} | {ok}/{len(v)} ({100.0 * ok / len(v):.0f} %) |")
     print(f"\ntotal {time.perf_counter() - t_all:.0f} s")
     return 0
