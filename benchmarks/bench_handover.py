@@ -95,7 +95,8 @@ def main(argv: list[str] | None = None) -> int:
                 why = next((d["reason"] for d in v if not d["task_success"]), "")
                 if not why and ok < len(v):
                     why = "the task plugin's evaluator: " + ", ".join(
-                        f"{key} {val:.2f}" for key, val in list(next(d for d in v if not d["task_success"]).get("details", {}).items())[:3])
+                        f"{key} {val:.2f}" for key, val in [kv for kv in next(d for d in v if not d["task_success"]).get(
+                            "details", {}).items() if kv[0] != "wrist_rotation_raw_deg"][:3])
                 why = why.replace("|", "/")[:140]
                 rows.append(f"| {robot} | {case.level} | {case.label} | {c}{star} | {mean('wrist_rotation_deg')} "
                             f"({mean('wrist_rotation_raw_deg')}) | "

@@ -235,26 +235,54 @@ LEAN_FLEXION_DEG = (0.0, 10.0, 20.0, 30.0, 40.0, 55.0)
 LEAN_TURN_DEG = (-15.0, 0.0, 15.0)
 
 
+def _functional_parts(plan: Any, cfg: Any) -> list[np.ndarray]:
+    """``T_world_srctool`` (F, 4, 4) per evenly spaced candidate of the skill: its functional poses
+    (every third and the last; the first pose if it has no functional part)."""
+    from tooluse.core.tristar import apply_skill
+
+    cands = apply_skill(plan.source.skill, cfg).candidates
+    idx = np.unique(np.linspace(0, len(cands) - 1, min(LOOKAHEAD_CANDIDATES, len(cands))).round().astype(int))
+    out = []
+    for c in (cands[i] for i in idx):
+        f = [i for i, comp in enumerate(c.components) if comp == "functional"] or [0]
+        keep = sorted(set(f[::3]) | {f[-1]})
+        out.append(np.asarray(c.poses)[keep])
+    return out
+
+
 def choose_lean(plan: Any, cfg: Any, T_src_grip: np.ndarray, q_take: np.ndarray) -> Any:
     """The receiver holding the lean (trunk flexion and turn, :data:`LEAN_FLEXION_DEG` x
-    :data:`LEAN_TURN_DEG`) from which the arm reaches most of the skill's contact poses
-    (:func:`_contact_poses`) with the grip ``T_src_grip`` (the grip in the source tool's frame), then
-    the best RULA there, then the least lean; None if no lean reaches one."""
-    contact = _contact_poses(plan, cfg)
+    :data:`LEAN_TURN_DEG`) from which the arm follows the whole functional part of most of the
+    skill's candidates (:func:`_functional_parts`: the contact pose by global IK, the rest tracked
+    from it) with the grip ``T_src_grip`` (the grip in the source tool's frame), then the best RULA
+    at contact, then the least lean; None if no lean follows one (the trunk then moves freely)."""
+    parts = _functional_parts(plan, cfg)
     handover = np.asarray(plan.setup.handover, dtype=float)
     best = None
     for flex in LEAN_FLEXION_DEG:
         for turn in LEAN_TURN_DEG:
             arm = receiver_arm(handover, np.deg2rad([flex, 0.0, turn, 0.0, 0.0]))
             T_base = se3.inv(arm.T_world_base)
-            tg = T_base[None] @ contact @ T_src_grip[None]
+            first = np.array([p[0] for p in parts])
             seed = np.clip(q_take, arm.lower, arm.upper)
-            sol = arm.ik_many(tg, np.repeat(seed[None], len(tg), axis=0))
+            sol = arm.ik_many(T_base[None] @ first @ T_src_grip[None], np.repeat(seed[None], len(first), axis=0))
             ok = (sol.position_error_m <= TAKE_POS_TOL_M) & (sol.rotation_error_rad <= TAKE_ROT_TOL_RAD)
-            if not ok.any():
+            followed, scores = 0, []
+            for i in np.flatnonzero(ok):
+                q = sol.q[i]
+                good = True
+                for T in parts[i][1:]:
+                    st = arm.ik_track((T_base @ T @ T_src_grip)[None], q[None])
+                    if st.position_error_m[0] > TAKE_POS_TOL_M or st.rotation_error_rad[0] > TAKE_ROT_TOL_RAD:
+                        good = False
+                        break
+                    q = st.q[0]
+                if good:
+                    followed += 1
+                    scores.append(rula(arm, sol.q[i]).grand)
+            if not followed:
                 continue
-            r = min(rula(arm, sol.q[i]).grand for i in np.flatnonzero(ok))
-            key = (-int(ok.sum()), r, abs(flex) + abs(turn))
+            key = (-followed, min(scores), abs(flex) + abs(turn))
             if best is None or key < best[0]:
                 best = (key, arm)
     return None if best is None else best[1]
@@ -295,17 +323,24 @@ def receive(plan: Any, T_world_tool: np.ndarray, s_gripper_m: float, run_task: b
     if not run_task:
         return res
     T_grip_src = se3.inv(A @ T_tool_grip)   # T_flange_tool for a body in the source tool's frame
+    arms = [arm]
     if foresaw and lean:
-        # the person leans for the contact poses and does the task with the arm
+        # the person leans for the task and does it with the arm; if the whole trajectory (approach
+        # and retreat too) is out of reach from the lean, they move the trunk as well
         chosen = choose_lean(plan, cfg, A @ T_tool_grip, q_take)
         if chosen is not None:
-            arm = chosen
+            arms.insert(0, chosen)
+    for k, arm in enumerate(arms):
+        try:
+            joints, labels, commanded, rep = _plan_use(plan, arm, cfg, T_grip_src, np.clip(q_take, arm.lower, arm.upper))
+        except TaskFailed as exc:
+            if k + 1 < len(arms):
+                continue
+            res.reason = f"the receiver cannot do the task with this grip: {exc}"
+            return res
+        if k + 1 < len(arms):
             res.details["lean_deg"] = [round(float(x), 1) for x in np.degrees(arm.home[:5])]
-    try:
-        joints, labels, commanded, rep = _plan_use(plan, arm, cfg, T_grip_src, np.clip(q_take, arm.lower, arm.upper))
-    except TaskFailed as exc:
-        res.reason = f"the receiver cannot do the task with this grip: {exc}"
-        return res
+        break
     func = [i for i, lb in enumerate(labels) if lb == "functional"] or [0]
     T_world_grip_contact = arm.fk_world(joints[func[0]])
     res.rotation_deg, res.details["wrist_rotation_raw_deg"] = wrist_rotation_deg(
