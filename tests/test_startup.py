@@ -157,13 +157,17 @@ def test_a_wrong_light_handler_is_reported():
     assert "cannot be loaded: AttributeError" in problems[0] and "'plan x', not one of its commands" in problems[1]
 
 
-@pytest.mark.parametrize("args", [["learn", "--help"], ["eval", "--help"], ["substitute", "--help"]])
+@pytest.mark.parametrize("args", [["learn", "--help"], ["eval", "--help"], ["substitute", "--help"],
+                                  ["handover", "--help"], ["substitutes", "--help"], ["skills", "sync", "--help"],
+                                  ["registry", "--help"], ["causal", "--help"]])
 def test_command_help_loads_no_document_models(args, home):
-    """A command's --help goes through typer (and so pydantic), but neither the document models nor numpy
-    load for it (eval's and substitute's --help had loaded both: 0.2-0.3 s)."""
-    r = _run(PROBE, ["numpy,tooluse.core.documents,scipy,pybullet,trimesh", *args], home, COLUMNS="100")
+    """A command's --help goes through typer, but neither pydantic (typer coerced the root group's unset
+    --help flag through it: ``plain_help``), the document models, numpy nor the heavy libraries load
+    for it (eval's and substitute's --help had loaded the models and numpy: 0.2-0.3 s; handover's and
+    substitutes' trimesh and Star 1: 2-3 s)."""
+    r = _run(PROBE, ["pydantic,numpy,tooluse.core.documents,scipy,pybullet,trimesh", *args], home, COLUMNS="100")
     assert r.returncode == 0, r.stderr
-    assert "LOADED []" in r.stderr and "Usage: tooluse " + args[0] in r.stdout, r.stderr
+    assert "LOADED []" in r.stderr and "Usage: tooluse " + " ".join(args[:-1]) in r.stdout, r.stderr
 
 
 def test_light_path_steps_aside_when_a_plugin_was_imported_at_discovery(monkeypatch, capsys):

@@ -14,10 +14,7 @@ from typing import Optional
 import typer
 
 from tooluse.core.clitools import quiet_fd
-from tooluse.core.documents import Pose, load_document
 from tooluse.core.errors import DocumentError
-
-from .tools import XYLO_ORIENTATIONS
 
 app = typer.Typer(help="Hand a tool to a person the way the next task needs it (task-oriented handover).",
                   invoke_without_command=True, no_args_is_help=False, pretty_exceptions_enable=False,
@@ -30,8 +27,11 @@ class HandoverInputError(DocumentError):
 
 def _run(task: str, tool: str, robot: str, manipulandum_pose: Optional[Path], xylophone: Optional[str],
          as_json: bool, out: Path, method: str, use: bool = True, record: Optional[Path] = None) -> None:
+    from tooluse.core.documents import Pose, load_document  # (numpy, the models, trimesh: not for --help)
+
     from .alignment import METHODS
     from .run import run_handover, summary
+    from .tools import XYLO_ORIENTATIONS
 
     if xylophone is not None and xylophone not in XYLO_ORIENTATIONS:
         raise HandoverInputError(f"--xylophone: expected one of {', '.join(XYLO_ORIENTATIONS)}, got {xylophone!r}")
