@@ -23,7 +23,8 @@ import time
 
 #: (arguments, expected exit code)
 COMMANDS = ((["--help"], 0), (["skills", "list"], 0), (["robots"], 0), (["learn", "--help"], 0),
-            (["eval", "--help"], 0), (["substitute", "--help"], 0), (["no-such-command"], 2))
+            (["eval", "--help"], 0), (["substitute", "--help"], 0), (["plan", "--help"], 0),
+            (["handover", "--help"], 0), (["skills", "sync", "--help"], 0), (["no-such-command"], 2))
 HEAVY = ("open3d", "pybullet", "sklearn", "trimesh", "scipy", "pandas", "matplotlib", "zenoh", "numpy", "pydantic",
          "typer", "cryptography")
 
