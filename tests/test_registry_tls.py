@@ -126,5 +126,7 @@ def test_config_errors_are_one_line(tmp_path):
         NetworkConfig(tls_root_ca=str(tmp_path / "nope.pem")).zenoh()
     with pytest.raises(RegistryError, match="both a user and a password"):
         NetworkConfig(user="alice").zenoh()
-    with pytest.raises(RegistryError, match="invalid network configuration"):
-        NetworkConfig(listen=["nonsense"]).zenoh()
+    with pytest.raises(RegistryError, match=r"^--listen: expected a Zenoh locator .* got 'nonsense'$"):
+        NetworkConfig(listen=["nonsense"]).zenoh()  # refused before Zenoh sees it, naming the option
+    with pytest.raises(RegistryError, match="^invalid network configuration: error parsing number$"):
+        NetworkConfig(max_message_size="x").zenoh()  # Zenoh's own refusal, without its Rust wrapping
