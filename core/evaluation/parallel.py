@@ -115,17 +115,21 @@ def run_chunks(chunks: list[Chunk], learned: dict[tuple[int, str], tuple[Any, An
     """Every chunk on ``workers`` processes; returns the merged runs keyed ``(seed, task, robot,
     condition)``. ``learned[(seed, task)]`` is ``(demos, taught, skill)``; ``on_chunk`` is called in
     this process as each chunk finishes (a progress bar). A worker's exception is raised here."""
-    parts: dict[tuple, list[RunResult]] = {}
     with ProcessPoolExecutor(workers, mp_context=_context(), initializer=_worker_init) as ex:
         futures = {ex.submit(run_chunk, c, learned[(c.seed, c.task)], make_robot): c for c in chunks}
-        for fut in as_completed(futures):
-            c = futures[fut]
-            for run in fut.result():
-                parts.setdefault((c.seed, c.task, c.robot, run.condition), []).append(run)
-            if on_chunk is not None:
-                on_chunk(c)
-    return {k: merge_runs(v) for k, v in parts.items()}
+        return _merge_chunks(((futures[f], f.result()) for f in as_completed(futures)), on_chunk)
 
+
+def _merge_chunks(done: Any, on_chunk: Callable[[Chunk], None] | None) -> dict[tuple, RunResult]:
+    """The merged runs keyed ``(seed, task, robot, condition)`` from ``(chunk, its runs)`` pairs in the
+    order they finish; ``on_chunk(chunk)`` as each is taken."""
+    parts: dict[tuple, list[RunResult]] = {}
+    for c, runs in done:
+        for run in runs:
+            parts.setdefault((c.seed, c.task, c.robot, run.condition), []).append(run)
+        if on_chunk is not None:
+            on_chunk(c)
+    return {k: merge_runs(v) for k, v in parts.items()}
 
 def _chunk_remote(chunk: Chunk, learned: tuple[Any, Any, Any], make_robot: Callable[[str], Any]
                   ) -> tuple[list[RunResult], dict[int, dict[str, bytes]]]:
@@ -167,24 +171,22 @@ def run_chunks_ray(chunks: list[Chunk], learned: dict[tuple[int, str], tuple[Any
     put in the object store once each, and the pictures come back as bytes and are written here, so a
     node needs the project installed but no shared disk. Same merged runs as :func:`run_chunks`."""
     ray = connect_ray(address)
-    remote = ray.remote(num_cpus=1, max_retries=0)(_chunk_remote)
     refs = {k: ray.put(v) for k, v in learned.items()}
-    pending = {remote.remote(c, refs[(c.seed, c.task)], make_robot): c for c in chunks}
-    parts: dict[tuple, list[RunResult]] = {}
-    while pending:
-        done, _ = ray.wait(list(pending), num_returns=1)
-        c = pending.pop(done[0])
-        runs, files = ray.get(done[0])
+    done: list[tuple[Chunk, list[RunResult]]] = []
+
+    def arrived(i: int, got: tuple[list[RunResult], dict[int, dict[str, bytes]]]) -> None:
+        runs, files = got
         for k, named in files.items():
-            folder = c.images[k]
+            folder = chunks[i].images[k]
             folder.mkdir(parents=True, exist_ok=True)
             for name, data in named.items():
                 (folder / name).write_bytes(data)
-        for run in runs:
-            parts.setdefault((c.seed, c.task, c.robot, run.condition), []).append(run)
-        if on_chunk is not None:
-            on_chunk(c)
-    return {k: merge_runs(v) for k, v in parts.items()}
+        done.append((chunks[i], runs))
+        if on_chunk is not None:  # as each arrives (the progress bar)
+            on_chunk(chunks[i])
+
+    ray_map(_chunk_remote, [(c, refs[(c.seed, c.task)], make_robot) for c in chunks], address, on_result=arrived)
+    return _merge_chunks(done, None)
 
 
 def ray_map(fn: Callable[..., Any], calls: list[tuple[Any, ...]], address: str,
