@@ -10,7 +10,8 @@ from typer.testing import CliRunner
 from tooluse.core import cli_eval, se3
 from tooluse.core.cli.eval import eval_robot
 from tooluse.core.evaluation import evaluate_task
-from tooluse.core.evaluation.parallel import Chunk, merge_runs, run_chunks, split_trials, without_clocks
+from tooluse.core.evaluation.parallel import (Chunk, guided_pieces, merge_runs, open_pool, plan_chunks, run_chunks, split_trials,
+                                               without_clocks)
 from tooluse.core.interfaces import GraspEstimate, PoseEstimate
 from tooluse.core.tristar import learn_skill
 from tooluse.plugins.tasks.push import TASK as PUSH
@@ -96,3 +97,38 @@ def test_workers_out_of_range_exits_2():
     app.command("noop")(lambda: None)
     r = CliRunner().invoke(app, ["eval", "--task", "push", "--workers", "0", "--trials", "1"])
     assert r.exit_code == 2 and "--workers: expected 1 to 256, got 0" in r.stderr
+
+
+def test_guided_pieces_shrink_to_single_trials():
+    for n, w in [(1, 1), (2, 2), (7, 2), (16, 2), (30, 4), (100, 3)]:
+        parts = guided_pieces(n, w)
+        assert [i for p in parts for i in p] == list(range(n))
+        sizes = [len(p) for p in parts]
+        assert sizes == sorted(sizes, reverse=True) and sizes[-1] == 1
+        assert sizes[0] == -(-n // (2 * w))  # the first a 1 / (2 w) share
+    assert [len(p) for p in guided_pieces(16, 2)] == [4, 3, 3, 2, 1, 1, 1, 1]  # a quarter of what is left
+    with pytest.raises(ValueError, match="at least 1"):
+        guided_pieces(0, 2)
+
+
+def test_chunks_are_planned_dearest_first_and_cover_every_trial_once():
+    cheap = Chunk(0, "push", "ur5e", ("method",), tuple(range(8)), 8, (None,))
+    dear = Chunk(0, "stir", "ur5e", ("method", "baseline"), tuple(range(8)), 8, (None, None))
+    plan = plan_chunks([(cheap, 1.0), (dear, 2.0)], 2)
+    cost = [len(c.indices) * len(c.conditions) * (2.0 if c.task == "stir" else 1.0) for c in plan]
+    assert cost == sorted(cost, reverse=True)
+    assert plan[0].task == "stir" and plan[-1].task == "push" and len(plan[-1].indices) == 1
+    for task in ("push", "stir"):
+        assert sorted(i for c in plan if c.task == task for i in c.indices) == list(range(8))
+        assert all(c.conditions == (cheap if task == "push" else dear).conditions for c in plan if c.task == task)
+
+
+def _warmed() -> bool:
+    from tooluse.core.evaluation import parallel
+
+    return "plugins" in parallel._STATE and "push" in parallel._STATE["plugins"].objects("tasks")
+
+
+def test_the_pools_workers_start_with_the_plugins_loaded():
+    with open_pool(1) as pool:  # forked from here, or from the fork server where this process has threads
+        assert pool.submit(_warmed).result()

@@ -264,7 +264,7 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
              perception: Optional[str] = None, seeds: int = 1, realism: str = "ideal",
              strips: bool = True, force: bool = False, record: Optional[Path] = None,
              record_rate_hz: Optional[float] = 30.0, players: Any = False, workers: int = 1,
-             ray: Optional[str] = None) -> tuple[list, dict]:
+             ray: Optional[str] = None, phases: Optional[dict] = None) -> tuple[list, dict]:
     """The command's work (also used by the demo and the benchmark): returns the runs and the summary.
     ``baseline``: ``paper``, ``retargeted`` or ``all`` (True: ``paper``), run on every robot.
     ``seeds``: the run repeated on seeds ``seed .. seed + seeds - 1``. ``realism``: a profile of
@@ -276,14 +276,16 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
     HTML player of each recording beside it (for the report; ``"first"``: of the first trial of each
     method run only). ``workers``: trials in that many processes
     (:mod:`tooluse.core.evaluation.parallel`; the same results as one; not with ``record``). ``ray``: the
-    trials on the Ray cluster at that address instead (one task per chunk; the same results again)."""
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    trials on the Ray cluster at that address instead (one task per chunk; the same results again).
+    ``phases``: a dict given here gets this process's wall and CPU seconds (``time.perf_counter``,
+    ``time.process_time``) at the start, when the trials start (serially: learning is among them;
+    with workers: after it), when they end and at the end, as ``{"start": (wall, cpu), ...}``
+    (``benchmarks/bench_eval.py`` splits the run's time with it)."""
+    from ..evaluation.realism import realism_profile
 
-    from ..evaluation import evaluate_task
-    from ..evaluation.realism import realism_profile, teach
-    from ..plugins import get_plugin_manager
-    from ..tristar import learn_skill
+    phases = {} if phases is None else phases
+    mark = lambda name: phases.__setitem__(name, (time.perf_counter(), time.process_time()))  # noqa: E731
+    mark("start")
 
     tasks, robot_names, given = resolve(task, robot, trials, skill_path, force)
     conds = ("method",) + resolve_baseline(baseline)
@@ -300,6 +302,41 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
     prof = realism_profile(realism)
     per_name = perception if perception is not None else prof.perception
     per = resolve_perception(per_name)
+    from ..evaluation.parallel import open_pool
+
+    # the workers are made now, while this process has its modules but no threads, robots or cameras yet
+    pool = open_pool(workers) if workers > 1 else None
+    try:
+        runs = _run(tasks, robot_names, given, conds, prof, (per_name, per), console, trials, seed, seeds, out,
+                    strips, record, record_rate_hz, workers, ray, pool, mark)
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+    mark("trials_end")
+    if players:
+        write_players(runs, first_method_only=players == "first")
+    summary = write_outputs(runs, out, time.perf_counter() - phases["start"][0])
+    summary["realism"] = prof.name
+    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    mark("end")
+    return runs, summary
+
+
+def _run(tasks: dict, robot_names: list[str], given: Any, conds: tuple[str, ...], prof: Any, perception: tuple,
+         console: Any, trials: int, seed: int, seeds: int, out: Path, strips: bool, record: Optional[Path],
+         record_rate_hz: Optional[float], workers: int, ray: Optional[str], pool: Any, mark: Any) -> list:
+    """:func:`run_eval`'s robots, learning and trials (serially, on the ``pool`` of ``workers`` or on
+    the Ray cluster at ``ray``): the runs in the serial order. ``perception``: the back-end's name
+    and the back-end (or twice None)."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from ..evaluation import evaluate_task
+    from ..evaluation.realism import teach
+    from ..plugins import get_plugin_manager
+    from ..tristar import learn_skill
+
+    per_name, per = perception
     console = console or Console(stderr=True)
     factories = get_plugin_manager().objects("robots")
     robots = {n: factories[n].create() for n in robot_names}
@@ -312,7 +349,6 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
     jobs = [(s, t, n, c) for s in range(seed, seed + seeds) for t in tasks for n in robot_names for c in conds]
     if record is not None and Path(record).is_dir():
         raise DocumentError(f"--record: expected a file name, got the folder {record}")
-    t0 = time.perf_counter()
     runs = []
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   console=console, transient=False) as progress:
@@ -322,7 +358,9 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
         if workers > 1 or ray is not None:
             jobs = []  # the trials run in the workers instead
             runs = _run_workers(tasks, robot_names, conds, seed, seeds, trials, given, prof, per_name,
-                                out, strips, workers, progress, bar, ray)
+                                out, strips, workers, progress, bar, ray, mark, pool)
+        else:
+            mark("trials")
         for sd, tname, rname, cond in jobs:
             tk = tasks[tname]
             if (sd, tname) not in learned:
@@ -339,12 +377,7 @@ def run_eval(task: str = "all", robot: str = "ur5e", trials: int = 10, seed: int
                                       record=_record_to(record, len(jobs) * trials == 1, tname, rname, cond,
                                                         sd if seeds > 1 else None),
                                       record_rate_hz=record_rate_hz))
-    if players:
-        write_players(runs, first_method_only=players == "first")
-    summary = write_outputs(runs, out, time.perf_counter() - t0)
-    summary["realism"] = prof.name
-    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    return runs, summary
+    return runs
 
 
 def _record_to(record: Optional[Path], single: bool, task: str, robot: str, cond: str, seed: Optional[int]) -> Any:
@@ -388,12 +421,20 @@ def eval_robot(name: str) -> Any:
     return rb
 
 
+def _cost(demos: Any) -> float:
+    """A trial's estimated cost, to hand out the dearest chunks first: its demonstrations' mean number
+    of tool keyframes (the physics runs longer along a longer path; stir's 15 against push's 7)."""
+    ds = getattr(demos, "demonstrations", None) or []
+    return max(1.0, sum(len(d.tool_keyframes) for d in ds) / max(1, len(ds)))
+
+
 def _run_workers(tasks: dict, robot_names: list[str], conds: tuple[str, ...], seed: int, seeds: int, trials: int,
                  given: Any, prof: Any, per: Optional[str], out: Path, strips: bool, workers: int,
-                 progress: Any, bar: Any, ray: Optional[str] = None) -> list:
+                 progress: Any, bar: Any, ray: Optional[str] = None, mark: Any = lambda _name: None,
+                 pool: Any = None) -> list:
     """:func:`run_eval`'s trials on ``workers`` processes, or on the Ray cluster at ``ray``: learning
     here, once per seed and task; the runs in the serial order."""
-    from ..evaluation.parallel import Chunk, connect_ray, run_chunks, run_chunks_ray, split_trials
+    from ..evaluation.parallel import Chunk, connect_ray, plan_chunks, run_chunks, run_chunks_ray
 
     if ray is not None:
         progress.update(bar, description=f"connecting to the Ray cluster at {ray}")
@@ -408,17 +449,21 @@ def _run_workers(tasks: dict, robot_names: list[str], conds: tuple[str, ...], se
             demos = tk.demonstrate(20, sd)
             taught = teach(demos, prof, sd)
             learned[(sd, tname)] = (demos, taught, given if given is not None else learn_skill(taught))
-    chunks = [Chunk(sd, tname, rname, conds, idx, trials,
-                    tuple(out / tname / rname / c / (f"seed_{sd}" if seeds > 1 else "") for c in conds), per, strips)
-              for sd in range(seed, seed + seeds) for tname in tasks for rname in robot_names
-              for idx in split_trials(trials, workers)]
+    # a chunk's conditions share its trials' perception: with none, each condition is a stream of its own
+    groups = [conds] if per is not None else [(c,) for c in conds]
+    folder = lambda sd, tname, rname, c: out / tname / rname / c / (f"seed_{sd}" if seeds > 1 else "")  # noqa: E731
+    streams = [(Chunk(sd, tname, rname, g, tuple(range(trials)), trials,
+                      tuple(folder(sd, tname, rname, c) for c in g), per, strips), _cost(learned[(sd, tname)][0]))
+               for sd in range(seed, seed + seeds) for tname in tasks for rname in robot_names for g in groups]
+    chunks = plan_chunks(streams, workers)
+    mark("trials")
     advance = lambda c: progress.advance(bar, len(c.indices) * len(c.conditions))  # noqa: E731
     if ray is not None:
         progress.update(bar, description=f"trials on the Ray cluster ({workers} CPUs)")
         got = run_chunks_ray(chunks, learned, ray, eval_robot, on_chunk=advance)
     else:
         progress.update(bar, description=f"trials on {workers} workers")
-        got = run_chunks(chunks, learned, workers, eval_robot, on_chunk=advance)
+        got = run_chunks(chunks, learned, workers, eval_robot, on_chunk=advance, pool=pool)
     return [got[(sd, t, n, c)] for sd in range(seed, seed + seeds) for t in tasks for n in robot_names for c in conds]
 
 

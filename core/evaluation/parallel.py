@@ -15,7 +15,10 @@ independent runs out the same way.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -50,11 +53,42 @@ def split_trials(trials: int, workers: int, per_worker: int = 2) -> list[tuple[i
     return [tuple(range(a, min(a + size, trials))) for a in range(0, trials, size)]
 
 
-_STATE: dict[Any, Any] = {}  # a worker's tasks, robots and perception back-ends, made once per process
+def guided_pieces(trials: int, workers: int, per_worker: int = 2) -> list[tuple[int, ...]]:
+    """``range(trials)`` in consecutive pieces of shrinking size (guided self-scheduling): each piece
+    a ``1 / (workers * per_worker)`` share of what is left, at least one trial. Large pieces first
+    cost few tasks; the small last ones fill the workers' tails, so no worker waits long for the
+    last (long) piece of another."""
+    if trials < 1 or workers < 1:
+        raise ValueError(f"trials and workers: expected at least 1, got {trials} and {workers}")
+    out, a = [], 0
+    while a < trials:
+        size = max(1, math.ceil((trials - a) / (workers * per_worker)))
+        out.append(tuple(range(a, min(a + size, trials))))
+        a += size
+    return out
+
+
+def plan_chunks(streams: list[tuple[Chunk, float]], workers: int) -> list[Chunk]:
+    """The chunks for :func:`run_chunks`, in the order to submit them: each stream (a chunk template
+    holding every index of one seed, task, robot and condition group, and its estimated cost per
+    trial) cut into :func:`guided_pieces`, then all pieces by estimated cost, the dearest first, so
+    the pool (which hands out tasks in order) ends on the cheapest. The order changes no result."""
+    pieces = [(len(idx) * len(c.conditions) * w, k, replace(c, indices=idx))
+              for k, (c, w) in enumerate(streams) for idx in guided_pieces(len(c.indices), workers)
+              for idx in [tuple(c.indices[i] for i in idx)]]
+    pieces.sort(key=lambda p: (-p[0], p[1]))
+    return [c for _, _, c in pieces]
+
+
+_STATE: dict[Any, Any] = {}  # a worker's plugins, tasks, robots and perception back-ends, made once per process
 
 
 def _worker_init() -> None:
-    """Single-threaded BLAS in a worker: the workers are the parallelism (threadpoolctl if installed)."""
+    """Single-threaded BLAS in a worker: the workers are the parallelism (threadpoolctl if installed).
+    A forked worker keeps its parent's plugin manager and nothing else it may have cached."""
+    for key in [k for k in _STATE if k != "plugins"]:
+        del _STATE[key]
+    _STATE["init"] = (time.time(), time.process_time())
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:
@@ -62,8 +96,31 @@ def _worker_init() -> None:
     _STATE["blas"] = threadpool_limits(1)
 
 
-#: imported once by the fork server, before it forks the workers (each would take seconds to import them)
-PRELOAD = ["tooluse.core.evaluation", "tooluse.core.cli.eval", "tooluse.core.tristar", "PIL.Image"]
+def _plugins() -> Any:
+    """This process's plugin manager, made once (each new one reads every distribution's metadata)."""
+    if "plugins" not in _STATE:
+        from ..plugins import get_plugin_manager
+
+        _STATE["plugins"] = get_plugin_manager()
+    return _STATE["plugins"]
+
+
+def warm() -> None:
+    """What every worker would otherwise do first: the plugin manager and the task, robot and
+    perception plugins' modules (``tooluse.core.evaluation.warm`` calls it in the fork server, so the
+    workers forked from it start with them). A failure here is left for the worker to meet."""
+    try:
+        pm = _plugins()
+        for kind in ("tasks", "robots", "perception"):
+            pm.objects(kind)
+    except Exception:  # noqa: BLE001 - the worker reports it when it needs the plugin
+        _STATE.pop("plugins", None)
+
+
+#: imported once by the fork server, before it forks the workers (each would take seconds to import
+#: them); the last one builds the plugin manager there (:func:`warm`)
+PRELOAD = ["tooluse.core.evaluation", "tooluse.core.cli.eval", "tooluse.core.tristar", "PIL.Image",
+           "tooluse.core.evaluation.warm"]
 
 
 def _context() -> Any:
@@ -79,6 +136,38 @@ def _context() -> Any:
     return ctx
 
 
+def _ready() -> int:
+    return os.getpid()
+
+
+def open_pool(workers: int) -> ProcessPoolExecutor:
+    """A pool of ``workers`` processes for :func:`run_chunks`, its processes made now. Where this
+    process has no other thread (the command before its progress bar, robots and cameras), they are
+    forked from it: they start with its modules and plugins and cost no start-up. Otherwise (a
+    caller with threads, which a fork would copy half-made) they come from :func:`_context`'s fork
+    server, which has imported :data:`PRELOAD` (seconds of CPU, spent while this process goes on).
+    The caller shuts it down (``with open_pool(n) as pool``)."""
+    import multiprocessing
+    import threading
+
+    forked = "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
+    ctx = multiprocessing.get_context("fork") if forked else _context()
+    if forked:  # what the workers need, imported once here, and the plugin manager (:func:`warm`)
+        import importlib
+
+        for name in PRELOAD:
+            importlib.import_module(name)
+        warm()
+    else:
+        if ctx.get_start_method() == "forkserver":
+            from multiprocessing import forkserver
+
+            forkserver.ensure_running()
+    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init)
+    pool.submit(_ready)  # fork: every worker is made at the first task, before the pool's own thread
+    return pool
+
+
 def _cached(key: Any, make: Callable[[], Any]) -> Any:
     if key not in _STATE:
         _STATE[key] = make()
@@ -89,10 +178,8 @@ def run_chunk(chunk: Chunk, learned: tuple[Any, Any, Any], make_robot: Callable[
     """One chunk in this process: a :class:`RunResult` per condition holding the chunk's trials.
     ``learned`` is ``(demos, taught, skill)``; ``make_robot(name)`` builds a robot (a module-level
     function, so that it pickles by name)."""
-    from ..plugins import get_plugin_manager
-
-    pm = get_plugin_manager()
-    task = pm.objects("tasks")[chunk.task]
+    pm = _plugins()
+    task = _cached(("task", chunk.task), lambda: pm.objects("tasks")[chunk.task])
     robot = _cached(("robot", make_robot, chunk.robot), lambda: make_robot(chunk.robot))
     per = None if chunk.perception is None else _cached(("perception", chunk.perception),
                                                         lambda: pm.get("perception", chunk.perception))
@@ -122,14 +209,66 @@ def merge_runs(parts: list[RunResult]) -> RunResult:
     return replace(parts[0], trials=trials, time_s=sum(p.time_s for p in parts))
 
 
+#: the last :func:`run_chunks`' timeline (:func:`timeline` fills it): what ``benchmarks/bench_eval.py`` prints
+TIMELINE: dict[str, Any] = {}
+
+
+def _timed_chunk(chunk: Chunk, learned: tuple[Any, Any, Any], make_robot: Callable[[str], Any]
+                 ) -> tuple[list[RunResult], dict[str, Any]]:
+    """:func:`run_chunk` with when it ran (``time.time()``, comparable between processes on one machine),
+    in which process, and that process's CPU seconds over it."""
+    t0, c0 = time.time(), time.process_time()
+    runs = run_chunk(chunk, learned, make_robot)
+    born, born_cpu = _STATE.get("init", (t0, c0))
+    return runs, {"pid": os.getpid(), "start": t0, "end": time.time(), "cpu": time.process_time() - c0,
+                  "cpu_before": c0, "born": born, "task": chunk.task, "conditions": chunk.conditions,
+                  "trials": len(chunk.indices) * len(chunk.conditions)}
+
+
 def run_chunks(chunks: list[Chunk], learned: dict[tuple[int, str], tuple[Any, Any, Any]], workers: int,
-               make_robot: Callable[[str], Any], on_chunk: Callable[[Chunk], None] | None = None) -> dict[tuple, RunResult]:
+               make_robot: Callable[[str], Any], on_chunk: Callable[[Chunk], None] | None = None,
+               pool: ProcessPoolExecutor | None = None) -> dict[tuple, RunResult]:
     """Every chunk on ``workers`` processes; returns the merged runs keyed ``(seed, task, robot,
     condition)``. ``learned[(seed, task)]`` is ``(demos, taught, skill)``; ``on_chunk`` is called in
-    this process as each chunk finishes (a progress bar). A worker's exception is raised here."""
-    with ProcessPoolExecutor(workers, mp_context=_context(), initializer=_worker_init) as ex:
-        futures = {ex.submit(run_chunk, c, learned[(c.seed, c.task)], make_robot): c for c in chunks}
-        return _merge_chunks(((futures[f], f.result()) for f in as_completed(futures)), on_chunk)
+    this process as each chunk finishes (a progress bar). A worker's exception is raised here.
+    ``pool``: an :func:`open_pool` to run them on (left open), else one is opened and shut here.
+    :data:`TIMELINE` gets when this started and ended and when each chunk ran where."""
+    TIMELINE.clear()
+    TIMELINE.update(start=time.time(), workers=workers, chunks=[])
+
+    def done(futures: dict) -> Any:
+        for f in as_completed(futures):
+            runs, when = f.result()
+            TIMELINE["chunks"].append(when)
+            yield futures[f], runs
+
+    with open_pool(workers) if pool is None else contextlib.nullcontext(pool) as ex:
+        futures = {ex.submit(_timed_chunk, c, learned[(c.seed, c.task)], make_robot): c for c in chunks}
+        TIMELINE["submitted"] = time.time()
+        got = _merge_chunks(done(futures), on_chunk)
+    TIMELINE["end"] = time.time()
+    return got
+
+
+def timeline_summary(tl: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Per worker process: busy (seconds inside chunks), CPU inside them, idle before its first chunk
+    (the pool's start-up as that worker saw it) and after its last (waiting for the others), from
+    :data:`TIMELINE` (or ``tl``); and the pool's wall time from its start to its shutdown."""
+    tl = TIMELINE if tl is None else tl
+    per: dict[int, list[dict[str, Any]]] = {}
+    for c in tl.get("chunks", []):
+        per.setdefault(c["pid"], []).append(c)
+    start, end = tl["start"], tl["end"]
+    last = max((c["end"] for c in tl["chunks"]), default=end)
+    workers = []
+    for pid, cs in per.items():
+        cs.sort(key=lambda c: c["start"])
+        workers.append({"pid": pid, "chunks": len(cs), "busy_s": sum(c["end"] - c["start"] for c in cs),
+                        "cpu_s": sum(c["cpu"] for c in cs), "before_first_s": cs[0]["start"] - start,
+                        "after_last_s": last - cs[-1]["end"],
+                        "gaps_s": sum(b["start"] - a["end"] for a, b in zip(cs, cs[1:])),
+                        "born_s": cs[0]["born"] - start, "startup_cpu_s": cs[0]["cpu_before"]})
+    return {"pool_s": end - start, "last_chunk_end_s": last - start, "shutdown_s": end - last, "workers": workers}
 
 
 def _merge_chunks(done: Any, on_chunk: Callable[[Chunk], None] | None) -> dict[tuple, RunResult]:
@@ -219,5 +358,5 @@ def ray_map(fn: Callable[..., Any], calls: list[tuple[Any, ...]], address: str,
     return out
 
 
-__all__ = ["CLOCK_KEYS", "Chunk", "connect_ray", "merge_runs", "ray_map", "run_chunk", "run_chunks", "run_chunks_ray",
-           "split_trials"]
+__all__ = ["CLOCK_KEYS", "TIMELINE", "Chunk", "connect_ray", "guided_pieces", "merge_runs", "plan_chunks", "ray_map",
+           "open_pool", "run_chunk", "run_chunks", "run_chunks_ray", "split_trials", "timeline_summary", "warm"]
