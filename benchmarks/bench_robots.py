@@ -125,7 +125,7 @@ def bench_ik(name: str, n: int, n_old: int, seed: int) -> None:
 
 
 def bench_choice(name: str, cands: list, repeats: int, label: str = "") -> None:
-    times, res = {}, {}
+    times, cpus, res = {}, {}, {}
     for which in ("new", "old"):
         robot = ROBOTS[name]()
         if which == "old":
@@ -134,18 +134,22 @@ def bench_choice(name: str, cands: list, repeats: int, label: str = "") -> None:
             choose_candidate(robot, cands[:4], GRASP)
         except TaskFailed:
             pass
-        ts = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
+        ts, cpu = [], []
+        for _ in range(repeats if which == "old" else 5 * repeats):  # the new choice is ms: more repeats
+            t0, c0 = time.perf_counter(), time.process_time()
             res[which] = choose_candidate(robot, cands, GRASP)
             ts.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
         times[which] = 1e3 * statistics.median(ts)
+        cpus[which] = 1e3 * statistics.median(cpu)
     n, o = res["new"], res["old"]
-    print(f"{name + label:8} new {times['new']:8.1f} ms  #{n.index:3d} {n.total_joint_motion:6.2f} rad ({n.fully_checked} tracked)"
-          f"   |  old {times['old']:8.1f} ms  #{o.index:3d} {o.total_joint_motion:6.2f} rad ({o.fully_checked} tracked)"
-          f"  ({times['old'] / times['new']:.1f}x)")
+    print(f"{name + label:8} new {times['new']:8.1f} ms (CPU {cpus['new']:.1f})  #{n.index:3d} {n.total_joint_motion:6.2f} rad "
+          f"({n.fully_checked} tracked)   |  old {times['old']:8.1f} ms (CPU {cpus['old']:.1f})  #{o.index:3d} "
+          f"{o.total_joint_motion:6.2f} rad ({o.fully_checked} tracked)  ({times['old'] / times['new']:.1f}x)")
     record(SCRIPT, f"choose among 360 candidates{label}, {name}", times["new"], "ms", "previous IK and choice", times["old"],
            note=f"motion {n.total_joint_motion:.2f} vs {o.total_joint_motion:.2f} rad")
+    record(SCRIPT, f"choose among 360 candidates{label}, {name}, CPU", cpus["new"], "ms", "previous IK and choice, CPU",
+           cpus["old"], note="time.process_time, median")
 
 
 def main() -> None:

@@ -90,7 +90,7 @@ class CandidateChoice:
 
 def _target_transforms(robot: Robot, Tw: Array, T_flange_tool: ArrayLike) -> tuple[Array, Array]:
     """Check the world tool poses ``Tw`` (P, 4, 4) and return ``(inv(T_world_base), inv(T_flange_tool))``."""
-    if Tw.ndim != 3 or Tw.shape[1:] != (4, 4) or len(Tw) == 0 or not np.all(np.isfinite(Tw)):
+    if Tw.ndim != 3 or Tw.shape[1:] != (4, 4) or len(Tw) == 0 or not _all_finite(Tw):
         raise DocumentError(f"T_world_tools: expected a non-empty list of finite 4x4 poses, got shape {Tw.shape}")
     return se3.inv(robot.T_world_base), se3.inv(se3.check_transform(T_flange_tool, "T_flange_tool"))
 
@@ -102,14 +102,21 @@ def _flange_targets(robot: Robot, T_world_tools: Any, T_flange_tool: ArrayLike) 
     return se3.sandwich(A, Tw, B)
 
 
-class _Batch:
-    """Candidates as flat arrays: world tool poses ``W`` (sum P, 4, 4), labels (sum P,), the first
-    pose's index of each candidate ``start`` (K,) and their sizes (K,). Flange targets are
-    ``A @ W @ B`` (:func:`_flange_targets`), made only for the poses asked for (:meth:`targets`): the
-    closed-form choice needs a few poses of each candidate and all of a few candidates only."""
+#: a component label's code in :class:`_Batch` (its index in :data:`COMPONENTS`)
+_CODE = {c: i for i, c in enumerate(COMPONENTS)}
+_FUNCTIONAL = _CODE["functional"]
 
-    def __init__(self, W: Array, lab: Array, start: Array, size: Array, A: Array, B: Array) -> None:
-        self.W, self.lab, self.start, self.size, self.A, self.B = W, lab, start, size, A, B
+
+class _Batch:
+    """Candidates as flat arrays: world tool poses ``W`` (sum P, 4, 4), component codes ``code`` (sum P,)
+    (indices into :data:`COMPONENTS`: comparing 30,000 small integers is a tenth of comparing the
+    strings), the first pose's index of each candidate ``start`` (K,) and their sizes (K,). Flange
+    targets are ``A @ W @ B`` (:func:`_flange_targets`), made only for the poses asked for
+    (:meth:`targets`): the closed-form choice needs a few poses of each candidate and all of a few
+    candidates only."""
+
+    def __init__(self, W: Array, code: Array, start: Array, size: Array, A: Array, B: Array) -> None:
+        self.W, self.code, self.start, self.size, self.A, self.B = W, code, start, size, A, B
         self._T: Array | None = None
 
     def targets(self, rows: Array) -> Array:
@@ -127,20 +134,37 @@ class _Batch:
         return self._T
 
     @property
+    def lab(self) -> Array:
+        """Every pose's component label (sum P,), as strings."""
+        return np.asarray(COMPONENTS)[self.code]
+
+    @property
     def Ts(self) -> list[Array]:
         return [self.T[a:a + n] for a, n in zip(self.start, self.size)]
 
     @property
     def labels(self) -> list[Array]:
-        return [self.lab[a:a + n] for a, n in zip(self.start, self.size)]
+        lab = self.lab
+        return [lab[a:a + n] for a, n in zip(self.start, self.size)]
+
+
+def _all_finite(x: Array) -> bool:
+    """Whether every entry of ``x`` is finite: its sum is (one pass, no temporary), else ask each entry
+    (a sum of finite values can overflow)."""
+    return bool(np.isfinite(x.sum()) or np.all(np.isfinite(x)))
 
 
 def _flange_targets_many(robot: Robot, candidates: list, T_flange_tool: ArrayLike) -> _Batch:
     """:func:`_flange_targets` and :func:`_check_components` of every candidate in one array pass
     (the poses are checked now, the targets made when asked for)."""
-    sizes = np.array([len(poses) for poses, _ in candidates])
+    sizes, lens, arrays = [], [], True
+    for poses, comps in candidates:  # one loop over the candidates for what the batch needs of each
+        sizes.append(len(poses))
+        lens.append(len(comps))
+        arrays = arrays and isinstance(poses, np.ndarray) and poses.ndim == 3
+    sizes = np.array(sizes)
     try:
-        if all(isinstance(poses, np.ndarray) and poses.ndim == 3 for poses, _ in candidates):
+        if arrays:
             flat = np.concatenate([poses for poses, _ in candidates]).astype(float, copy=False)  # apply_skill's
         else:  # lists of 4x4s: numpy walks every pose (~1 us each)
             flat = np.asarray([p for poses, _ in candidates for p in poses], dtype=float)
@@ -149,9 +173,10 @@ def _flange_targets_many(robot: Robot, candidates: list, T_flange_tool: ArrayLik
     if flat is None or flat.ndim != 3 or flat.shape[1:] != (4, 4) or sizes.min() == 0:
         Ts = [_flange_targets(robot, poses, T_flange_tool) for poses, _ in candidates]
         labs = [_check_components(list(c), len(T)) for T, (_, c) in zip(Ts, candidates)]
-        return _Batch(np.concatenate(Ts), np.concatenate(labs), np.cumsum(sizes) - sizes, sizes, np.eye(4), np.eye(4))
+        codes = np.array([_CODE[c] for c in np.concatenate(labs)], dtype=np.int8)
+        return _Batch(np.concatenate(Ts), codes, np.cumsum(sizes) - sizes, sizes, np.eye(4), np.eye(4))
     A, B = _target_transforms(robot, flat, T_flange_tool)
-    lens = np.array([len(comps) for _, comps in candidates])
+    lens = np.array(lens)
     if np.any(lens != sizes):
         k = int(np.flatnonzero(lens != sizes)[0])
         raise DocumentError(f"components: expected {sizes[k]} labels (one per pose), got {lens[k]}")
@@ -159,19 +184,22 @@ def _flange_targets_many(robot: Robot, candidates: list, T_flange_tool: ArrayLik
 
 
 def _label_array(candidates: list) -> Array:
-    """Every candidate's component labels as one array (sum P,), each distinct label sequence
-    checked and converted once: candidates from one skill mostly share theirs (converting 30,000
-    strings one candidate at a time cost ~3 ms, most of the batch's time)."""
+    """Every candidate's component labels as one array of codes (sum P,) (:data:`_CODE`), each
+    distinct label sequence checked and converted once: candidates from one skill mostly share
+    theirs (converting 30,000 strings one candidate at a time cost ~3 ms, most of the batch's time)."""
     seen: dict[tuple, Array] = {}
     per = []
+    last, arr = None, None
     for _, comps in candidates:
-        key = tuple(comps)
-        arr = seen.get(key)
-        if arr is None:
-            bad = sorted(set(key) - set(COMPONENTS))
-            if bad:
-                raise DocumentError(f"components: unknown labels {bad}; expected {', '.join(COMPONENTS)}")
-            arr = seen[key] = np.asarray(key)
+        if comps is not last:  # the same list as the last candidate's: the same codes
+            key = tuple(comps)
+            arr = seen.get(key)
+            if arr is None:
+                bad = sorted(set(key) - set(COMPONENTS))
+                if bad:
+                    raise DocumentError(f"components: unknown labels {bad}; expected {', '.join(COMPONENTS)}")
+                arr = seen[key] = np.array([_CODE[c] for c in key], dtype=np.int8)
+            last = comps
         per.append(arr)
     return np.concatenate(per)
 
@@ -309,14 +337,11 @@ def _path_motion(q: Array, ok: Array, q0: Array) -> Array:
 
 
 def _track_branches(robot: Robot, T: Array, lengths: Array, functional: Array, q0: Array,
-                    max_step_rad: float = MAX_BRANCH_STEP_RAD,
-                    fk_check: bool = True) -> tuple[Array, Array, Array, Array, Array]:
+                    max_step_rad: float = MAX_BRANCH_STEP_RAD) -> tuple[Array, Array, Array, Array, Array]:
     """Closed-form tracking of K padded paths ``T`` (K, P, 4, 4) (``lengths`` (K,) real poses): every
     branch of every pose in one call, each branch followed as one continuous path from ``q0`` (K, n)
     (:func:`ik.branch_paths`), and per path the branch that executes its whole functional part,
-    then most poses, then least joint motion. The chosen joints are FK-checked (``fk_check=False``:
-    not, and the residuals are NaN; for the sampled pass of :func:`_choose_by_branches`, which only
-    rejects and ranks candidates: whatever it keeps is tracked and FK-checked in full before it is chosen).
+    then most poses, then least joint motion. The chosen joints are FK-checked.
     Returns q (K, P, n), position and rotation residuals (K, P), ok (K, P) and the motion (K,)."""
     K, P = T.shape[:2]
     n = robot.dof
@@ -331,14 +356,33 @@ def _track_branches(robot: Robot, T: Array, lengths: Array, functional: Array, q
     pick = np.lexsort((motion, -okp.sum(axis=2), ~full), axis=-1)[:, 0]
     rows = np.arange(K)
     q, ok = qp[rows, pick], okp[rows, pick]
-    if not fk_check:
-        nan = np.full((K, P), np.nan)
-        return q, nan, nan, ok, motion[rows, pick]
     e_rot, e_pos = kin.pose_errors(kin.fk(robot.chain, q.reshape(-1, n)), T.reshape(-1, 4, 4))
     pe, re = np.linalg.norm(e_pos, axis=1).reshape(K, P), np.linalg.norm(e_rot, axis=1).reshape(K, P)
     checked = ok & (pe <= kin.IK_POSITION_TOL_M) & (re <= kin.IK_ROTATION_TOL_RAD)
-    motion = np.where(np.all(checked == ok, axis=1), motion[rows, pick], _path_motion(q, checked, q0))
+    motion = motion[rows, pick]
+    moved = np.flatnonzero(np.any(checked != ok, axis=1))  # a pose FK refused: the motion without it
+    if moved.size:
+        motion[moved] = _path_motion(q[moved], checked[moved], q0[moved])
     return q, pe, re, checked, motion
+
+
+def _sampled_estimates(robot: Robot, T: Array, q0: Array) -> tuple[Array, Array]:
+    """The sampled pass of :func:`_choose_by_branches`: every branch at the ``m`` sampled functional
+    poses ``T`` (K, m, 4, 4) of each candidate, followed from ``q0`` (n,) with no jump test. Returns
+    per candidate whether some branch reaches all of them (K,), and the least joint motion (K,) over
+    those branches (inf where none does): what :func:`_track_branches` picks there without the FK
+    check, the motion summed only along the branches that reach every sample (the others' motion
+    is never asked for)."""
+    K, m = T.shape[:2]
+    n = robot.dof
+    qb, valid = robot.analytic.branches(T.reshape(-1, 4, 4))
+    B = qb.shape[1]
+    q0s = np.broadcast_to(q0, (K, n))
+    qp, okp = ik_lib.branch_paths(qb.reshape(K, m, B, n), valid.reshape(K, m, B), q0s, robot.lower, robot.upper, np.inf)
+    full = ik_lib._all_last(okp)  # (K, B)
+    steps = np.abs(np.diff(qp, axis=2, prepend=np.broadcast_to(q0, (K, B, 1, n))))
+    motion = steps.sum(axis=-1).sum(axis=-1)  # from q0 through every sample, as _path_motion sums it
+    return full.any(axis=1), np.where(full, motion, np.inf).min(axis=1)
 
 
 def _pad(batch: _Batch, ks: Array) -> tuple[Array, Array, Array]:
@@ -348,7 +392,7 @@ def _pad(batch: _Batch, ks: Array) -> tuple[Array, Array, Array]:
     P = int(lengths.max())
     j = np.minimum(np.arange(P)[None, :], lengths[:, None] - 1)
     rows = batch.start[ks][:, None] + j
-    func = (batch.lab[rows] == "functional") & (np.arange(P)[None, :] < lengths[:, None])
+    func = (batch.code[rows] == _FUNCTIONAL) & (np.arange(P)[None, :] < lengths[:, None])
     return batch.targets(rows), func, lengths
 
 
@@ -361,7 +405,7 @@ def _choose_by_branches(robot: Robot, batch: _Batch, q0: Array, samples: int,
     from .errors import TaskFailed
 
     K = len(batch.size)
-    f_all = np.flatnonzero(batch.lab == "functional")
+    f_all = np.flatnonzero(batch.code == _FUNCTIONAL)
     owner = np.repeat(np.arange(K), batch.size)[f_all]
     count = np.bincount(owner, minlength=K)
     first = np.cumsum(count) - count
@@ -373,10 +417,8 @@ def _choose_by_branches(robot: Robot, batch: _Batch, q0: Array, samples: int,
     if T_s is None:
         raise TaskFailed(f"no candidate's functional part is reachable ({K} candidates, none has one)",
                          robot=robot.name)
-    _, _, _, ok_s, estimate = _track_branches(robot, T_s, np.full(K, m), np.ones((K, m), bool),
-                                              np.repeat(q0[None], K, axis=0), max_step_rad=np.inf,
-                                              fk_check=False)
-    alive = np.flatnonzero(has & ok_s.all(axis=1))
+    reached, estimate = _sampled_estimates(robot, T_s, q0)
+    alive = np.flatnonzero(has & reached)
     if alive.size == 0:
         raise TaskFailed(f"no candidate's functional part is reachable ({K} candidates, all rejected by "
                          f"closed-form IK at {m} functional poses each)", robot=robot.name)
@@ -393,7 +435,8 @@ def _choose_by_branches(robot: Robot, batch: _Batch, q0: Array, samples: int,
             i = int(np.flatnonzero(full)[np.argmin(motion[full])])
             n = lengths[i]
             a = batch.start[ks[i]]
-            rep = _report(robot, batch.lab[a:a + n], q[i, :n], pe[i, :n], re[i, :n], ok[i, :n], q0)
+            rep = _report(robot, np.asarray(COMPONENTS)[batch.code[a:a + n]], q[i, :n], pe[i, :n], re[i, :n],
+                          ok[i, :n], q0)
             return CandidateChoice(int(ks[i]), rep.joints, rep.flange_poses, rep, rep.total_joint_motion, K, checked)
     raise TaskFailed(f"no candidate's functional part is fully reachable ({K} candidates, "
                      f"{checked} fully checked)", robot=robot.name)

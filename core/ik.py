@@ -150,7 +150,7 @@ class URClosedForm:
         A1 = np.broadcast_to(A1, A0.shape)
         # C = Rx(pi/2) Ry(-q5) Rz(q6); Rz(q234) = A C^T: (0, 0) and (1, 0) entries are A0 . C[0], A1 . C[0]
         c6, s6 = np.cos(q6), np.sin(q6)
-        c5b, s5b = np.cos(q5), np.sin(q5)
+        c5b, s5b = np.cos(q5), s5
         # Ry(-q5) Rz(q6) row 0 = (c5 c6, -c5 s6, -s5); Rx(pi/2) keeps row 0
         C0 = np.stack([c5b * c6, -c5b * s6, -s5b], axis=-1)  # (N, 2, 2, 3)
         cos234 = np.einsum("nik,nijk->nij", A0, C0)
@@ -170,13 +170,14 @@ class URClosedForm:
         ok3 = np.abs(c3) <= 1.0 + 1e-12
         q3a = np.arccos(np.clip(c3, -1.0, 1.0))
         q3 = np.stack([q3a, -q3a], axis=-1)  # (N, 2, 2, 2)
-        q2 = _atan2(py[..., None], px[..., None]) - _atan2(a3 * np.sin(q3), a2 + a3 * np.cos(q3))
+        q2 = _atan2(py, px)[..., None] - _atan2(a3 * np.sin(q3), a2 + a3 * np.cos(q3))  # the first once for both elbows
         q4 = q234[..., None] - q2 - q3
         shape = (N, 2, 2, 2)
         # q3, q5 (arccos) and q6 (atan2) lie in [-pi, pi] already: only q1, q2, q4 are wrapped, before
         # broadcasting (wrapping all (N, 8, 6) joints was a tenth of a batch's time)
-        q = np.stack([np.broadcast_to(_wrap(q1)[:, :, None, None], shape), _wrap(q2), q3, _wrap(q4),
-                      np.broadcast_to(q5[..., None], shape), np.broadcast_to(q6[..., None], shape)], axis=-1)
+        q = np.empty(shape + (6,))  # filled joint by joint (np.stack of broadcasts copied twice as slowly)
+        q[..., 0], q[..., 1], q[..., 2] = _wrap(q1)[:, :, None, None], _wrap(q2), q3
+        q[..., 3], q[..., 4], q[..., 5] = _wrap(q4), q5[..., None], q6[..., None]
         valid = np.broadcast_to(ok1[:, None, None, None], shape) & np.broadcast_to(ok3[..., None], shape)
         return q.reshape(N, 8, 6), valid.reshape(N, 8)
 
@@ -250,6 +251,17 @@ __all__ = ["AnalyticIK", "URClosedForm", "YawPitchRollClosedForm", "nearest_repr
 # ----------------------------------------------------------------------------- paths by branches
 
 
+def _all_last(x: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """``np.all(x, axis=-1)`` as ``n - 1`` elementwise ands of the last axis' slices: numpy reduces a
+    short last axis (a joint vector) row by row, several times slower."""
+    if x.shape[-1] == 0:
+        return np.ones(x.shape[:-1], bool)
+    out = x[..., 0].copy()
+    for j in range(1, x.shape[-1]):
+        out &= x[..., j]
+    return out
+
+
 def branch_paths(qb: Array, valid: Array, q0: Array, lower: Array, upper: Array, max_step_rad: float) -> tuple[Array, Array]:
     """Every branch of every pose path as one continuous joint path.
 
@@ -262,31 +274,48 @@ def branch_paths(qb: Array, valid: Array, q0: Array, lower: Array, upper: Array,
     back elsewhere, and the branch is unusable from there on.
     Returns joints (K, B, P, n) and usable (K, B, P).
     """
-    q = np.moveaxis(qb, 2, 1)  # (K, B, P, n)
-    ok = np.moveaxis(valid, 2, 1) & np.all(np.isfinite(q), axis=-1)
-    q = np.where(np.isnan(q), 0.0, q)  # a missing branch is NaN (nan_to_num: 3 passes more)
-    K, B, P, n = q.shape
+    # the work is done in the input's layout (K, P, B, n), where the passes along the path run over
+    # contiguous (B, n) blocks; the results are views in the (K, B, P, ...) order
+    fin = np.isfinite(qb)
+    ok = valid & _all_last(fin)  # (K, P, B)
+    q = np.where(fin, qb, 0.0)  # a missing branch is NaN
+    K, P, B, n = q.shape
     if P > 1:  # unwrapped along the path: each step's whole turns taken out (np.unwrap's rule, fewer passes)
-        turns = np.round(np.diff(q, axis=2) / TWO_PI)
-        q[:, :, 1:] -= TWO_PI * np.cumsum(turns, axis=2, out=turns)
-    first = np.argmax(ok, axis=2)  # (K, B)
-    q_first = np.take_along_axis(q, first[:, :, None, None], axis=2)[:, :, 0]  # (K, B, n)
-    shift = TWO_PI * np.round((q0[:, None, :] - q_first) / TWO_PI)
-    q = q + shift[:, :, None, :]
-    # per joint, one more turn either way where that puts more of the path's poses in the limits
-    turns = np.array([0.0, -TWO_PI, TWO_PI])
-    lo, hi, okn = lower - 1e-12, upper + 1e-12, ok[..., None]
-    inside = [((q >= lo - t) & (q <= hi - t) & okn).sum(axis=2) for t in turns]  # q + t in the limits
-    q = q + turns[np.argmax(np.stack(inside), axis=0)][:, :, None, :]
-    ok &= np.all((q >= lower - 1e-12) & (q <= upper + 1e-12), axis=-1)
-    q = np.clip(q, lower, upper)
+        turns = np.diff(q, axis=1)
+        turns /= TWO_PI
+        np.round(turns, out=turns)
+        np.cumsum(turns, axis=1, out=turns)
+        turns *= TWO_PI
+        q[:, 1:] -= turns
+    first = np.argmax(ok, axis=1)  # (K, B)
+    q_first = np.take_along_axis(q, first[:, None, :, None], axis=1)[:, 0]  # (K, B, n)
+    q += (TWO_PI * np.round((q0[:, None, :] - q_first) / TWO_PI))[:, None]
+    # per joint, one more turn either way where that puts more of the path's poses in the limits (asked
+    # only of the joints with a usable pose outside them: the others keep theirs, as the count would say)
+    lo, hi = lower - 1e-12, upper + 1e-12
+    inside = (q >= lo) & (q <= hi)
+    count = (inside & ok[..., None]).sum(axis=1)  # (K, B, n)
+    kk, bb, jj = np.nonzero(count < ok.sum(axis=1)[..., None])
+    if kk.size:
+        qs, oks = q[kk, :, bb, jj], ok[kk, :, bb]  # (M, P)
+        los, his = lo[jj][:, None], hi[jj][:, None]
+        turns = np.array([0.0, -TWO_PI, TWO_PI])
+        counts = [((qs >= los - t) & (qs <= his - t) & oks).sum(axis=1) for t in turns]
+        qs = qs + turns[np.argmax(np.stack(counts), axis=0)][:, None]
+        q[kk, :, bb, jj] = qs
+        inside[kk, :, bb, jj] = (qs >= lower[jj][:, None] - 1e-12) & (qs <= upper[jj][:, None] + 1e-12)
+    ok &= _all_last(inside)
+    np.minimum(np.maximum(q, lower, out=q), upper, out=q)  # np.clip's result, in a third of its time
     if not np.isfinite(max_step_rad):  # no step is a jump (the candidates' sampled poses)
-        return q, ok
+        return np.moveaxis(q, 1, 2), np.moveaxis(ok, 1, 2)
     # jumps: compare each usable pose with the previous usable one (forward-filled)
-    idx = np.where(ok, np.arange(P), -1)
-    prev = np.maximum.accumulate(np.concatenate([np.full((K, B, 1), -1), idx[:, :, :-1]], axis=2), axis=2)
+    idx = np.where(ok, np.arange(P)[None, :, None], -1)
+    prev = np.maximum.accumulate(np.concatenate([np.full((K, 1, B), -1), idx[:, :-1]], axis=1), axis=1)
     has_prev = prev >= 0
-    q_prev = np.take_along_axis(q, np.maximum(prev, 0)[..., None], axis=2)
-    step = np.abs(q - q_prev).max(axis=-1)
-    jumped = np.logical_or.accumulate(ok & has_prev & (step > max_step_rad), axis=2)
-    return q, ok & ~jumped
+    q_prev = np.take_along_axis(q, np.maximum(prev, 0)[..., None], axis=1)
+    d = np.abs(q - q_prev)
+    step = d[..., 0].copy()
+    for j in range(1, n):
+        np.maximum(step, d[..., j], out=step)
+    jumped = np.logical_or.accumulate(ok & has_prev & (step > max_step_rad), axis=1)
+    return np.moveaxis(q, 1, 2), np.moveaxis(ok & ~jumped, 1, 2)
