@@ -9,7 +9,8 @@ loaded), ``--repeats`` times, and prints the medians, the speed-up (of the whole
 speed-up is what the other work leaves). Beside them: where the parallel run's time goes (setup,
 the pool's start-up, each worker's busy and idle seconds and its CPU, the tail, the files) and
 the trials' CPU in the workers against the serial run's. It also checks that both give the same
-results (the clocks aside). ``--ray``: the parallel run is ``--ray`` on that
+results (the clocks aside). ``--contention R``: first, the CPU of the same trials alone and with a
+twin at once on the other core (above 1x: the cores slow each other, a limit no pool removes). ``--ray``: the parallel run is ``--ray`` on that
 cluster instead of ``--workers`` (``loopback``: a two-node cluster of one CPU each started here on
 127.0.0.1, :class:`tooluse.core.evaluation.cluster.LoopbackCluster`). No assertions: figures only.
 """
@@ -27,6 +28,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from figures import record  # noqa: E402
@@ -68,6 +70,59 @@ def _one(a: argparse.Namespace, w: int, out: Path, ray: str | None) -> tuple[flo
     return wall, cpu, json.loads(done.stdout.strip().splitlines()[-1])
 
 
+def _twin(bar: Any, out: Any, reps: int) -> None:
+    """:func:`contention`'s worker: the same push trials (method and paper baseline, two indices)
+    ``reps`` times, each start held at ``bar`` with its twin's; puts the CPU seconds of each."""
+    from threadpoolctl import threadpool_limits
+
+    from tooluse.core.cli.eval import eval_robot
+    from tooluse.core.evaluation import evaluate_task
+    from tooluse.core.tristar import learn_skill
+    from tooluse.plugins.tasks.push import TASK
+
+    threadpool_limits(1)
+    demos = TASK.demonstrate(20, 0)
+    robot, skill = eval_robot("ur5e"), learn_skill(demos)
+
+    def work() -> None:
+        for cond in ("method", "baseline"):
+            evaluate_task(TASK, robot, skill, 2, 0, cond, None, demos)
+
+    work()  # warm
+    got = []
+    for _ in range(reps):
+        bar.wait()
+        c0 = time.process_time()
+        work()
+        got.append(time.process_time() - c0)
+    out.put(got)
+
+
+def contention(rounds: int) -> None:
+    """CPU seconds of one fixed piece of trial work alone and with a twin doing the same at once (on
+    the other core), alternately ``rounds`` times: above 1, two trials at once cost more CPU each
+    (cores that share a physical core or its caches), which no scheduling of the pool removes."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    got: dict[int, list[float]] = {1: [], 2: []}
+    for r in range(rounds):
+        for n in (1, 2) if r % 2 == 0 else (2, 1):
+            bar, out = ctx.Barrier(n), ctx.Queue()
+            ps = [ctx.Process(target=_twin, args=(bar, out, 3)) for _ in range(n)]
+            for p in ps:
+                p.start()
+            for _ in ps:
+                got[n] += out.get()
+            for p in ps:
+                p.join()
+    one, two = stats.median(got[1]), stats.median(got[2])
+    print(f"contention: CPU of the same trials alone {one:.2f} s, with a twin at once {two:.2f} s (medians of "
+          f"{len(got[1])} and {len(got[2])}): {two / one:.2f}x; minima {min(got[1]):.2f} and {min(got[2]):.2f} s "
+          f"({min(got[2]) / min(got[1]):.2f}x); load {os.getloadavg()[0]:.1f}")
+    record(SCRIPT, "trial CPU with a twin on the other core", two, "s", "the same trials alone", one, "contention")
+
+
 def _split(doc: dict) -> dict:
     """One run's wall and CPU split (``run_eval(phases=...)``, the pool's timeline)."""
     ph, tl = doc["phases"], doc["timeline"]
@@ -96,11 +151,15 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--ray", default=None, help="a Ray cluster's address, or loopback (two nodes started here)")
+    ap.add_argument("--contention", type=int, default=0, metavar="ROUNDS",
+                    help="also time the same trials alone and two at once, ROUNDS times")
     ap.add_argument("--child", type=int, default=0, help=argparse.SUPPRESS)
     ap.add_argument("--out", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.child:
         return _child(a)
+    if a.contention:
+        contention(a.contention)
     from tooluse.core.evaluation.cluster import LoopbackCluster
 
     if a.ray:
