@@ -1,12 +1,16 @@
 """Trials in worker processes: what ``tooluse eval --workers N`` runs.
 
 The work of an evaluation is cut into :class:`Chunk` s: some trial indices of one seed, task and
-robot, with every condition asked for (so the conditions of a trial share its perception, as in a
-serial run). Each chunk runs in a process of a :class:`~concurrent.futures.ProcessPoolExecutor`
-(forked by a ``forkserver`` that has imported the heavy modules once, :func:`_context`: the parent
-may hold threads and pybullet clients, which a plain ``fork`` would copy half-made). The runs are put back together in trial order. A trial depends only on its seed, task,
-index and condition (:func:`.trials.evaluate_task` reseeds the robot and the perception back-end
-per trial), so the results are those of a serial run; only the times differ.
+robot, in one condition or (where perception runs) every condition asked for, so the conditions of a
+trial share its perception as in a serial run; pieces of shrinking size handed out dearest first
+(:func:`plan_chunks`), so the workers end together. Each chunk runs in a process of a
+:class:`~concurrent.futures.ProcessPoolExecutor` (:func:`open_pool`: forked from the command before
+it has threads, robots or cameras, with its modules and plugins loaded; else from a ``forkserver``
+that has imported the heavy modules, :func:`_context`). The runs are put back together in trial
+order. A trial depends only on its seed, task, index and condition (:func:`.trials.evaluate_task`
+reseeds the robot and the perception back-end per trial), so the results are those of a serial run;
+only the times differ. :data:`TIMELINE` records when each chunk ran in which worker
+(:func:`timeline_summary`: busy and idle seconds per worker).
 
 :func:`run_chunks_ray` runs the same chunks as tasks on a Ray cluster (``tooluse eval --ray ADDRESS``):
 the pictures travel back as bytes, so the nodes share no disk. :func:`ray_map` fans any benchmark's
