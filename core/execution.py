@@ -380,8 +380,16 @@ def _sampled_estimates(robot: Robot, T: Array, q0: Array) -> tuple[Array, Array]
     q0s = np.broadcast_to(q0, (K, n))
     qp, okp = ik_lib.branch_paths(qb.reshape(K, m, B, n), valid.reshape(K, m, B), q0s, robot.lower, robot.upper, np.inf)
     full = ik_lib._all_last(okp)  # (K, B)
-    steps = np.abs(np.diff(qp, axis=2, prepend=np.broadcast_to(q0, (K, B, 1, n))))
-    motion = steps.sum(axis=-1).sum(axis=-1)  # from q0 through every sample, as _path_motion sums it
+    q = np.moveaxis(qp, 1, 2)  # (K, m, B, n): branch_paths' own layout, contiguous
+    steps = np.abs(np.diff(q, axis=1, prepend=np.broadcast_to(q0, (K, 1, B, n))))
+    # from q0 through every sample, summed as _path_motion sums (joints, then poses, each in order:
+    # numpy adds fewer than 8 numbers one after another), by slices instead of short rows
+    per = steps[..., 0].copy()
+    for j in range(1, n):
+        per += steps[..., j]
+    motion = per[:, 0].copy()
+    for i in range(1, m):
+        motion += per[:, i]
     return full.any(axis=1), np.where(full, motion, np.inf).min(axis=1)
 
 
