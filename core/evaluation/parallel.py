@@ -101,7 +101,8 @@ def _worker_init() -> None:
 
 
 def _plugins() -> Any:
-    """This process's plugin manager, made once (each new one reads every distribution's metadata)."""
+    """This process's plugin manager (``get_plugin_manager()``'s, which is made once per process: the
+    first call reads every distribution's metadata and the task plugins are imported on first use)."""
     if "plugins" not in _STATE:
         from ..plugins import get_plugin_manager
 
