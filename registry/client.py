@@ -25,10 +25,7 @@ from .index import accept_index, covered_ids, held_indexes, resolve_latest, veri
 from .names import split_name
 from .network import INDEX_CHUNK, RECEIPT_CHUNK, encode_chunk, index_key, node_key, parse_node_key, receipt_key, skill_key, skills_prefix
 from .receipts import Receipt, verify_receipt
-from .signing import (
-    SKILL_TYPE, SignedSkill, checked_but_signature, open_envelope, pae, paused_gc, signature_refusal, skill_id, validate_payloads,
-    verify_envelope,
-)
+from .signing import SignedSkill, check_batch, open_envelope, paused_gc, skill_id, verify_envelope
 from .store import DEFAULT_PATTERNS, Store, normal_version
 from .trust import Trust, as_trust
 from .verifier import shared_pool
@@ -324,18 +321,19 @@ def verify_batch(payloads: list[tuple[str, bytes]], trust: Trust, held: set[str]
                  covered: dict[str, tuple[str, str, str]] | None = None,
                  pool: SignaturePool | None = None) -> tuple[list[SignedSkill], list[str], set[str]]:
     """Verify many received skill envelopes at once: envelopes already held (by id) are skipped
-    before any parsing, each one is parsed once, its id is the sha256 of its payload and its own
-    signature is checked; an id listed in ``covered`` by its signer's verified index must carry
-    the name and version listed there. ``pool``: a :class:`~.verifier.SignaturePool` that checks
-    the signatures in other processes meanwhile (each one still checked here if it cannot answer).
-    Returns (verified, refusals, ids of refused payloads)."""
+    before any parsing, each one is parsed once, its id is the sha256 of its payload, every check
+    of :func:`~.signing.verify_envelope` is made (:func:`~.signing.check_batch`), signature
+    included; an id listed in ``covered`` by its signer's verified index must carry the name and
+    version listed there. ``pool``: a :class:`~.verifier.SignaturePool` whose workers check a
+    share of the batch (all of those checks) while this process checks the rest; whatever they
+    cannot answer is checked here. Returns (verified, refusals, ids of refused payloads)."""
     with paused_gc():  # one bounded batch: see paused_gc
         return _verify_batch(payloads, trust, held, covered, pool)
 
 
 def _verify_batch(payloads: list[tuple[str, bytes]], trust: Trust, held: set[str],
                   covered: dict[str, tuple[str, str, str]] | None,
-                  pool: SignaturePool | None = None) -> tuple[list[SignedSkill], list[str], set[str]]:
+                  pool: SignaturePool | None) -> tuple[list[SignedSkill], list[str], set[str]]:
     good, refused, refused_ids = [], [], set()
     seen: set[str] = set()
     opened = []
@@ -350,26 +348,23 @@ def _verify_batch(payloads: list[tuple[str, bytes]], trust: Trust, held: set[str
             continue
         seen.add(sid)
         opened.append((key, data, env, sid))
-    ticket = pool.submit([(env.keyid, env.sig, pae(env.payload_type, env.payload)) for _, _, env, _ in opened]) if pool else None
-    try:  # the pool checks the signatures while this process validates and hashes the batch
-        typed = [env.payload for _, _, env, _ in opened if env.payload_type == SKILL_TYPE]
-        models = validate_payloads(typed) if len(typed) == len(opened) else None
-        checked = []
-        for i, (key, data, env, sid) in enumerate(opened):
-            try:
-                checked.append((i, checked_but_signature(env, data, trust, key, covered, models[i] if models is not None else None, sid)))
-            except VerificationError as exc:
-                refused.append(str(exc))
-                refused_ids.add(sid)
+    items = [(key, env, sid) for key, _, env, sid in opened]
+    keep = len(items) - (pool.share(len(items)) if pool is not None else 0)
+    ticket = pool.submit_checks(items[keep:], trust, covered) if keep < len(items) else None
+    if ticket is None:
+        keep = len(items)
+    try:  # the workers check their share while this process checks its own
+        results = check_batch(items[:keep], trust, covered)
     finally:
-        flags = pool.collect(ticket) if ticket is not None else None
-    for i, signed in checked:  # every signature checked: by the pool, or here if it could not answer
-        key, _, env, sid = opened[i]
-        if flags[i] if flags is not None else env.signature_ok():
-            good.append(signed)
-        else:
-            refused.append(str(signature_refusal(signed, key)))
+        theirs = pool.collect_checks(ticket) if ticket is not None else None
+    if keep < len(items):
+        results += theirs if theirs is not None else check_batch(items[keep:], trust, covered)
+    for (key, data, env, sid), res in zip(opened, results):
+        if isinstance(res, str):
+            refused.append(res)
             refused_ids.add(sid)
+        else:
+            good.append(SignedSkill(sid, res[0], res[1], env.keyid, bytes(data), payload=env.payload))
     return good, refused, refused_ids
 
 

@@ -29,7 +29,7 @@ import json
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from functools import cached_property, lru_cache
+from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 from packaging.version import InvalidVersion, Version
@@ -203,16 +203,6 @@ class SignedSkill:
         return Skill.model_validate(self.raw)
 
 
-@lru_cache(maxsize=1)
-def _skills_adapter() -> Any:
-    """pydantic's validator of a list of skills, built on first use."""
-    from pydantic import TypeAdapter
-
-    from tooluse.core.documents import Skill
-
-    return TypeAdapter(list[Skill])
-
-
 @contextmanager
 def paused_gc() -> Iterator[None]:
     """Python's cyclic garbage collector off for the block (on again after, if it was on).
@@ -229,19 +219,6 @@ def paused_gc() -> Iterator[None]:
     finally:
         if was:
             gc.enable()
-
-
-def validate_payloads(payloads: list[bytes]) -> list[Skill] | None:
-    """Validate many skill payloads in one pydantic call (about twice as fast as one by one);
-    None if any of them is invalid (then validate them one by one to say which)."""
-    from pydantic import ValidationError
-
-    if not payloads:
-        return []
-    try:
-        return _skills_adapter().validate_json(b"[" + b",".join(payloads) + b"]")
-    except ValidationError:
-        return None
 
 
 def skill_id(payload: bytes) -> str:
@@ -278,7 +255,7 @@ def verify_skill(env: Envelope, data: bytes | str, trust: Trust, source: str = "
 
 def checked_but_signature(env: Envelope, data: bytes | str, trust: Trust, source: str = "<data>",
                           covered: "dict[str, tuple[str, str, str]] | None" = None, skill: Skill | None = None,
-                          sid: str | None = None) -> SignedSkill:
+                          sid: str | None = None, doc: dict[str, Any] | None = None) -> SignedSkill:
     """Every check of :func:`verify_envelope` on an opened envelope but the signature, which the
     caller must check (:func:`verify_skill` does; a sync's batch has it checked by
     :mod:`.verifier` meanwhile, or in-process). ``covered`` maps ids to (author, name, version)
@@ -286,7 +263,9 @@ def checked_but_signature(env: Envelope, data: bytes | str, trust: Trust, source
     by its signer must also have the listed name and version. Its own signature is checked all the
     same: the envelope is stored and served as it came, and a relay that swapped in a garbage
     signature would otherwise leave a copy nobody can verify from this node (a stored version that
-    can never be replaced by the good one). ``sid``: :func:`skill_id` of ``env.payload``, if the caller has it."""
+    can never be replaced by the good one). ``sid``: :func:`skill_id` of ``env.payload``, and ``doc``:
+    :func:`payload_dict` of it, if the caller has them. The payload is parsed once: its dict is
+    validated (in Python mode, as :meth:`SignedSkill.skill` does at use) and hashed."""
     from pydantic import ValidationError
 
     from tooluse.core.documents import Skill
@@ -296,13 +275,13 @@ def checked_but_signature(env: Envelope, data: bytes | str, trust: Trust, source
     by_index = entry is not None and entry[0] == env.keyid
     if env.payload_type != SKILL_TYPE:
         raise VerificationError(f"refused: expected payloadType {SKILL_TYPE!r}, got {env.payload_type[:80]!r}", source=source)
-    try:  # parse and validate in one pass (pydantic's JSON mode); the dict is built only if needed
-        if skill is None:  # (``skill``: already validated from these payload bytes by the caller)
-            skill = Skill.model_validate_json(env.payload)
+    if doc is None:
+        doc = payload_dict(env.payload, source)
+    try:
+        if skill is None:  # (``skill``: already validated from this ``doc`` by the caller)
+            skill = Skill.model_validate(doc)
     except ValidationError as exc:
         err = exc.errors()[0]
-        if err["type"] == "json_invalid":
-            raise VerificationError(f"refused: not valid JSON ({err['msg']})", source=source) from None
         where = ".".join(str(x) for x in err["loc"]) or "document"
         raise VerificationError(f"refused: schema violation: {where}: {err['msg']}", source=source) from None
     what = f"{skill.name}@{skill.version}"
@@ -313,7 +292,7 @@ def checked_but_signature(env: Envelope, data: bytes | str, trust: Trust, source
     parse_version(skill.version)
     if by_index and (entry[1], entry[2]) != (skill.name, skill.version):
         raise VerificationError(f"refused: the index lists {sid[:19]}... as {entry[1]}@{entry[2]}, not {what}", source=source)
-    _check_content_hash(_payload_dict(env.payload, source), skill, source, what)
+    _check_content_hash(doc, skill, source, what)
     if not trust.known(env.keyid):
         raise VerificationError(f"refused: signed by an unknown key {env.keyid[:24]}...; trust it with `tooluse registry trust KEYFILE --names 'NS/*'`", source=source, skill=what)
     if not trust.allows(env.keyid, skill.name):
@@ -325,15 +304,35 @@ def checked_but_signature(env: Envelope, data: bytes | str, trust: Trust, source
     return SignedSkill(sid, skill.name, skill.version, env.keyid, envelope, payload=env.payload)
 
 
+def check_batch(items: list[tuple[str, Envelope, str]], trust: Trust,
+                covered: "dict[str, tuple[str, str, str]] | None" = None) -> list[tuple[str, str] | str]:
+    """Every check of :func:`verify_envelope`, signature included, on many opened skill envelopes
+    ``(source, envelope, id)``, one skill after the other (its parsed payload is still in the
+    cache for the schema, the hash and the signature: measured faster than validating the batch
+    in one pydantic call). Per item, in order, ``(name, version)`` if it passed or the one-line
+    refusal. The same function runs in a sync's process and in its check workers (:mod:`.verifier`)."""
+    with paused_gc():  # one bounded batch: see paused_gc
+        out: list[tuple[str, str] | str] = []
+        for source, env, sid in items:  # one skill at a time: its objects are still in the cache for the next check
+            try:
+                signed = checked_but_signature(env, b"", trust, source, covered, None, sid)
+                if not env.signature_ok():
+                    raise signature_refusal(signed, source)
+                out.append((signed.name, signed.version))
+            except VerificationError as exc:
+                out.append(str(exc))
+        return out
+
+
 def signature_refusal(signed: SignedSkill, source: str = "<data>") -> VerificationError:
     """The refusal of a skill whose envelope signature does not verify."""
     return VerificationError("refused: the signature does not verify", source=source, skill=f"{signed.name}@{signed.version}")
 
 
-def _payload_dict(payload: bytes, source: str) -> dict[str, Any]:
-    """The payload as a dict, for its content hash: parsed by pydantic's JSON parser, which has
-    just validated the same bytes (its numbers and strings are those ``json.loads`` gives, at a
-    third of the time; NaN and Infinity refused)."""
+def payload_dict(payload: bytes, source: str = "<data>") -> dict[str, Any]:
+    """The payload as a dict, for its schema and its content hash: parsed by pydantic's JSON
+    parser (its numbers and strings are those ``json.loads`` gives, at a third of the time; NaN
+    and Infinity refused)."""
     from pydantic_core import from_json
 
     try:

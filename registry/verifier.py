@@ -1,23 +1,29 @@
-"""Ed25519 signature checks in helper processes, for the batches of a sync.
+"""The checks of a sync's batches in helper processes, so that a second core shares them.
 
-Checking a signature costs about 130 us here, about a third of what a sync spends per skill,
-and ``cryptography`` holds the GIL while it checks, so threads do not help. A
-:class:`SignaturePool` runs the checks in ``workers`` child processes
-(``python -m tooluse.registry.verifier``, which imports ``cryptography`` and this package's
-identity module, nothing else) while the syncing process validates and hashes the same batch.
-It is opt-in (``TOOLUSE_REGISTRY_WORKERS=N`` or ``auto``): on the 2-core machine it was measured
-on, it moved the signatures' CPU off the syncing process but gained no wall time.
+Checking one received skill costs about 330 us here (signature 130, schema 60, content hash
+50, opening 20, ...), all of it in code that holds the GIL (``cryptography``, pydantic,
+orjson), so threads do not help. A :class:`SignaturePool` runs ``workers`` child processes
+(``python -m tooluse.registry.verifier``); a sync gives them most of each batch
+(:meth:`SignaturePool.share`) and checks the rest itself meanwhile. A child runs
+:func:`tooluse.registry.signing.check_batch`, the very function the syncing process runs:
+every check, the signature included, under the trust and index entries the parent sends.
 
-The children get the exact bytes to check (key id, signature, DSSE PAE bytes) and answer one
-flag per item, in order. The pool answers None whenever it cannot vouch for a whole batch (a
-worker not ready yet, dead, slow past ``timeout``, or an answer of the wrong length); the caller
-then checks in its own process. Either way every signature is checked, by the same function
-(:func:`tooluse.registry.identity.verify_signature`). A child exits when its stdin closes, so
-it never outlives the process that started it (a ``kill -9`` included).
+By default there is one worker per core beyond the syncing process's own (at most four; none on
+one core); ``TOOLUSE_REGISTRY_WORKERS=N`` sets the number, 0 turns them off. A child imports the
+document models before it says it is ready (about half a second), and the pool is started at a
+sync's first full batch, so a small sync never starts it and the first half second of a large
+one is checked in-process. The pool is kept for the process's later syncs (a node's).
 
-Wire format, parent to child: 4-byte big-endian length, then a pickle of
-``[(keyid, sig, data), ...]`` (the child trusts its parent). Child to parent: ``b"R"`` once
-ready, then per batch a 4-byte count and one byte 0/1 per item.
+The pool answers None whenever it cannot vouch for a whole part (a worker not ready yet, dead,
+slow past ``timeout``, or an answer of the wrong length or shape); the caller then checks that
+part in its own process. A child exits when its stdin closes, so it never outlives the process
+that started it (a ``kill -9`` included). The older signature-only job (:meth:`SignaturePool.submit`)
+is kept: it checks the exact bytes (key id, signature, DSSE PAE bytes), one flag per item.
+
+Wire format, parent to child: 4-byte big-endian length, then a pickle of ``(kind, context,
+items)`` (the child trusts its parent). Child to parent: ``b"R"`` once ready, then per job a
+4-byte count and either one byte 0/1 per item (signatures) or a 4-byte length and a pickle of
+the answers (checks: ``(name, version)`` or the refusal), checked for shape before use.
 """
 
 from __future__ import annotations
@@ -39,6 +45,14 @@ _F_SETPIPE_SZ = getattr(fcntl, "F_SETPIPE_SZ", 1031)  # Linux
 _PIPE_BYTES = 1 << 20
 #: batches smaller than this are checked in-process (sending them costs more than it saves)
 MIN_BATCH = 32
+_SIGNATURES, _CHECKS = "sig", "check"
+
+
+def _well_formed(result: object) -> bool:
+    """A check's answer: ``(name, version)`` (two strings) or a refusal (a string)."""
+    if type(result) is str:
+        return True
+    return type(result) is tuple and len(result) == 2 and type(result[0]) is str and type(result[1]) is str
 
 
 def _read_exact(stream, n: int) -> bytes:
@@ -52,20 +66,31 @@ def _read_exact(stream, n: int) -> bytes:
 
 
 def _serve() -> None:
-    """The child's loop: read batches from stdin, answer their flags on stdout, exit at EOF."""
+    """The child's loop: read jobs from stdin, answer them on stdout, exit at EOF. Everything a
+    job needs is imported (and pydantic's validator built) before the child says it is ready."""
     from .identity import verify_signature
+    from .samples import make_skill
+    from .signing import Envelope, check_batch
+    from .trust import Trust
 
+    make_skill()  # builds pydantic's validators of the skill documents (deferred until first use)
     inp, out = sys.stdin.buffer, sys.stdout.buffer
     out.write(b"R")
     out.flush()
     while True:
         try:
             (size,) = _LEN.unpack(_read_exact(inp, _LEN.size))
-            items = pickle.loads(_read_exact(inp, size))
+            kind, context, items = pickle.loads(_read_exact(inp, size))
         except EOFError:
             return
-        flags = bytes(1 if verify_signature(k, s, d) else 0 for k, s, d in items)
-        out.write(_LEN.pack(len(flags)) + flags)
+        if kind == _SIGNATURES:
+            flags = bytes(1 if verify_signature(k, s, d) else 0 for k, s, d in items)
+            out.write(_LEN.pack(len(flags)) + flags)
+        else:
+            keys, covered = context
+            batch = [(src, Envelope(ptype, payload, keyid, sig), sid) for src, ptype, payload, keyid, sig, sid in items]
+            blob = pickle.dumps(check_batch(batch, Trust(keys), covered), protocol=pickle.HIGHEST_PROTOCOL)
+            out.write(_LEN.pack(len(items)) + _LEN.pack(len(blob)) + blob)
         out.flush()
 
 
@@ -87,8 +112,8 @@ class _Worker:
                 self.ready = True
         return self.ready and self.proc.poll() is None
 
-    def send(self, items: Sequence[tuple[str, bytes, bytes]]) -> None:
-        blob = pickle.dumps(list(items), protocol=pickle.HIGHEST_PROTOCOL)
+    def send(self, items: Sequence[tuple], kind: str = _SIGNATURES, context: object = None) -> None:
+        blob = pickle.dumps((kind, context, list(items)), protocol=pickle.HIGHEST_PROTOCOL)
         self.proc.stdin.write(_LEN.pack(len(blob)) + blob)
 
     def receive(self, n: int, deadline: float) -> bytes:
@@ -101,6 +126,20 @@ class _Worker:
         if any(f > 1 for f in flags):
             raise OSError("malformed answer")
         return flags
+
+    def receive_checks(self, n: int, deadline: float) -> list[tuple[str, str] | str]:
+        fd = self.proc.stdout
+        (count,) = _LEN.unpack(self._read(fd, _LEN.size, deadline))
+        if count != n:
+            raise OSError(f"answered {count} results for {n} items")
+        (size,) = _LEN.unpack(self._read(fd, _LEN.size, deadline))
+        try:
+            results = pickle.loads(self._read(fd, size, deadline))
+        except Exception as exc:  # any malformed answer: not believed
+            raise OSError(f"malformed answer: {exc}") from None
+        if type(results) is not list or len(results) != n or not all(_well_formed(r) for r in results):
+            raise OSError("malformed answer")
+        return results
 
     @staticmethod
     def _read(fd, n: int, deadline: float) -> bytes:
@@ -128,7 +167,8 @@ class _Worker:
 
 
 class SignaturePool:
-    """``workers`` child processes checking ed25519 signatures (see the module docstring)."""
+    """``workers`` child processes checking received skills, or their signatures only (see the
+    module docstring)."""
 
     def __init__(self, workers: int | None = None, timeout: float = 30.0) -> None:
         self.timeout = timeout
@@ -188,6 +228,56 @@ class SignaturePool:
         finally:
             self._lock.release()
 
+    def share(self, n: int) -> int:
+        """How many of a batch of ``n`` skills to give the workers: none below :data:`MIN_BATCH`
+        or while the pool is not ready; else all but the syncing process's own part, a share
+        of ``1 / (workers + 2)`` (it also receives, opens and stores every skill)."""
+        if n < MIN_BATCH or self.broken or not self.ready():
+            return 0
+        return n - n // (len(self.workers) + 2)
+
+    def submit_checks(self, items: Sequence[tuple[str, object, str]], trust: object,
+                      covered: dict[str, tuple[str, str, str]] | None = None) -> list[tuple[_Worker, int]] | None:
+        """Send opened skill envelopes ``(source, Envelope, id)`` to the workers, split evenly, to
+        be checked as :func:`~.signing.check_batch` does (every check, signature included, under
+        ``trust`` and the ``covered`` entries of their ids); a ticket for :meth:`collect_checks`,
+        or None (then check in-process) if the pool is not ready or broke."""
+        if not items or not self._lock.acquire(blocking=False):
+            return None
+        try:
+            if not self.ready():
+                self._lock.release()
+                return None
+            keys = dict(trust.keys)  # type: ignore[attr-defined]
+            step = -(-len(items) // len(self.workers))
+            ticket = []
+            for i, w in enumerate(self.workers):
+                part = items[i * step:(i + 1) * step]
+                if part:
+                    cover = {sid: covered[sid] for _, _, sid in part if sid in covered} if covered else None
+                    w.send([(src, env.payload_type, env.payload, env.keyid, env.sig, sid) for src, env, sid in part],  # type: ignore[attr-defined]
+                           _CHECKS, (keys, cover))
+                    ticket.append((w, len(part)))
+            return ticket
+        except OSError:
+            self._break()
+            self._lock.release()
+            return None
+
+    def collect_checks(self, ticket: list[tuple[_Worker, int]]) -> list[tuple[str, str] | str] | None:
+        """The answers of :meth:`submit_checks`, in order; None (then check in-process) if any
+        worker failed to answer all of its part, well formed, within ``timeout`` s."""
+        try:
+            deadline = time.monotonic() + self.timeout
+            results = [r for w, n in ticket for r in w.receive_checks(n, deadline)]
+            self.used += 1
+            return results
+        except (OSError, EOFError, TimeoutError, struct.error):
+            self._break()
+            return None
+        finally:
+            self._lock.release()
+
     def _break(self) -> None:
         self.broken = True
         for w in self.workers:
@@ -217,15 +307,19 @@ class SignaturePool:
 WORKERS_ENV = "TOOLUSE_REGISTRY_WORKERS"
 
 
+def _cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
 def default_workers() -> int:
-    """``$TOOLUSE_REGISTRY_WORKERS``: a number, or ``auto`` for one per core beyond the syncing
-    process's own (at most four); unset, 0: every signature is checked in-process. Off by
-    default because on the only machine measured (2 cores, shared, load 4-7) one worker gained
-    no wall time (docs/status/i17.md, session 4)."""
-    value = os.environ.get(WORKERS_ENV, "0").strip().lower()
-    if value == "auto":
-        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-        return max(1, min(4, cores - 1))
+    """``$TOOLUSE_REGISTRY_WORKERS``: a number (0: every check in-process), or ``auto``; unset,
+    one worker per core beyond the syncing process's own, at most four (so none on one core;
+    ``auto`` gives at least one). On by default since session 5: on the 2-core machine measured,
+    one worker took about half of a sync's checks off the syncing process for about 9 % more
+    CPU in all (docs/status/i17.md)."""
+    value = os.environ.get(WORKERS_ENV, "").strip().lower()
+    if value in ("", "auto"):
+        return max(1 if value else 0, min(4, _cores() - 1))
     try:
         return max(0, int(value))
     except ValueError:
@@ -238,7 +332,8 @@ _POOL_LOCK = threading.Lock()
 
 def shared_pool() -> SignaturePool | None:
     """This process's pool, started on first use and kept (it is started again after it broke);
-    None with ``$TOOLUSE_REGISTRY_WORKERS`` 0 or where child processes cannot be started."""
+    None with no workers (``$TOOLUSE_REGISTRY_WORKERS`` 0, or one core) or where child
+    processes cannot be started."""
     global _POOL
     if default_workers() == 0:
         return None

@@ -72,7 +72,7 @@ def test_a_worker_answering_the_wrong_count_is_not_believed(batch, monkeypatch):
         assert pool.wait_ready()
         w = pool.workers[0]
         real = w.send
-        monkeypatch.setattr(w, "send", lambda part: real(part[:-1]))  # one item short: the answer cannot be matched
+        monkeypatch.setattr(w, "send", lambda part, *a: real(part[:-1], *a))  # one item short: the answer cannot be matched
         _check(client.verify_batch(items, trust, set(), None, pool), good_ids)
         assert pool.used == 0 and pool.broken
     finally:
@@ -84,9 +84,100 @@ def test_workers_zero_means_no_pool(monkeypatch):
 
     monkeypatch.setenv(verifier.WORKERS_ENV, "0")
     assert verifier.default_workers() == 0 and verifier.shared_pool() is None
-    monkeypatch.delenv(verifier.WORKERS_ENV)
-    assert verifier.default_workers() == 0 and verifier.shared_pool() is None  # opt-in
     monkeypatch.setenv(verifier.WORKERS_ENV, "3")
     assert verifier.default_workers() == 3
     monkeypatch.setenv(verifier.WORKERS_ENV, "auto")
     assert 1 <= verifier.default_workers() <= 4
+
+
+@pytest.mark.parametrize("cores, workers", [(1, 0), (2, 1), (3, 2), (16, 4)])
+def test_by_default_one_worker_per_core_beyond_the_syncing_process(monkeypatch, cores, workers):
+    from tooluse.registry import verifier
+
+    monkeypatch.delenv(verifier.WORKERS_ENV, raising=False)
+    monkeypatch.setattr(verifier, "_cores", lambda: cores)
+    assert verifier.default_workers() == workers
+    if cores == 1:
+        assert verifier.shared_pool() is None
+        monkeypatch.setenv(verifier.WORKERS_ENV, "auto")
+        assert verifier.default_workers() == 1
+
+
+@pytest.fixture(scope="module")
+def mixed(tmp_path_factory):
+    """36 good envelopes, then one of each flaw (all in the workers' share of the batch)."""
+    ident = load_identity(tmp_path_factory.mktemp("mixed"))
+    good = [sign_skill(make_skill(f"yale/s{i:02d}", "1.0.0", seed=i), ident) for i in range(36)]
+    env = json.loads(sign_skill(make_skill("yale/stir", "1.0.0"), ident).envelope)
+    sig = bytearray(base64.b64decode(env["signatures"][0]["sig"]))
+    sig[9] ^= 0x01
+    env["signatures"][0]["sig"] = base64.b64encode(bytes(sig)).decode()
+    wrong_hash = make_skill("yale/push", "1.0.0").model_dump(mode="json")
+    wrong_hash["effect"]["theta_mean"] = 0.123456
+    bad_schema = make_skill("yale/pull", "1.0.0").model_dump(mode="json")
+    bad_schema["trajectory"]["T_fs_prep_end"]["quaternion"] = [1.0, 1.0, 0.0, 0.0]
+    rewritten = json.loads(sign_skill(make_skill("yale/wipe", "1.0.0"), ident).envelope)
+    body = json.loads(base64.b64decode(rewritten["payload"]))
+    rewritten["payload"] = base64.b64encode(json.dumps(body, indent=1).encode()).decode()  # re-serialised after signing
+    listed = sign_skill(make_skill("yale/lift", "1.0.0"), ident)
+    flawed = [
+        ("bad-sig", json.dumps(env).encode(), "signature does not verify"),
+        ("bad-hash", seal(SKILL_TYPE, canonical(wrong_hash), ident), "wrong content hash"),
+        ("bad-schema", seal(SKILL_TYPE, canonical(bad_schema), ident), "schema violation"),
+        ("rewritten", json.dumps(rewritten).encode(), "signature does not verify"),
+        ("unowned", sign_skill(make_skill("mit/push", "1.0.0"), ident).envelope, "may not publish"),
+        ("listed-otherwise", listed.envelope, "the index lists"),
+    ]
+    items = [(f"k{i}", g.envelope) for i, g in enumerate(good)] + [(k, e) for k, e, _ in flawed]
+    covered = {listed.id: (ident.key_id, "yale/lift", "2.0.0")}
+    return as_trust({ident.key_id: ("yale/*",)}), items, covered, {g.id for g in good}, {k: m for k, _, m in flawed}
+
+
+def test_the_workers_make_every_check_of_their_share(mixed):
+    trust, items, covered, good_ids, flaws = mixed
+    pool = SignaturePool(workers=1)
+    try:
+        assert pool.wait_ready()
+        assert pool.share(len(items)) >= len(flaws)  # every flawed item is in the workers' share
+        good, refused, bad = client.verify_batch(items, trust, set(), covered, pool)
+        assert pool.used == 1 and not pool.broken
+    finally:
+        pool.close()
+    assert {g.id for g in good} == good_ids and len(bad) == len(flaws)
+    for source, msg in flaws.items():
+        assert any(f"source={source}" in r and msg in r for r in refused), (source, refused)
+    # the same answers as every check made in this process
+    alone = client.verify_batch(items, trust, set(), covered, None)
+    assert sorted(refused) == sorted(alone[1]) and [g.id for g in good] == [g.id for g in alone[0]]
+    assert [(g.name, g.version, g.author, g.envelope) for g in good] == [(g.name, g.version, g.author, g.envelope) for g in alone[0]]
+
+
+def _answered(n, blob, count=None):
+    """What the parent makes of a check answer ``blob`` (a pickle) for ``n`` items."""
+    import os
+    import pickle
+    import time
+    from types import SimpleNamespace
+
+    from tooluse.registry.verifier import _LEN, _Worker
+
+    r, w = os.pipe()
+    data = pickle.dumps(blob) if not isinstance(blob, bytes) else blob
+    os.write(w, _LEN.pack(n if count is None else count) + _LEN.pack(len(data)) + data)
+    os.close(w)
+    with os.fdopen(r, "rb", buffering=0) as out:
+        fake = SimpleNamespace(proc=SimpleNamespace(stdout=out), _read=_Worker._read)
+        return _Worker.receive_checks(fake, n, time.monotonic() + 5)
+
+
+@pytest.mark.parametrize("blob", [[("yale/a", 1)], [("yale/a", "1.0", "x")], [None], ("yale/a", "1.0"), [b"refused"],
+                                  [("yale/a", "1.0"), "refused"], b"not a pickle"])
+def test_a_malformed_check_answer_is_not_believed(blob):
+    with pytest.raises(OSError):
+        _answered(1, blob)
+
+
+def test_a_well_formed_check_answer_is_taken():
+    assert _answered(2, [("yale/a", "1.0"), "refused: x"]) == [("yale/a", "1.0"), "refused: x"]
+    with pytest.raises(OSError):
+        _answered(2, [("yale/a", "1.0"), "refused: x"], count=3)
