@@ -129,12 +129,36 @@ def _loads(raw: bytes, source: str) -> dict[str, Any]:
     return doc
 
 
+def _fast_envelope(raw: bytes) -> dict[str, Any] | None:
+    """``raw`` parsed by orjson (twice as fast) if it is a DSSE envelope of strings with one
+    signature; None for anything else, which :func:`_loads` then parses and refuses with its own
+    reason. For such a document both parsers give the same dict: orjson parses only valid UTF-8
+    JSON and refuses NaN, lone surrogates and deep nesting (where ``json`` would differ); the
+    one difference left, an integer beyond 64 bits read as a float, cannot occur among strings."""
+    if _orjson is None:
+        return None
+    try:
+        env = _orjson.loads(raw)
+    except _orjson.JSONDecodeError:
+        return None
+    if type(env) is not dict or env.keys() != _ENVELOPE_KEYS:
+        return None
+    sigs = env["signatures"]
+    if (type(env["payloadType"]) is not str or type(env["payload"]) is not str or type(sigs) is not list or len(sigs) != 1
+            or type(sigs[0]) is not dict or sigs[0].keys() != {"keyid", "sig"} or type(sigs[0]["keyid"]) is not str
+            or type(sigs[0]["sig"]) is not str):
+        return None
+    return env
+
+
 def open_envelope(data: bytes | str, source: str = "<data>", max_bytes: int = MAX_ENVELOPE_BYTES) -> Envelope:
     """Parse a DSSE envelope (size, JSON, fields, one well-formed signature); signature not checked."""
     raw = data.encode() if isinstance(data, str) else bytes(data)
     if len(raw) > max_bytes:
         raise VerificationError(f"refused: document too large ({len(raw)} bytes, at most {max_bytes})", source=source)
-    env = _loads(raw, source)
+    env = _fast_envelope(raw)
+    if env is None:
+        env = _loads(raw, source)
     if env.get("format") == "tooluse.skill/1":
         raise VerificationError("refused: an unsigned skill; sign and store your own skills with `tooluse skills push`", source=source)
     if env.get("format") == "tooluse.signed-skill/1":
@@ -307,20 +331,23 @@ def checked_but_signature(env: Envelope, data: bytes | str, trust: Trust, source
 def check_batch(items: list[tuple[str, Envelope, str]], trust: Trust,
                 covered: "dict[str, tuple[str, str, str]] | None" = None) -> list[tuple[str, str] | str]:
     """Every check of :func:`verify_envelope`, signature included, on many opened skill envelopes
-    ``(source, envelope, id)``, one skill after the other (its parsed payload is still in the
-    cache for the schema, the hash and the signature: measured faster than validating the batch
-    in one pydantic call). Per item, in order, ``(name, version)`` if it passed or the one-line
-    refusal. The same function runs in a sync's process and in its check workers (:mod:`.verifier`)."""
+    ``(source, envelope, id)``: first :func:`checked_but_signature` one skill after the other (its
+    parsed payload still in the cache for its schema and its hash: measured faster than one
+    pydantic call for the batch), then the signatures of those that passed, in one loop
+    (measured faster than interleaved). Per item, in order, ``(name, version)`` if it passed or
+    the one-line refusal. The same function runs in a sync's process and in its check workers
+    (:mod:`.verifier`)."""
     with paused_gc():  # one bounded batch: see paused_gc
-        out: list[tuple[str, str] | str] = []
-        for source, env, sid in items:  # one skill at a time: its objects are still in the cache for the next check
+        out: list[Any] = []
+        for source, env, sid in items:
             try:
-                signed = checked_but_signature(env, b"", trust, source, covered, None, sid)
-                if not env.signature_ok():
-                    raise signature_refusal(signed, source)
-                out.append((signed.name, signed.version))
+                out.append(checked_but_signature(env, b"", trust, source, covered, None, sid))
             except VerificationError as exc:
                 out.append(str(exc))
+        for i, (source, env, _) in enumerate(items):
+            signed = out[i]
+            if type(signed) is not str:
+                out[i] = (signed.name, signed.version) if env.signature_ok() else str(signature_refusal(signed, source))
         return out
 
 

@@ -158,3 +158,46 @@ def test_sync_path_refuses_wrong_hash_wrong_signature_and_a_rewritten_payload(id
     assert [g.id for g in got] == [good.id]
     assert sorted(r.split("refused: ")[1][:20] for r in refused) == sorted(
         ["wrong content hash (", "the signature does n", "the signature does n"])
+
+
+# envelopes: the DSSE fields holding any JSON value, often strings; written by json.dumps in both of
+# its escaping modes (lone surrogates only survive as \ud800 escapes)
+envelope_values = documents | texts
+envelopes = st.fixed_dictionaries({"payloadType": envelope_values, "payload": envelope_values,
+                                   "signatures": st.lists(st.fixed_dictionaries({"keyid": envelope_values, "sig": envelope_values}),
+                                                          max_size=2) | envelope_values},
+                                  optional={"format": envelope_values, "extra": envelope_values})
+
+
+@PROPERTY
+@given(envelopes, st.booleans())
+def test_fast_envelope_parse_is_the_json_modules_or_nothing(env, ascii_only):
+    try:
+        raw = json.dumps(env, ensure_ascii=ascii_only).encode("utf-8", "surrogatepass")
+    except ValueError:
+        return
+    fast = signing._fast_envelope(raw)
+    if fast is not None:
+        assert fast == signing._json(raw)  # (NaN never equal: json.dumps writes NaN, which neither takes)
+
+
+@pytest.mark.parametrize("raw", [
+    b'{"payloadType":"t","payload":"","signatures":[{"keyid":123456789012345678901234567890,"sig":""}]}',  # orjson: a float
+    b'\xef\xbb\xbf{"payloadType":"t","payload":"","signatures":[{"keyid":"k","sig":""}]}',  # a BOM: json takes it
+    b'{"payloadType":"\\ud800","payload":"","signatures":[{"keyid":"k","sig":""}]}',  # a lone surrogate
+    b'{"payloadType":"t","payload":"","signatures":[{"keyid":"k","sig":""}],"signatures":[]}',  # a repeated key
+    b'{"payloadType":"t","payload":"","signatures":[{"keyid":"k","sig":NaN}]}',
+])
+def test_fast_envelope_leaves_every_doubtful_case_to_the_json_module(raw):
+    assert signing._fast_envelope(raw) is None
+
+
+utf8_texts = st.text(st.characters(codec="utf-8"), max_size=40)
+
+
+@PROPERTY
+@given(utf8_texts, utf8_texts, utf8_texts, utf8_texts, st.booleans())
+def test_fast_envelope_parse_answers_for_envelopes_of_strings(ptype, payload, keyid, sig, ascii_only):
+    env = {"payloadType": ptype, "payload": payload, "signatures": [{"keyid": keyid, "sig": sig}]}
+    raw = json.dumps(env, ensure_ascii=ascii_only).encode()
+    assert signing._fast_envelope(raw) == signing._json(raw) == env
