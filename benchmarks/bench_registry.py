@@ -8,7 +8,7 @@
 - pull of one skill by name (signed index, then the skill) and by version: p50 / p95 / p99;
 - a 1,000-skill sync against a bare Zenoh get of the same bytes (same node, same selector and
   payload, replies only collected), alternated ``--trials`` times: each one's median, spread, ratio;
-  the CPU of this process and of the signature workers; ``--workers 0 --workers default`` runs
+  the CPU of this process and of the check workers; ``--workers 0 --workers default`` runs
   both in each trial, in turns (``TOOLUSE_REGISTRY_WORKERS=0``: no workers);
 - a 10,000-skill sync through a ``tooluse registry router`` process (node and puller are Zenoh clients);
 - kill -9 of a syncing client at a random moment ``--sync-kills`` times, the store checked after each;
@@ -40,7 +40,7 @@ from tooluse.registry.samples import make_skills
 from tooluse.registry.signing import sign_skill
 from tooluse.registry.store import Store
 
-try:  # the signature workers of a sync (absent in the registry before them, for A/B runs)
+try:  # the check workers of a sync (absent in the registry before them, for A/B runs)
     from tooluse.registry import verifier
 except ImportError:
     verifier = None
@@ -50,7 +50,7 @@ WORKERS = "TOOLUSE_REGISTRY_WORKERS"
 
 
 def _worker_cpu() -> float:
-    """CPU seconds used so far by this process's signature workers (0 without them)."""
+    """CPU seconds used so far by this process's check workers (0 without them)."""
     pool = verifier._POOL if verifier is not None else None
     return (pool.cpu_seconds() or 0.0) if pool is not None else 0.0
 
@@ -143,10 +143,10 @@ def bench_pull_and_sync(ctx, root: Path, args) -> None:
             syncs = run["wall"]
             ratio = [s / b for s, b in zip(syncs, bare)]
             total = [a + b for a, b in zip(run["cpu"], run["workers"])]
-            print(f"[signature workers: {v}] sync of {args.skills} skills (verified, stored, signed receipt checked): {_spread(syncs)}")
-            print(f"[signature workers: {v}] sync / bare get: median {statistics.median(ratio):.1f}x (min {min(ratio):.1f}, "
+            print(f"[check workers: {v}] sync of {args.skills} skills (verified, stored, signed receipt checked): {_spread(syncs)}")
+            print(f"[check workers: {v}] sync / bare get: median {statistics.median(ratio):.1f}x (min {min(ratio):.1f}, "
                   f"max {max(ratio):.1f}); median sync / median bare {statistics.median(syncs) / statistics.median(bare):.1f}x; aim < 10x")
-            print(f"[signature workers: {v}] CPU: this process (all its threads) {_spread(run['cpu'])}; the workers "
+            print(f"[check workers: {v}] CPU: this process (all its threads) {_spread(run['cpu'])}; the workers "
                   f"{_spread(run['workers'])}; both {_spread(total)}")
         print(f"load average at the end: {os.getloadavg()[0]:.1f}")
     finally:
@@ -242,7 +242,7 @@ def main() -> None:
     ap.add_argument("--sync-kills", type=int, default=50)
     ap.add_argument("--kills", type=int, default=100)
     ap.add_argument("--workers", action="append", metavar="N",
-                    help="signature workers of the sync: a number (0: none), 'auto' or 'default'; repeat to compare them "
+                    help="check workers of the sync: a number (0: none), 'auto' or 'default'; repeat to compare them "
                          "in the same trials (default: as $TOOLUSE_REGISTRY_WORKERS says)")
     ap.add_argument("--only", choices=["hash", "sync", "router", "sync-kills", "kills"], action="append")
     args = ap.parse_args()
