@@ -195,38 +195,15 @@ class SignaturePool:
     def submit(self, items: Sequence[tuple[str, bytes, bytes]]) -> list[tuple[_Worker, int]] | None:
         """Send ``items`` (keyid, signature, signed bytes) to the workers, split evenly; a ticket for
         :meth:`collect`, or None (then check in-process) if the pool is not ready or broke."""
-        if len(items) < MIN_BATCH or not self._lock.acquire(blocking=False):
+        if len(items) < MIN_BATCH:
             return None
-        try:
-            if not self.ready():
-                self._lock.release()
-                return None
-            step = -(-len(items) // len(self.workers))
-            ticket = []
-            for i, w in enumerate(self.workers):
-                part = items[i * step:(i + 1) * step]
-                if part:
-                    w.send(part)
-                    ticket.append((w, len(part)))
-            return ticket
-        except OSError:
-            self._break()
-            self._lock.release()
-            return None
+        return self._dispatch(items, lambda w, part: w.send(part))
 
     def collect(self, ticket: list[tuple[_Worker, int]]) -> list[bool] | None:
         """The flags of a submitted batch, in order; None (then check in-process) if any worker
         failed to answer all of its part within ``timeout`` s."""
-        try:
-            deadline = time.monotonic() + self.timeout
-            flags = b"".join(w.receive(n, deadline) for w, n in ticket)
-            self.used += 1
-            return [f == 1 for f in flags]
-        except (OSError, EOFError, TimeoutError, struct.error):
-            self._break()
-            return None
-        finally:
-            self._lock.release()
+        flags = self._gather(ticket, _Worker.receive)
+        return None if flags is None else [f == 1 for f in flags]
 
     def share(self, n: int) -> int:
         """How many of a batch of ``n`` skills to give the workers: none below :data:`MIN_BATCH`
@@ -242,21 +219,36 @@ class SignaturePool:
         be checked as :func:`~.signing.check_batch` does (every check, signature included, under
         ``trust`` and the ``covered`` entries of their ids); a ticket for :meth:`collect_checks`,
         or None (then check in-process) if the pool is not ready or broke."""
-        if not items or not self._lock.acquire(blocking=False):
+        if not items:
+            return None
+        keys = dict(trust.keys)  # type: ignore[attr-defined]
+
+        def send(w: _Worker, part: Sequence[tuple]) -> None:
+            cover = {sid: covered[sid] for _, _, sid in part if sid in covered} if covered else None
+            w.send([(src, env.payload_type, env.payload, env.keyid, env.sig, sid) for src, env, sid in part], _CHECKS, (keys, cover))
+
+        return self._dispatch(items, send)
+
+    def collect_checks(self, ticket: list[tuple[_Worker, int]]) -> list[tuple[str, str] | str] | None:
+        """The answers of :meth:`submit_checks`, in order; None (then check in-process) if any
+        worker failed to answer all of its part, well formed, within ``timeout`` s."""
+        return self._gather(ticket, _Worker.receive_checks)
+
+    def _dispatch(self, items: Sequence[tuple], send) -> list[tuple[_Worker, int]] | None:
+        """Split ``items`` evenly over the workers, ``send(worker, part)`` each; the ticket, or None
+        (the pool busy, not ready or broken: the caller checks in-process)."""
+        if not self._lock.acquire(blocking=False):
             return None
         try:
             if not self.ready():
                 self._lock.release()
                 return None
-            keys = dict(trust.keys)  # type: ignore[attr-defined]
             step = -(-len(items) // len(self.workers))
             ticket = []
             for i, w in enumerate(self.workers):
                 part = items[i * step:(i + 1) * step]
                 if part:
-                    cover = {sid: covered[sid] for _, _, sid in part if sid in covered} if covered else None
-                    w.send([(src, env.payload_type, env.payload, env.keyid, env.sig, sid) for src, env, sid in part],  # type: ignore[attr-defined]
-                           _CHECKS, (keys, cover))
+                    send(w, part)
                     ticket.append((w, len(part)))
             return ticket
         except OSError:
@@ -264,14 +256,14 @@ class SignaturePool:
             self._lock.release()
             return None
 
-    def collect_checks(self, ticket: list[tuple[_Worker, int]]) -> list[tuple[str, str] | str] | None:
-        """The answers of :meth:`submit_checks`, in order; None (then check in-process) if any
-        worker failed to answer all of its part, well formed, within ``timeout`` s."""
+    def _gather(self, ticket: list[tuple[_Worker, int]], receive) -> list | None:
+        """Every worker's answer to its part of ``ticket`` (``receive(worker, n, deadline)``), in
+        order; None, and the pool broken, if any of them failed."""
         try:
             deadline = time.monotonic() + self.timeout
-            results = [r for w, n in ticket for r in w.receive_checks(n, deadline)]
+            answers = [a for w, n in ticket for a in receive(w, n, deadline)]
             self.used += 1
-            return results
+            return answers
         except (OSError, EOFError, TimeoutError, struct.error):
             self._break()
             return None

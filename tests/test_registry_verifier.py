@@ -16,20 +16,30 @@ from tooluse.registry.trust import as_trust
 from tooluse.registry.verifier import SignaturePool
 
 
+def _garbage_signature(envelope: bytes, byte: int) -> bytes:
+    """``envelope`` with one bit of its signature flipped."""
+    env = json.loads(envelope)
+    sig = bytearray(base64.b64decode(env["signatures"][0]["sig"]))
+    sig[byte] ^= 0x01
+    env["signatures"][0]["sig"] = base64.b64encode(bytes(sig)).decode()
+    return json.dumps(env).encode()
+
+
+def _wrong_hash(name: str) -> dict:
+    """A skill document whose content no longer matches its content hash."""
+    raw = make_skill(name, "1.0.0").model_dump(mode="json")
+    raw["effect"]["theta_mean"] = 0.123456
+    return raw
+
+
 @pytest.fixture(scope="module")
 def batch(tmp_path_factory):
     """40 good envelopes, one with a garbage signature, one signed with a wrong content hash."""
     ident = load_identity(tmp_path_factory.mktemp("home"))
     good = [sign_skill(make_skill(f"s{i:02d}", "1.0.0", seed=i), ident) for i in range(40)]
-    env = json.loads(sign_skill(make_skill("stir", "1.0.0"), ident).envelope)
-    sig = bytearray(base64.b64decode(env["signatures"][0]["sig"]))
-    sig[5] ^= 0x01
-    env["signatures"][0]["sig"] = base64.b64encode(bytes(sig)).decode()
-    raw = make_skill("push", "1.0.0").model_dump(mode="json")
-    raw["effect"]["theta_mean"] = 0.123456
     items = [(f"k{i}", g.envelope) for i, g in enumerate(good)]
-    items[7:7] = [("bad-sig", json.dumps(env).encode())]
-    items[20:20] = [("bad-hash", seal(SKILL_TYPE, canonical(raw), ident))]
+    items[7:7] = [("bad-sig", _garbage_signature(sign_skill(make_skill("stir", "1.0.0"), ident).envelope, 5))]
+    items[20:20] = [("bad-hash", seal(SKILL_TYPE, canonical(_wrong_hash("push")), ident))]
     return as_trust({ident.key_id: ("*",)}), items, {g.id for g in good}
 
 
@@ -108,12 +118,6 @@ def mixed(tmp_path_factory):
     """36 good envelopes, then one of each flaw (all in the workers' share of the batch)."""
     ident = load_identity(tmp_path_factory.mktemp("mixed"))
     good = [sign_skill(make_skill(f"yale/s{i:02d}", "1.0.0", seed=i), ident) for i in range(36)]
-    env = json.loads(sign_skill(make_skill("yale/stir", "1.0.0"), ident).envelope)
-    sig = bytearray(base64.b64decode(env["signatures"][0]["sig"]))
-    sig[9] ^= 0x01
-    env["signatures"][0]["sig"] = base64.b64encode(bytes(sig)).decode()
-    wrong_hash = make_skill("yale/push", "1.0.0").model_dump(mode="json")
-    wrong_hash["effect"]["theta_mean"] = 0.123456
     bad_schema = make_skill("yale/pull", "1.0.0").model_dump(mode="json")
     bad_schema["trajectory"]["T_fs_prep_end"]["quaternion"] = [1.0, 1.0, 0.0, 0.0]
     rewritten = json.loads(sign_skill(make_skill("yale/wipe", "1.0.0"), ident).envelope)
@@ -121,8 +125,8 @@ def mixed(tmp_path_factory):
     rewritten["payload"] = base64.b64encode(json.dumps(body, indent=1).encode()).decode()  # re-serialised after signing
     listed = sign_skill(make_skill("yale/lift", "1.0.0"), ident)
     flawed = [
-        ("bad-sig", json.dumps(env).encode(), "signature does not verify"),
-        ("bad-hash", seal(SKILL_TYPE, canonical(wrong_hash), ident), "wrong content hash"),
+        ("bad-sig", _garbage_signature(sign_skill(make_skill("yale/stir", "1.0.0"), ident).envelope, 9), "signature does not verify"),
+        ("bad-hash", seal(SKILL_TYPE, canonical(_wrong_hash("yale/push")), ident), "wrong content hash"),
         ("bad-schema", seal(SKILL_TYPE, canonical(bad_schema), ident), "schema violation"),
         ("rewritten", json.dumps(rewritten).encode(), "signature does not verify"),
         ("unowned", sign_skill(make_skill("mit/push", "1.0.0"), ident).envelope, "may not publish"),
