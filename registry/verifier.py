@@ -8,8 +8,9 @@ orjson), so threads do not help. A :class:`SignaturePool` runs ``workers`` child
 :func:`tooluse.registry.signing.check_batch`, the very function the syncing process runs:
 every check, the signature included, under the trust and index entries the parent sends.
 
-By default there is one worker per core beyond the syncing process's own (at most four; none on
-one core); ``TOOLUSE_REGISTRY_WORKERS=N`` sets the number, 0 turns them off. A child imports the
+By default there is one worker per core the load average leaves free when the pool starts (at
+most four; none on one core or a busy machine: see :func:`default_workers`);
+``TOOLUSE_REGISTRY_WORKERS=N`` sets the number, 0 turns them off. A child imports the
 document models before it says it is ready (about half a second), and the pool is started at a
 sync's first full batch, so a small sync never starts it and the first half second of a large
 one is checked in-process. The pool is kept for the process's later syncs (a node's).
@@ -29,6 +30,7 @@ the answers (checks: ``(name, version)`` or the refusal), checked for shape befo
 from __future__ import annotations
 
 import atexit
+import math
 import fcntl
 import os
 import pickle
@@ -295,7 +297,7 @@ class SignaturePool:
         return total
 
 
-#: environment variable: the number of signature workers (0: check every signature in-process)
+#: environment variable: the number of check workers (0: every check in-process)
 WORKERS_ENV = "TOOLUSE_REGISTRY_WORKERS"
 
 
@@ -303,15 +305,29 @@ def _cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
+def _load() -> float:
+    """The 1-minute load average (runnable processes; 0 where the system does not say)."""
+    try:
+        return os.getloadavg()[0]
+    except (OSError, AttributeError):
+        return 0.0
+
+
 def default_workers() -> int:
-    """``$TOOLUSE_REGISTRY_WORKERS``: a number (0: every check in-process), or ``auto``; unset,
-    one worker per core beyond the syncing process's own, at most four (so none on one core;
-    ``auto`` gives at least one). On by default since session 5: on the 2-core machine measured,
-    one worker took about half of a sync's checks off the syncing process for about 9 % more
-    CPU in all (docs/status/i17.md)."""
+    """``$TOOLUSE_REGISTRY_WORKERS``: a number (0: every check in-process), or ``auto`` (one per
+    core beyond the syncing process's own, at least one, at most four). Unset: one per core the
+    1-minute load average leaves free, the syncing process itself counted in it (``cores -
+    max(1, load)`` rounded up; at most four, at most one per core beyond the syncing process's
+    own): so one on a 2-core machine below load 2, none on one core or a busy machine. Measured on
+    2 cores (docs/status/i17.md, session 5): with a core free, a worker takes half of a sync's
+    checks off the syncing process; with none free (load 7-10) it made syncs slower, its start
+    (about 0.7 s of CPU) and its share competing with the syncing process."""
     value = os.environ.get(WORKERS_ENV, "").strip().lower()
-    if value in ("", "auto"):
-        return max(1 if value else 0, min(4, _cores() - 1))
+    if value == "auto":
+        return max(1, min(4, _cores() - 1))
+    if value == "":
+        cores = _cores()
+        return max(0, min(4, cores - 1, math.ceil(cores - max(1.0, _load()))))
     try:
         return max(0, int(value))
     except ValueError:

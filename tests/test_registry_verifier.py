@@ -100,17 +100,19 @@ def test_workers_zero_means_no_pool(monkeypatch):
     assert 1 <= verifier.default_workers() <= 4
 
 
-@pytest.mark.parametrize("cores, workers", [(1, 0), (2, 1), (3, 2), (16, 4)])
-def test_by_default_one_worker_per_core_beyond_the_syncing_process(monkeypatch, cores, workers):
+@pytest.mark.parametrize("cores, load, workers", [(1, 0.0, 0), (2, 0.0, 1), (2, 1.6, 1), (2, 2.2, 0), (2, 7.0, 0),
+                                                  (3, 0.5, 2), (3, 2.5, 1), (8, 6.5, 2), (16, 0.0, 4)])
+def test_by_default_one_worker_per_free_core_beyond_the_syncing_process(monkeypatch, cores, load, workers):
     from tooluse.registry import verifier
 
     monkeypatch.delenv(verifier.WORKERS_ENV, raising=False)
     monkeypatch.setattr(verifier, "_cores", lambda: cores)
+    monkeypatch.setattr(verifier, "_load", lambda: load)
     assert verifier.default_workers() == workers
-    if cores == 1:
+    if workers == 0:
         assert verifier.shared_pool() is None
-        monkeypatch.setenv(verifier.WORKERS_ENV, "auto")
-        assert verifier.default_workers() == 1
+    monkeypatch.setenv(verifier.WORKERS_ENV, "auto")  # whatever the load
+    assert verifier.default_workers() == max(1, min(4, cores - 1))
 
 
 @pytest.fixture(scope="module")
