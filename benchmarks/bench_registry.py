@@ -8,7 +8,8 @@
 - pull of one skill by name (signed index, then the skill) and by version: p50 / p95 / p99;
 - a 1,000-skill sync against a bare Zenoh get of the same bytes (same node, same selector and
   payload, replies only collected), alternated ``--trials`` times: each one's median, spread, ratio;
-  the CPU of this process and of the check workers; ``--workers 0 --workers default`` runs
+  the CPU of this process (split: syncing thread, its checks, writer thread, Zenoh's threads) and
+  of the check workers; ``--workers 0 --workers default`` runs
   both in each trial, in turns (``TOOLUSE_REGISTRY_WORKERS=0``: no workers);
 - a 10,000-skill sync through a ``tooluse registry router`` process (node and puller are Zenoh clients);
 - kill -9 of a syncing client at a random moment ``--sync-kills`` times, the store checked after each;
@@ -92,6 +93,39 @@ def bare_get(session, n_expected: int, cpu: list[float] | None = None) -> tuple[
     return time.perf_counter() - t, got
 
 
+class _CpuSplit:
+    """Where a sync's CPU goes in this process: the syncing thread (and, of it, the checks in
+    ``client.verify_batch``), the writer thread; the rest is Zenoh's threads. Wraps the two
+    functions with per-thread CPU clocks while installed."""
+
+    def __init__(self) -> None:
+        self.verify = self.writer = 0.0
+        self._saved = (client.verify_batch, client._Writer._run)
+
+    def __enter__(self) -> "_CpuSplit":
+        verify, run = self._saved
+
+        def timed_verify(*a, **k):
+            c = time.thread_time()
+            try:
+                return verify(*a, **k)
+            finally:
+                self.verify += time.thread_time() - c
+
+        def timed_run(writer):
+            c = time.thread_time()
+            try:
+                return run(writer)
+            finally:
+                self.writer += time.thread_time() - c
+
+        client.verify_batch, client._Writer._run = timed_verify, timed_run
+        return self
+
+    def __exit__(self, *exc) -> None:
+        client.verify_batch, client._Writer._run = self._saved
+
+
 def bench_pull_and_sync(ctx, root: Path, args) -> None:
     home_a = root / "a"
     t0 = time.perf_counter()
@@ -115,7 +149,7 @@ def bench_pull_and_sync(ctx, root: Path, args) -> None:
                   f"p99 {percentile(lat, 0.99):.2f} ms over {len(lat)} pulls")
         variants = args.workers or [os.environ.get(WORKERS, "default")]
         bare, sizes, bare_cpu = [], set(), []
-        runs = {v: {"wall": [], "cpu": [], "workers": []} for v in variants}
+        runs = {v: {"wall": [], "cpu": [], "workers": [], "main": [], "verify": [], "writer": []} for v in variants}
         for k in range(args.trials):
             dt, size = bare_get(session, args.skills, bare_cpu)
             bare.append(dt)
@@ -130,11 +164,15 @@ def bench_pull_and_sync(ctx, root: Path, args) -> None:
                 store_c = Store(home)
                 store_c.trust(author)
                 trusted_c = client.trusted_keys(store_c, load_identity(home))
-                t, c, w = time.perf_counter(), time.process_time(), _worker_cpu()
-                r = client.sync(session, store_c, trusted_c, "default")
-                runs[v]["wall"].append(time.perf_counter() - t)
-                runs[v]["cpu"].append(time.process_time() - c)
-                runs[v]["workers"].append(_worker_cpu() - w)
+                with _CpuSplit() as split:
+                    t, c, w, m = time.perf_counter(), time.process_time(), _worker_cpu(), time.thread_time()
+                    r = client.sync(session, store_c, trusted_c, "default")
+                    runs[v]["wall"].append(time.perf_counter() - t)
+                    runs[v]["cpu"].append(time.process_time() - c)
+                    runs[v]["main"].append(time.thread_time() - m)
+                    runs[v]["workers"].append(_worker_cpu() - w)
+                runs[v]["verify"].append(split.verify)
+                runs[v]["writer"].append(split.writer)
                 assert r.complete and r.added == args.skills, (r.added, r.nodes_finished, r.missing)
                 store_c.close()
         print(f"bare Zenoh get of the same {args.skills} skills ({max(sizes) / 1e6:.1f} MB): {_spread(bare)}; "
@@ -148,6 +186,10 @@ def bench_pull_and_sync(ctx, root: Path, args) -> None:
                   f"max {max(ratio):.1f}); median sync / median bare {statistics.median(syncs) / statistics.median(bare):.1f}x; aim < 10x")
             print(f"[check workers: {v}] CPU: this process (all its threads) {_spread(run['cpu'])}; the workers "
                   f"{_spread(run['workers'])}; both {_spread(total)}")
+            med = {k: statistics.median(run[k]) for k in ("cpu", "main", "verify", "writer")}
+            print(f"[check workers: {v}] CPU of this process, medians: syncing thread {med['main']:.3f} s (of it the checks in "
+                  f"verify_batch {med['verify']:.3f} s), writer thread {med['writer']:.3f} s, Zenoh's threads and the rest "
+                  f"{med['cpu'] - med['main'] - med['writer']:.3f} s")
         print(f"load average at the end: {os.getloadavg()[0]:.1f}")
     finally:
         session.close()

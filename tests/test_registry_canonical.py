@@ -169,7 +169,7 @@ envelopes = st.fixed_dictionaries({"payloadType": envelope_values, "payload": en
                                   optional={"format": envelope_values, "extra": envelope_values})
 
 
-@PROPERTY
+@settings(PROPERTY, max_examples=30)  # the recursive documents are slow to draw; the string case is the next test
 @given(envelopes, st.booleans())
 def test_fast_envelope_parse_is_the_json_modules_or_nothing(env, ascii_only):
     try:
