@@ -30,8 +30,8 @@ the answers (checks: ``(name, version)`` or the refusal), checked for shape befo
 from __future__ import annotations
 
 import atexit
-import math
 import fcntl
+import math
 import os
 import pickle
 import select
