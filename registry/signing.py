@@ -29,7 +29,7 @@ import json
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from functools import cached_property, lru_cache
+from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 from packaging.version import InvalidVersion, Version
@@ -129,12 +129,36 @@ def _loads(raw: bytes, source: str) -> dict[str, Any]:
     return doc
 
 
+def _fast_envelope(raw: bytes) -> dict[str, Any] | None:
+    """``raw`` parsed by orjson (twice as fast) if it is a DSSE envelope of strings with one
+    signature; None for anything else, which :func:`_loads` then parses and refuses with its own
+    reason. For such a document both parsers give the same dict: orjson parses only valid UTF-8
+    JSON and refuses NaN, lone surrogates and deep nesting (where ``json`` would differ); the
+    one difference left, an integer beyond 64 bits read as a float, cannot occur among strings."""
+    if _orjson is None:
+        return None
+    try:
+        env = _orjson.loads(raw)
+    except _orjson.JSONDecodeError:
+        return None
+    if type(env) is not dict or env.keys() != _ENVELOPE_KEYS:
+        return None
+    sigs = env["signatures"]
+    if (type(env["payloadType"]) is not str or type(env["payload"]) is not str or type(sigs) is not list or len(sigs) != 1
+            or type(sigs[0]) is not dict or sigs[0].keys() != {"keyid", "sig"} or type(sigs[0]["keyid"]) is not str
+            or type(sigs[0]["sig"]) is not str):
+        return None
+    return env
+
+
 def open_envelope(data: bytes | str, source: str = "<data>", max_bytes: int = MAX_ENVELOPE_BYTES) -> Envelope:
     """Parse a DSSE envelope (size, JSON, fields, one well-formed signature); signature not checked."""
     raw = data.encode() if isinstance(data, str) else bytes(data)
     if len(raw) > max_bytes:
         raise VerificationError(f"refused: document too large ({len(raw)} bytes, at most {max_bytes})", source=source)
-    env = _loads(raw, source)
+    env = _fast_envelope(raw)
+    if env is None:
+        env = _loads(raw, source)
     if env.get("format") == "tooluse.skill/1":
         raise VerificationError("refused: an unsigned skill; sign and store your own skills with `tooluse skills push`", source=source)
     if env.get("format") == "tooluse.signed-skill/1":
@@ -203,16 +227,6 @@ class SignedSkill:
         return Skill.model_validate(self.raw)
 
 
-@lru_cache(maxsize=1)
-def _skills_adapter() -> Any:
-    """pydantic's validator of a list of skills, built on first use."""
-    from pydantic import TypeAdapter
-
-    from tooluse.core.documents import Skill
-
-    return TypeAdapter(list[Skill])
-
-
 @contextmanager
 def paused_gc() -> Iterator[None]:
     """Python's cyclic garbage collector off for the block (on again after, if it was on).
@@ -229,19 +243,6 @@ def paused_gc() -> Iterator[None]:
     finally:
         if was:
             gc.enable()
-
-
-def validate_payloads(payloads: list[bytes]) -> list[Skill] | None:
-    """Validate many skill payloads in one pydantic call (about twice as fast as one by one);
-    None if any of them is invalid (then validate them one by one to say which)."""
-    from pydantic import ValidationError
-
-    if not payloads:
-        return []
-    try:
-        return _skills_adapter().validate_json(b"[" + b",".join(payloads) + b"]")
-    except ValidationError:
-        return None
 
 
 def skill_id(payload: bytes) -> str:
@@ -278,7 +279,7 @@ def verify_skill(env: Envelope, data: bytes | str, trust: Trust, source: str = "
 
 def checked_but_signature(env: Envelope, data: bytes | str, trust: Trust, source: str = "<data>",
                           covered: "dict[str, tuple[str, str, str]] | None" = None, skill: Skill | None = None,
-                          sid: str | None = None) -> SignedSkill:
+                          sid: str | None = None, doc: dict[str, Any] | None = None) -> SignedSkill:
     """Every check of :func:`verify_envelope` on an opened envelope but the signature, which the
     caller must check (:func:`verify_skill` does; a sync's batch has it checked by
     :mod:`.verifier` meanwhile, or in-process). ``covered`` maps ids to (author, name, version)
@@ -286,7 +287,9 @@ def checked_but_signature(env: Envelope, data: bytes | str, trust: Trust, source
     by its signer must also have the listed name and version. Its own signature is checked all the
     same: the envelope is stored and served as it came, and a relay that swapped in a garbage
     signature would otherwise leave a copy nobody can verify from this node (a stored version that
-    can never be replaced by the good one). ``sid``: :func:`skill_id` of ``env.payload``, if the caller has it."""
+    can never be replaced by the good one). ``sid``: :func:`skill_id` of ``env.payload``, and ``doc``:
+    :func:`payload_dict` of it, if the caller has them. The payload is parsed once: its dict is
+    validated (in Python mode, as :meth:`SignedSkill.skill` does at use) and hashed."""
     from pydantic import ValidationError
 
     from tooluse.core.documents import Skill
@@ -296,13 +299,13 @@ def checked_but_signature(env: Envelope, data: bytes | str, trust: Trust, source
     by_index = entry is not None and entry[0] == env.keyid
     if env.payload_type != SKILL_TYPE:
         raise VerificationError(f"refused: expected payloadType {SKILL_TYPE!r}, got {env.payload_type[:80]!r}", source=source)
-    try:  # parse and validate in one pass (pydantic's JSON mode); the dict is built only if needed
-        if skill is None:  # (``skill``: already validated from these payload bytes by the caller)
-            skill = Skill.model_validate_json(env.payload)
+    if doc is None:
+        doc = payload_dict(env.payload, source)
+    try:
+        if skill is None:  # (``skill``: already validated from this ``doc`` by the caller)
+            skill = Skill.model_validate(doc)
     except ValidationError as exc:
         err = exc.errors()[0]
-        if err["type"] == "json_invalid":
-            raise VerificationError(f"refused: not valid JSON ({err['msg']})", source=source) from None
         where = ".".join(str(x) for x in err["loc"]) or "document"
         raise VerificationError(f"refused: schema violation: {where}: {err['msg']}", source=source) from None
     what = f"{skill.name}@{skill.version}"
@@ -313,7 +316,7 @@ def checked_but_signature(env: Envelope, data: bytes | str, trust: Trust, source
     parse_version(skill.version)
     if by_index and (entry[1], entry[2]) != (skill.name, skill.version):
         raise VerificationError(f"refused: the index lists {sid[:19]}... as {entry[1]}@{entry[2]}, not {what}", source=source)
-    _check_content_hash(_payload_dict(env.payload, source), skill, source, what)
+    _check_content_hash(doc, skill, source, what)
     if not trust.known(env.keyid):
         raise VerificationError(f"refused: signed by an unknown key {env.keyid[:24]}...; trust it with `tooluse registry trust KEYFILE --names 'NS/*'`", source=source, skill=what)
     if not trust.allows(env.keyid, skill.name):
@@ -325,15 +328,38 @@ def checked_but_signature(env: Envelope, data: bytes | str, trust: Trust, source
     return SignedSkill(sid, skill.name, skill.version, env.keyid, envelope, payload=env.payload)
 
 
+def check_batch(items: list[tuple[str, Envelope, str]], trust: Trust,
+                covered: "dict[str, tuple[str, str, str]] | None" = None) -> list[tuple[str, str] | str]:
+    """Every check of :func:`verify_envelope`, signature included, on many opened skill envelopes
+    ``(source, envelope, id)``: first :func:`checked_but_signature` one skill after the other (its
+    parsed payload still in the cache for its schema and its hash: measured faster than one
+    pydantic call for the batch), then the signatures of those that passed, in one loop
+    (measured faster than interleaved). Per item, in order, ``(name, version)`` if it passed or
+    the one-line refusal. The same function runs in a sync's process and in its check workers
+    (:mod:`.verifier`)."""
+    with paused_gc():  # one bounded batch: see paused_gc
+        out: list[Any] = []
+        for source, env, sid in items:
+            try:
+                out.append(checked_but_signature(env, b"", trust, source, covered, None, sid))
+            except VerificationError as exc:
+                out.append(str(exc))
+        for i, (source, env, _) in enumerate(items):
+            signed = out[i]
+            if type(signed) is not str:
+                out[i] = (signed.name, signed.version) if env.signature_ok() else str(signature_refusal(signed, source))
+        return out
+
+
 def signature_refusal(signed: SignedSkill, source: str = "<data>") -> VerificationError:
     """The refusal of a skill whose envelope signature does not verify."""
     return VerificationError("refused: the signature does not verify", source=source, skill=f"{signed.name}@{signed.version}")
 
 
-def _payload_dict(payload: bytes, source: str) -> dict[str, Any]:
-    """The payload as a dict, for its content hash: parsed by pydantic's JSON parser, which has
-    just validated the same bytes (its numbers and strings are those ``json.loads`` gives, at a
-    third of the time; NaN and Infinity refused)."""
+def payload_dict(payload: bytes, source: str = "<data>") -> dict[str, Any]:
+    """The payload as a dict, for its schema and its content hash: parsed by pydantic's JSON
+    parser (its numbers and strings are those ``json.loads`` gives, at a third of the time; NaN
+    and Infinity refused)."""
     from pydantic_core import from_json
 
     try:
