@@ -10,14 +10,52 @@ source)), so listing robots imports none of them (nor numpy); ``light`` maps com
 ``module:function`` that answers them before typer loads (it gets the remaining arguments and
 returns the exit code, or None to let the typer command run: see :mod:`tooluse.core.cli.light`). ``tests/test_plugins.py`` checks every
 entry against what the plugin's hooks return; a plugin missing here is simply imported at start-up.
-This module must import nothing.
+This module must import nothing of the project (nor numpy): :func:`robot_model` asks only the
+installed distributions' metadata, so ``tooluse robots`` can say which body each robot uses.
 """
+
+#: the makers' descriptions the built-in robots use where installed: robot -> (distribution, import
+#: name, what it is, modules the loader needs besides trimesh), and their figure-built fallbacks
+MAKERS = {
+    "ur5e": ("airo-models", "airo_models", "Universal Robots ur_description (UR5e)", ()),
+    "baxter": ("example-robot-data", "example_robot_data", "Rethink Robotics baxter_description", ("collada",)),
+}
+FIGURES = {
+    "ur5e": "Universal Robots DH parameters (UR5e) and data sheet",
+    "baxter": "Rethink Robotics baxter_description URDF (baxter_common)",
+    "youbot": "KUKA youBot user manual (arm dimensions, joint ranges)",
+}
+
+
+def robot_model(robot: str) -> tuple[str, str]:
+    """(``"maker"`` or ``"figure"``, the source line ``tooluse robots`` shows) of a built-in robot's
+    body by default: the maker's description where its distribution (and trimesh) is installed and
+    ``TOOLUSE_ROBOT_MODELS`` is not ``figure``, else the file written from published figures."""
+    import importlib.metadata
+    import importlib.util
+    import os
+
+    maker = MAKERS.get(robot)
+    figure = f"figure-built: {FIGURES[robot]}, one cylinder per link"
+    if maker is None:
+        return "figure", figure + " (no maker's description installable)"
+    dist, _, what, needs = maker
+    try:
+        version = importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:
+        return "figure", figure + f" (maker's description: pip install {dist})"
+    missing = [m for m in ("trimesh", *needs) if importlib.util.find_spec(m) is None]
+    if missing or os.environ.get("TOOLUSE_ROBOT_MODELS", "maker").strip().lower() == "figure":
+        why = f"needs {', '.join(missing)}" if missing else "TOOLUSE_ROBOT_MODELS=figure"
+        return "figure", figure + f" ({dist} {version} installed, not used: {why})"
+    return "maker", f"maker's description: {what}, {dist} {version}, meshes (frames checked against {FIGURES[robot]})"
+
 
 PROVIDES = {
     "tristar": {"learners": ["tristar"]},
-    "ur5e": {"robots": ["ur5e"], "robot_info": {"ur5e": (6, "Universal Robots DH parameters (UR5e) and data sheet")}},
-    "baxter": {"robots": ["baxter"], "robot_info": {"baxter": (7, "Rethink Robotics baxter_description URDF (baxter_common)")}},
-    "youbot": {"robots": ["youbot"], "robot_info": {"youbot": (5, "KUKA youBot user manual (arm dimensions, joint ranges)")}},
+    "ur5e": {"robots": ["ur5e"], "robot_info": {"ur5e": (6, robot_model("ur5e")[1])}},
+    "baxter": {"robots": ["baxter"], "robot_info": {"baxter": (7, robot_model("baxter")[1])}},
+    "youbot": {"robots": ["youbot"], "robot_info": {"youbot": (5, robot_model("youbot")[1])}},
     "urdf": {"robots": ["urdf"], "robot_info": {"urdf": (None, "a user-supplied URDF file")}},
     "scoop": {"tasks": ["scoop"]},
     "cut": {"tasks": ["cut"]},

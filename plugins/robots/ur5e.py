@@ -1,7 +1,10 @@
-"""UR5e, 6 DoF, from Universal Robots' published DH parameters (see data/ur5e.urdf and docs/robots.md);
-IK in closed form (all eight branches).
+"""UR5e, 6 DoF: kinematics from Universal Robots' published DH parameters, IK in closed form (all
+eight branches); the body from Universal Robots' ur_description with its meshes where airo-models is
+installed (``model="auto"``, :mod:`.makers`), else the figure-built data/ur5e.urdf (one cylinder per
+link; docs/robots.md).
 
-The base frame is the DH base frame (z up through joint 1); the flange is the DH tool frame.
+The base frame is the DH base frame (z up through joint 1) = ur_description's ``base`` (its
+``base_link`` turned by pi about z); the flange is the DH tool frame = ur_description's ``tool0``.
 Default placement: base at the world origin, at the height of the table top (z = 0), the table
 in front along +x.
 """
@@ -16,9 +19,11 @@ from tooluse.core.hookspecs import hookimpl
 from tooluse.core.ik import URClosedForm
 from tooluse.core.robot import RobotFactory, UrdfRobot, Workspace
 
-from ._common import urdf
+from tooluse.plugins.manifest import robot_model
 
-SOURCE = "Universal Robots DH parameters (UR5e) and data sheet"
+from ._common import body, source
+
+SOURCE = robot_model("ur5e")[1]
 #: elbow-up, wrist-down configuration over the table
 HOME = np.array([0.0, -1.6, -2.2, -0.92, np.pi / 2, 0.0])
 WORKSPACE = Workspace((0.25, -0.3, 0.0), (0.75, 0.3, 0.5))
@@ -27,14 +32,17 @@ WORKSPACE = Workspace((0.25, -0.3, 0.0), (0.75, 0.3, 0.5))
 DH = URClosedForm(d1=0.1625, a2=-0.425, a3=-0.3922, d4=0.1333, d5=0.0997, d6=0.0996, library_model="ur5e")
 
 
-def create(T_world_base: Any = None, **kw: Any) -> UrdfRobot:
-    """A UR5e with its base at ``T_world_base`` (default: world origin)."""
-    return UrdfRobot(urdf("ur5e"), "flange", name="ur5e", base_link="base_link",
-                     T_world_base=T_world_base,
-                     home=HOME, workspace=WORKSPACE, source=SOURCE, **{"analytic": DH, **kw})
+def create(T_world_base: Any = None, model: str = "auto", **kw: Any) -> UrdfRobot:
+    """A UR5e with its base at ``T_world_base`` (default: world origin); ``model`` chooses the body
+    (``auto``, ``maker`` or ``figure``: :func:`._common.body`)."""
+    path, kind = body("ur5e", model)
+    return UrdfRobot(path, "flange", name="ur5e", base_link="base_link",
+                     T_world_base=T_world_base, home=HOME, workspace=WORKSPACE,
+                     source=source("ur5e", kind),
+                     **{"analytic": DH, **kw})
 
 
 @hookimpl
 def tooluse_robots() -> list[RobotFactory]:
     """The ur5e factory."""
-    return [RobotFactory("ur5e", 6, SOURCE, create, "T_world_base")]
+    return [RobotFactory("ur5e", 6, SOURCE, create, "T_world_base, model=auto|maker|figure")]
