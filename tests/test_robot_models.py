@@ -85,6 +85,15 @@ def test_a_missing_description_is_named_and_model_maker_insists(monkeypatch):
         ur5e.create(model="cad")
 
 
+def test_the_youbot_is_figure_built_and_says_why():
+    from tooluse.plugins.robots import youbot
+
+    assert youbot.create().urdf_path.parent.name == "data"
+    assert "no maker's description installable" in youbot.SOURCE
+    with pytest.raises(DocumentError, match="youbot: no maker's description is installable"):
+        youbot.create(model="maker")
+
+
 # ---------------------------------------------------------------------------------- UR5e kinematics
 
 @needs_ur

@@ -32,6 +32,8 @@ def body(robot: str, model: str = "auto", arm: str | None = None) -> tuple[Path,
         return urdf(name), "figure"
     try:
         return makers.build(makers.spec(robot, arm), out_name=name), "maker"
+    except KeyError:
+        raise DocumentError(f"{robot}: no maker's description is installable (model=auto or figure)") from None
     except makers.ModelUnavailable as exc:
         if model == "maker":
             raise DocumentError(str(exc)) from None

@@ -17,9 +17,12 @@ from tooluse.core.hookspecs import hookimpl
 from tooluse.core.ik import YawPitchRollClosedForm
 from tooluse.core.robot import RobotFactory, UrdfRobot, Workspace
 
-from ._common import urdf
+from tooluse.plugins.manifest import robot_model
 
-SOURCE = "KUKA youBot user manual (arm dimensions, joint ranges)"
+from ._common import body, source
+
+#: figure-built only: youbot_description (with meshes) is on no package index and not in pybullet_data
+SOURCE = robot_model("youbot")[1]
 T_WORLD_BASE = se3.transform_from(p=[0.2, 0.0, 0.0])
 HOME = np.array([0.0, 0.6, 1.0, 1.2, 0.0])
 WORKSPACE = Workspace((0.33, -0.1, 0.0), (0.47, 0.1, 0.15))
@@ -27,14 +30,16 @@ WORKSPACE = Workspace((0.33, -0.1, 0.0), (0.47, 0.1, 0.15))
 GEOMETRY = YawPitchRollClosedForm(x2=0.033, z2=0.147, l2=0.155, l3=0.135, l4=0.1136)
 
 
-def create(T_world_base: Any = None, **kw: Any) -> UrdfRobot:
-    """A youBot arm with its mounting plate at ``T_world_base`` (default :data:`T_WORLD_BASE`)."""
-    return UrdfRobot(urdf("youbot"), "flange", name="youbot", base_link="arm_link_0",
+def create(T_world_base: Any = None, model: str = "auto", **kw: Any) -> UrdfRobot:
+    """A youBot arm with its mounting plate at ``T_world_base`` (default :data:`T_WORLD_BASE`);
+    ``model`` as for the other robots, but only the figure-built body exists (``maker`` is an error)."""
+    path, kind = body("youbot", model)
+    return UrdfRobot(path, "flange", name="youbot", base_link="arm_link_0",
                      T_world_base=T_WORLD_BASE if T_world_base is None else T_world_base,
-                     home=HOME, workspace=WORKSPACE, source=SOURCE, **{"analytic": GEOMETRY, **kw})
+                     home=HOME, workspace=WORKSPACE, source=source("youbot", kind), **{"analytic": GEOMETRY, **kw})
 
 
 @hookimpl
 def tooluse_robots() -> list[RobotFactory]:
     """The youbot factory."""
-    return [RobotFactory("youbot", 5, SOURCE, create, "T_world_base")]
+    return [RobotFactory("youbot", 5, SOURCE, create, "T_world_base, model=auto|figure")]
