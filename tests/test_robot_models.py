@@ -235,6 +235,31 @@ def test_collision_meshes_are_convex_hulls_of_the_makers_meshes():
         assert hull.is_convex and 1e-4 < hull.volume < 1e-2
 
 
+@needs_ur
+def test_inertias_placeholder_by_default_or_the_makers(tmp_path):
+    """By default every link gets the figure-built files' placeholder (1 kg, 0.01 kg m^2: the tasks'
+    dynamics were tuned on it); ``inertia="maker"`` keeps the maker's masses, folded links summed
+    about their common centre of mass."""
+    def links(path):
+        return {l.get("name"): l.find("inertial") for l in ET.parse(path).getroot().findall("link")}
+
+    plain = links(makers.build(makers.UR5E, cache=tmp_path))
+    assert {float(i.find("mass").get("value")) for i in plain.values()} == {1.0}
+    real = links(makers.build(makers.UR5E, cache=tmp_path, inertia="maker"))
+    masses = {n: float(i.find("mass").get("value")) for n, i in real.items()}
+    src, _ = makers.locate(makers.UR5E)
+    maker_total = sum(float(m.get("value")) for m in makers.read_urdf(src).iter("mass"))
+    assert sum(masses.values()) == pytest.approx(maker_total + 0.001)  # + the flange frame's token mass
+    assert masses["base_link"] == pytest.approx(4.0) and masses["upper_arm_link"] == pytest.approx(8.393)
+    com = [float(x) for x in real["upper_arm_link"].find("origin").get("xyz").split()]
+    assert com == pytest.approx([-0.2125, 0.0, 0.138])
+    I = real["upper_arm_link"].find("inertia")  # the maker's, given in a frame turned by Ry(pi/2): axes swap
+    assert [float(I.get(k)) for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")] == pytest.approx(
+        [0.0151074, 0.1338857818623325, 0.1338857818623325, 0, 0, 0], abs=1e-12)
+    with pytest.raises(ValueError, match="inertia: expected one of"):
+        makers.build(makers.UR5E, cache=tmp_path, inertia="heavy")
+
+
 # ---------------------------------------------------------------------------------- listing, cache
 
 def _robots_json(**env: str) -> dict:
@@ -265,4 +290,5 @@ def test_built_once_then_read_from_the_cache(tmp_path):
     assert again == first and again.stat().st_mtime_ns == stamp
     assert first.is_relative_to(tmp_path) and len(list((first.parent / "meshes").glob("*.obj"))) == 12
     assert [p.name for p in tmp_path.iterdir()] == [first.parent.name]  # no temporary folder left
+    assert first.parent.name.endswith(f"-v{makers.LOADER_VERSION}-placeholder")
 

@@ -39,10 +39,15 @@ from pathlib import Path
 import numpy as np
 
 #: bump when the output of :func:`build` changes for the same maker file
-LOADER_VERSION = 2
+LOADER_VERSION = 3
 #: ``TOOLUSE_ROBOT_MODELS=figure`` makes every built-in robot use its figure-built file
 ENV_MODELS = "TOOLUSE_ROBOT_MODELS"
 ENV_CACHE = "TOOLUSE_CACHE"
+#: ``TOOLUSE_ROBOT_INERTIA=maker`` keeps the maker's masses and inertias; the default gives every link
+#: the figure-built files' placeholder (1 kg, 0.01 kg m^2 at its frame), so a body swap changes the
+#: shapes only: the tasks' dynamics (knock impulses, cut depths) were tuned on the placeholders
+ENV_INERTIA = "TOOLUSE_ROBOT_INERTIA"
+INERTIAS = ("placeholder", "maker")
 
 
 class ModelUnavailable(LookupError):
@@ -290,20 +295,33 @@ def cache_root() -> Path:
     return Path(base) / "robots"
 
 
-def build(spec: MakerSpec, out_name: str | None = None, cache: Path | None = None) -> Path:
+def inertia_choice() -> str:
+    """``placeholder`` (default) or ``maker``, from :data:`ENV_INERTIA`."""
+    v = os.environ.get(ENV_INERTIA, "placeholder").strip().lower()
+    if v not in INERTIAS:
+        raise ValueError(f"{ENV_INERTIA}: expected one of {', '.join(INERTIAS)}, got {v!r}")
+    return v
+
+
+def build(spec: MakerSpec, out_name: str | None = None, cache: Path | None = None,
+          inertia: str | None = None) -> Path:
     """The project's URDF of ``spec.robot`` from the maker's description, built once and cached;
-    returns the URDF path. Raises :class:`ModelUnavailable` when the description is not installed."""
+    returns the URDF path. ``inertia``: ``placeholder`` or ``maker`` (default: :func:`inertia_choice`).
+    Raises :class:`ModelUnavailable` when the description is not installed."""
+    inertia = inertia or inertia_choice()
+    if inertia not in INERTIAS:
+        raise ValueError(f"inertia: expected one of {', '.join(INERTIAS)}, got {inertia!r}")
     src, version = locate(spec)
     digest = hashlib.sha256(src.read_bytes()).hexdigest()[:12]
     name = out_name or spec.robot
-    folder = (cache or cache_root()) / f"{name}-{spec.distribution}-{version}-{digest}-v{LOADER_VERSION}"
+    folder = (cache or cache_root()) / f"{name}-{spec.distribution}-{version}-{digest}-v{LOADER_VERSION}-{inertia}"
     target = folder / f"{name}.urdf"
     if target.is_file():
         return target
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=folder.name + ".", dir=folder.parent))
     try:
-        _write(spec, src, version, tmp, target.name)
+        _write(spec, src, version, tmp, target.name, inertia)
         try:
             os.replace(tmp, folder)  # atomic: another process may have built it meanwhile
         except OSError:
@@ -314,7 +332,7 @@ def build(spec: MakerSpec, out_name: str | None = None, cache: Path | None = Non
     return target
 
 
-def _write(spec: MakerSpec, src: Path, version: str, out: Path, filename: str) -> None:
+def _write(spec: MakerSpec, src: Path, version: str, out: Path, filename: str, inertia: str) -> None:
     robot = read_urdf(src)
     folded = fold(robot, spec)
     package_root = _root(spec)
@@ -342,7 +360,7 @@ def _write(spec: MakerSpec, src: Path, version: str, out: Path, filename: str) -
         f" {spec.robot} from {spec.description} ({spec.distribution} {version}, {spec.urdf}), folded onto the "
         f"chain {spec.base_frame} -> {spec.tip_frame} by tooluse.plugins.robots.makers (loader v{LOADER_VERSION}): "
         f"root link {spec.base_name} = {spec.base_frame}, {spec.flange_name} = {spec.tip_frame}; collision meshes "
-        f"are convex hulls, visuals the maker's collision meshes "))
+        f"are convex hulls, visuals the maker's collision shapes; inertias: {inertia} "))
     for out_link, members in folded.bodies.items():
         link = ET.SubElement(out_robot, "link", name=out_link)
         inertials = []
@@ -359,6 +377,8 @@ def _write(spec: MakerSpec, src: Path, version: str, out: Path, filename: str) -
                     ET.SubElement(e, "origin", _origin_attrs(T_out_link @ origin_matrix(g)))
                     e.append(mesh(geom, hull=hull))
         mass, com, I = _inertia(inertials)
+        if inertia == "placeholder":
+            mass, com, I = 1.0, np.zeros(3), 0.01 * np.eye(3)
         if mass > 0:
             i = ET.SubElement(link, "inertial")
             ET.SubElement(i, "origin", xyz=" ".join(f"{x:.17g}" for x in com), rpy="0 0 0")
@@ -366,9 +386,10 @@ def _write(spec: MakerSpec, src: Path, version: str, out: Path, filename: str) -
             ET.SubElement(i, "inertia", ixx=f"{I[0, 0]:.17g}", ixy=f"{I[0, 1]:.17g}", ixz=f"{I[0, 2]:.17g}",
                           iyy=f"{I[1, 1]:.17g}", iyz=f"{I[1, 2]:.17g}", izz=f"{I[2, 2]:.17g}")
     flange = ET.SubElement(out_robot, "link", name=spec.flange_name)  # a frame: a tiny mass, not pybullet's 1 kg
+    m, j = ("1.0", "0.01") if inertia == "placeholder" else ("0.001", "1e-7")  # placeholder: as the figure-built files
     i = ET.SubElement(flange, "inertial")
-    ET.SubElement(i, "mass", value="0.001")
-    ET.SubElement(i, "inertia", ixx="1e-7", ixy="0", ixz="0", iyy="1e-7", iyz="0", izz="1e-7")
+    ET.SubElement(i, "mass", value=m)
+    ET.SubElement(i, "inertia", ixx=j, ixy="0", ixz="0", iyy=j, iyz="0", izz=j)
     for j, parent, child, T in folded.joints:
         e = ET.SubElement(out_robot, "joint", name=j.name, type=j.type)
         ET.SubElement(e, "parent", link=parent)
