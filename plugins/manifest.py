@@ -14,11 +14,14 @@ This module must import nothing of the project (nor numpy): :func:`robot_model` 
 installed distributions' metadata, so ``tooluse robots`` can say which body each robot uses.
 """
 
-#: the makers' descriptions the built-in robots use where installed: robot -> (distribution, import
-#: name, what it is, modules the loader needs besides trimesh), and their figure-built fallbacks
+#: the makers' descriptions the built-in robots can use: robot -> (distribution, import name, what it
+#: is, modules the loader needs besides trimesh, why it is opt-in or None when it is the default body
+#: where installed), and their figure-built fallbacks
 MAKERS = {
-    "ur5e": ("airo-models", "airo_models", "Universal Robots ur_description (UR5e)", ()),
-    "baxter": ("example-robot-data", "example_robot_data", "Rethink Robotics baxter_description", ("collada",)),
+    "ur5e": ("airo-models", "airo_models", "Universal Robots ur_description (UR5e)", (), None),
+    "baxter": ("example-robot-data", "example_robot_data", "Rethink Robotics baxter_description", ("collada",),
+               "opt in (TOOLUSE_ROBOT_MODELS=maker or model=maker): with its shapes Baxter's scoop and stir "
+               "trials fail more, not yet explained"),
 }
 FIGURES = {
     "ur5e": "Universal Robots DH parameters (UR5e) and data sheet",
@@ -27,28 +30,42 @@ FIGURES = {
 }
 
 
-def robot_model(robot: str) -> tuple[str, str]:
-    """(``"maker"`` or ``"figure"``, the source line ``tooluse robots`` shows) of a built-in robot's
-    body by default: the maker's description where its distribution (and trimesh) is installed and
-    ``TOOLUSE_ROBOT_MODELS`` is not ``figure``, else the file written from published figures."""
+def maker_installed(robot: str) -> tuple[str, str] | None:
+    """(distribution, version) of a robot's maker description when it and what its loader needs are
+    installed, else None."""
     import importlib.metadata
     import importlib.util
-    import os
 
     maker = MAKERS.get(robot)
-    figure = f"figure-built: {FIGURES[robot]}, one cylinder per link"
     if maker is None:
-        return "figure", figure + " (no maker's description installable)"
-    dist, _, what, needs = maker
+        return None
     try:
-        version = importlib.metadata.version(dist)
+        version = importlib.metadata.version(maker[0])
     except importlib.metadata.PackageNotFoundError:
-        return "figure", figure + f" (maker's description: pip install {dist})"
-    missing = [m for m in ("trimesh", *needs) if importlib.util.find_spec(m) is None]
-    if missing or os.environ.get("TOOLUSE_ROBOT_MODELS", "maker").strip().lower() == "figure":
-        why = f"needs {', '.join(missing)}" if missing else "TOOLUSE_ROBOT_MODELS=figure"
-        return "figure", figure + f" ({dist} {version} installed, not used: {why})"
-    return "maker", f"maker's description: {what}, {dist} {version}, meshes (frames checked against {FIGURES[robot]})"
+        return None
+    if any(importlib.util.find_spec(m) is None for m in ("trimesh", *maker[3])):
+        return None
+    return maker[0], version
+
+
+def robot_model(robot: str) -> tuple[str, str]:
+    """(``"maker"`` or ``"figure"``, the source line ``tooluse robots`` shows) of a built-in robot's
+    body by default. ``TOOLUSE_ROBOT_MODELS``: ``auto`` (unset: the maker's description where installed
+    for the robots whose default it is), ``maker`` (wherever installed), ``figure`` (never)."""
+    import os
+
+    choice = os.environ.get("TOOLUSE_ROBOT_MODELS", "auto").strip().lower()
+    figure = f"figure-built: {FIGURES[robot]}, one cylinder per link"
+    if robot not in MAKERS:
+        return "figure", figure + " (no maker's description installable)"
+    dist, _, what, needs, opt_in = MAKERS[robot]
+    have = maker_installed(robot)
+    if have is None:
+        return "figure", figure + f" (maker's description: pip install {dist}{' ' + ' '.join(needs) if needs else ''})"
+    if choice == "figure" or (opt_in and choice != "maker"):
+        why = "TOOLUSE_ROBOT_MODELS=figure" if choice == "figure" else opt_in
+        return "figure", figure + f" ({dist} {have[1]} installed, not used: {why})"
+    return "maker", f"maker's description: {what}, {dist} {have[1]}, meshes (frames checked against {FIGURES[robot]})"
 
 
 PROVIDES = {

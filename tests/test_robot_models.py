@@ -19,11 +19,11 @@ from hypothesis import strategies as st
 from tooluse.core import kinematics as kin
 from tooluse.core import se3
 from tooluse.core.errors import DocumentError
-from tooluse.plugins.manifest import robot_model
+from tooluse.plugins.manifest import maker_installed, robot_model
 from tooluse.plugins.robots import baxter, makers, ur5e
 
-needs_ur = pytest.mark.skipif(robot_model("ur5e")[0] != "maker", reason="airo-models (tooluse[models]) not installed")
-needs_baxter = pytest.mark.skipif(robot_model("baxter")[0] != "maker",
+needs_ur = pytest.mark.skipif(maker_installed("ur5e") is None, reason="airo-models (tooluse[all] or [models]) not installed")
+needs_baxter = pytest.mark.skipif(maker_installed("baxter") is None,
                                   reason="example-robot-data + pycollada (tooluse[models]) not installed")
 TOL_M = 1e-6
 
@@ -173,7 +173,7 @@ def test_baxter_maker_fk_equals_the_figure_built_model(arm):
 
 @needs_baxter
 def test_baxter_body_has_the_makers_torso_and_head_but_not_the_other_arm():
-    tree = ET.parse(baxter.create(arm="left").urdf_path).getroot()
+    tree = ET.parse(baxter.create(arm="left", model="maker").urdf_path).getroot()
     links = {l.get("name") for l in tree.findall("link")}
     assert "left_upper_shoulder" in links and not any(n.startswith("right_") for n in links)
     torso = tree.find("link[@name='torso']")
@@ -276,10 +276,14 @@ def test_tooluse_robots_says_which_body():
         kind = robot_model(name)[0]
         assert rows[name].startswith("maker's description" if kind == "maker" else "figure-built"), rows[name]
     assert rows["youbot"].startswith("figure-built")
-    if robot_model("ur5e")[0] == "maker":
-        assert "airo-models" in rows["ur5e"]
+    if maker_installed("ur5e"):
+        assert rows["ur5e"].startswith("maker's description") and "airo-models" in rows["ur5e"]
         off = _robots_json(TOOLUSE_ROBOT_MODELS="figure")
         assert off["ur5e"].startswith("figure-built") and "TOOLUSE_ROBOT_MODELS=figure" in off["ur5e"]
+    if maker_installed("baxter"):  # opt-in: installed but not the default body
+        assert rows["baxter"].startswith("figure-built") and "opt in" in rows["baxter"]
+        on = _robots_json(TOOLUSE_ROBOT_MODELS="maker")
+        assert on["baxter"].startswith("maker's description") and "example-robot-data" in on["baxter"]
 
 
 @needs_ur

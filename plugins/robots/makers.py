@@ -40,7 +40,8 @@ import numpy as np
 
 #: bump when the output of :func:`build` changes for the same maker file
 LOADER_VERSION = 3
-#: ``TOOLUSE_ROBOT_MODELS=figure`` makes every built-in robot use its figure-built file
+#: ``TOOLUSE_ROBOT_MODELS``: ``auto`` (default), ``maker`` or ``figure`` (read by
+#: :func:`tooluse.plugins.manifest.robot_model`, which says which body each robot uses)
 ENV_MODELS = "TOOLUSE_ROBOT_MODELS"
 ENV_CACHE = "TOOLUSE_CACHE"
 #: ``TOOLUSE_ROBOT_INERTIA=maker`` keeps the maker's masses and inertias; the default gives every link
