@@ -172,13 +172,15 @@ def test_baxter_maker_fk_equals_the_figure_built_model(arm):
 
 
 @needs_baxter
-def test_baxter_body_has_the_makers_torso_and_head_but_not_the_other_arm():
+def test_baxter_body_has_the_makers_torso_and_head_but_not_the_other_arm_nor_the_gripper():
     tree = ET.parse(baxter.create(arm="left", model="maker").urdf_path).getroot()
     links = {l.get("name") for l in tree.findall("link")}
     assert "left_upper_shoulder" in links and not any(n.startswith("right_") for n in links)
     torso = tree.find("link[@name='torso']")
     shapes = [c.find("geometry")[0].tag for c in torso.findall("collision")]
     assert shapes.count("mesh") == 2 and shapes.count("sphere") >= 2  # torso + pedestal hulls, head spheres
+    wrist = tree.find("link[@name='left_wrist']")  # the wrist and hand cylinders; the gripper past the flange is not the arm's
+    assert sorted(float(c.find("geometry/cylinder").get("radius")) for c in wrist.findall("collision")) == [0.04, 0.06]
 
 
 # ---------------------------------------------------------------------------------- collisions

@@ -11,7 +11,9 @@ link frames of its own choosing. :func:`build` turns it into the chain the proje
 * the flange is a fixed link at the maker's tool frame (e.g. ``tool0``), named as before
   (``flange``), so grasps ``T_flange_tool`` mean the same on both bodies;
 * moving joints off the base-to-flange path (a second arm, a head, fingers) are left out with their
-  links.
+  links, and so is everything mounted past the maker's tool frame (an end effector: Baxter's electric
+  gripper base, a 10 cm bar across the hand, made the scoop and stir fail; the project's grippers are
+  its own).
 
 Collision meshes become convex hulls (one per mesh file, what pybullet makes of a mesh anyway, now
 explicit), written as OBJ with the mesh's scale applied; visuals are the maker's collision shapes
@@ -39,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 #: bump when the output of :func:`build` changes for the same maker file
-LOADER_VERSION = 3
+LOADER_VERSION = 4
 #: ``TOOLUSE_ROBOT_MODELS``: ``auto`` (default), ``maker`` or ``figure`` (read by
 #: :func:`tooluse.plugins.manifest.robot_model`, which says which body each robot uses)
 ENV_MODELS = "TOOLUSE_ROBOT_MODELS"
@@ -226,10 +228,19 @@ def fold(robot: ET.Element, spec: MakerSpec) -> Folded:
             return spec.base_name, T_out_root @ T
         return b, T
 
+    def below_tip(link: str) -> bool:
+        """A strict descendant of the tip frame: the maker's end effector (Baxter's electric gripper,
+        the cuff's sensors), not part of the arm; the project models its own gripper."""
+        while link in joints:
+            link = joints[link].parent
+            if link == spec.tip_frame:
+                return True
+        return False
+
     bodies: dict[str, list[tuple[str, np.ndarray]]] = {spec.base_name: []} | {j.child: [] for j in path}
     for l in links:
         b, _ = body(l)
-        if b in chain_bodies:
+        if b in chain_bodies and not below_tip(l):
             name, T = out_frame(l)
             bodies[name].append((l, T))
     out_joints = []
