@@ -20,8 +20,8 @@ installed distributions' metadata, so ``tooluse robots`` can say which body each
 MAKERS = {
     "ur5e": ("airo-models", "airo_models", "Universal Robots ur_description (UR5e)", (), None),
     "baxter": ("example-robot-data", "example_robot_data", "Rethink Robotics baxter_description", ("collada",),
-               "opt in (TOOLUSE_ROBOT_MODELS=maker or model=maker): with its shapes Baxter's scoop and stir "
-               "trials fail more, not yet explained"),
+               "opt in (TOOLUSE_ROBOT_MODELS=maker or model=maker): on it one scoop trial of six rates 0.5 "
+               "and one cut is shallower, not yet explained"),
 }
 FIGURES = {
     "ur5e": "Universal Robots DH parameters (UR5e) and data sheet",
