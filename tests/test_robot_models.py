@@ -85,6 +85,15 @@ def test_a_missing_description_is_named_and_model_maker_insists(monkeypatch):
         ur5e.create(model="cad")
 
 
+def test_without_the_package_the_listing_names_it(monkeypatch):
+    from tooluse.plugins import manifest
+
+    monkeypatch.setitem(manifest.MAKERS, "ur5e", ("no-such-distribution-tooluse", "x", "ghost", (), None))
+    kind, line = manifest.robot_model("ur5e")
+    assert kind == "figure" and line.startswith("figure-built: Universal Robots DH parameters")
+    assert "pip install no-such-distribution-tooluse" in line and manifest.maker_installed("ur5e") is None
+
+
 def test_the_youbot_is_figure_built_and_says_why():
     from tooluse.plugins.robots import youbot
 
