@@ -53,6 +53,13 @@ def maker_chain(spec: makers.MakerSpec, base: str, tip: str) -> tuple[kin.Chain,
     return kin.Chain.from_joints(kin.chain_joints(joints, base, tip)), joints
 
 
+@pytest.fixture(autouse=True)
+def _default_choices(monkeypatch):
+    """These tests pin the default bodies: a TOOLUSE_ROBOT_MODELS/INERTIA set by the caller is unset."""
+    monkeypatch.delenv(makers.ENV_MODELS, raising=False)
+    monkeypatch.delenv(makers.ENV_INERTIA, raising=False)
+
+
 JOINTS6 = st.lists(st.floats(-2 * np.pi, 2 * np.pi, allow_nan=False), min_size=6, max_size=6)
 
 
@@ -274,7 +281,7 @@ def test_inertias_placeholder_by_default_or_the_makers(tmp_path):
 # ---------------------------------------------------------------------------------- listing, cache
 
 def _robots_json(**env: str) -> dict:
-    full = dict(os.environ, **env)
+    full = {k: v for k, v in os.environ.items() if k not in (makers.ENV_MODELS, makers.ENV_INERTIA)} | env
     r = subprocess.run([sys.executable, "-c", "from tooluse.core.cli import main; main()", "robots", "--json"], capture_output=True,
                        text=True, env=full, timeout=120)
     assert r.returncode == 0, r.stderr
