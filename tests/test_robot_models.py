@@ -314,3 +314,11 @@ def test_built_once_then_read_from_the_cache(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == [first.parent.name]  # no temporary folder left
     assert first.parent.name.endswith(f"-v{makers.LOADER_VERSION}-placeholder")
 
+
+@needs_ur
+def test_an_unwritable_cache_falls_back_to_the_temporary_folder(tmp_path):
+    blocked = tmp_path / "file"
+    blocked.write_text("not a folder")
+    path = makers.build(makers.UR5E, cache=blocked / "robots")
+    assert path.is_file() and not path.is_relative_to(tmp_path) and "tooluse-robots-" in str(path)
+

@@ -326,11 +326,21 @@ def build(spec: MakerSpec, out_name: str | None = None, cache: Path | None = Non
     src, version = locate(spec)
     digest = hashlib.sha256(src.read_bytes()).hexdigest()[:12]
     name = out_name or spec.robot
-    folder = (cache or cache_root()) / f"{name}-{spec.distribution}-{version}-{digest}-v{LOADER_VERSION}-{inertia}"
+    key = f"{name}-{spec.distribution}-{version}-{digest}-v{LOADER_VERSION}-{inertia}"
+    folder = (cache or cache_root()) / key
     target = folder / f"{name}.urdf"
     if target.is_file():
         return target
-    folder.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        probe = tempfile.mkdtemp(dir=folder.parent)
+        os.rmdir(probe)
+    except OSError:  # a read-only or missing home: the system's temporary folder instead
+        folder = Path(tempfile.gettempdir()) / f"tooluse-robots-{os.getuid() if hasattr(os, 'getuid') else 0}" / key
+        target = folder / f"{name}.urdf"
+        if target.is_file():
+            return target
+        folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=folder.name + ".", dir=folder.parent))
     try:
         _write(spec, src, version, tmp, target.name, inertia)
