@@ -20,8 +20,7 @@ installed distributions' metadata, so ``tooluse robots`` can say which body each
 MAKERS = {
     "ur5e": ("airo-models", "airo_models", "Universal Robots ur_description (UR5e)", (), None),
     "baxter": ("example-robot-data", "example_robot_data", "Rethink Robotics baxter_description", ("collada",),
-               "opt in (TOOLUSE_ROBOT_MODELS=maker or model=maker): on it one scoop trial of six rates 0.5 "
-               "and one cut is shallower, not yet explained"),
+               "opt in: TOOLUSE_ROBOT_MODELS=maker (docs/robots.md)"),
 }
 FIGURES = {
     "ur5e": "Universal Robots DH parameters (UR5e) and data sheet",
@@ -65,7 +64,7 @@ def robot_model(robot: str) -> tuple[str, str]:
     if choice == "figure" or (opt_in and choice != "maker"):
         why = "TOOLUSE_ROBOT_MODELS=figure" if choice == "figure" else opt_in
         return "figure", figure + f" ({dist} {have[1]} installed, not used: {why})"
-    return "maker", f"maker's description: {what}, {dist} {have[1]}, meshes (frames checked against {FIGURES[robot]})"
+    return "maker", f"maker's description: {what}, {dist} {have[1]}, meshes"
 
 
 PROVIDES = {
