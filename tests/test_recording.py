@@ -79,7 +79,9 @@ def test_meshes_in_their_link_frames_match_pybullets_boxes():
 
     from tooluse.core.taskkit import Part, ToolModel, Tr
 
-    robot = get_plugin_manager().objects("robots")["ur5e"].create()
+    # the figure-built body (cylinders): pybullet's box of a mesh link is its local box turned into the
+    # world (centre off the mesh's own by up to ~7 mm for the maker's UR5e shoulder), not the mesh's box
+    robot = get_plugin_manager().objects("robots")["ur5e"].create(model="figure")
     cut = TASKS["cut"]
     w = World(kinematic=False)
     try:
