@@ -248,6 +248,8 @@ def test_collision_meshes_are_convex_hulls_of_the_makers_meshes():
     tree = ET.parse(path).getroot()
     meshes = [c.find("geometry/mesh").get("filename") for c in tree.iter("collision") if c.find("geometry/mesh") is not None]
     assert len(meshes) == 6  # shoulder, upper arm, forearm, wrists 1-3 (the base is two spheres)
+    colours = {v.find("material/color").get("rgba") for v in tree.iter("visual")}
+    assert colours == {"0.6 0.6 0.65 1"}  # grey like the figure-built files (the viewer's tests look for it)
     for m in meshes:
         hull = trimesh.load(str(path.parent / m), force="mesh")
         assert hull.is_convex and 1e-4 < hull.volume < 1e-2

@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 #: bump when the output of :func:`build` changes for the same maker file
-LOADER_VERSION = 4
+LOADER_VERSION = 5
 #: ``TOOLUSE_ROBOT_MODELS``: ``auto`` (default), ``maker`` or ``figure`` (read by
 #: :func:`tooluse.plugins.manifest.robot_model`, which says which body each robot uses)
 ENV_MODELS = "TOOLUSE_ROBOT_MODELS"
@@ -398,6 +398,8 @@ def _write(spec: MakerSpec, src: Path, version: str, out: Path, filename: str, i
                     e = ET.SubElement(link, kind)
                     ET.SubElement(e, "origin", _origin_attrs(T_out_link @ origin_matrix(g)))
                     e.append(mesh(geom, hull=hull))
+                    if kind == "visual":  # the figure-built files' grey (pybullet draws a bare mesh white)
+                        ET.SubElement(ET.SubElement(e, "material", name="grey"), "color", rgba="0.6 0.6 0.65 1")
         mass, com, I = _inertia(inertials)
         if inertia == "placeholder":
             mass, com, I = 1.0, np.zeros(3), 0.01 * np.eye(3)
