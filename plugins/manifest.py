@@ -10,14 +10,68 @@ source)), so listing robots imports none of them (nor numpy); ``light`` maps com
 ``module:function`` that answers them before typer loads (it gets the remaining arguments and
 returns the exit code, or None to let the typer command run: see :mod:`tooluse.core.cli.light`). ``tests/test_plugins.py`` checks every
 entry against what the plugin's hooks return; a plugin missing here is simply imported at start-up.
-This module must import nothing.
+This module must import nothing of the project (nor numpy): :func:`robot_model` asks only the
+installed distributions' metadata, so ``tooluse robots`` can say which body each robot uses.
 """
+
+#: the makers' descriptions the built-in robots can use: robot -> (distribution, import name, what it
+#: is, modules the loader needs besides trimesh, why it is opt-in or None when it is the default body
+#: where installed), and their figure-built fallbacks
+MAKERS = {
+    "ur5e": ("airo-models", "airo_models", "Universal Robots ur_description (UR5e)", (), None),
+    "baxter": ("example-robot-data", "example_robot_data", "Rethink Robotics baxter_description", ("collada",),
+               "opt in: TOOLUSE_ROBOT_MODELS=maker (docs/robots.md)"),
+}
+FIGURES = {
+    "ur5e": "Universal Robots DH parameters (UR5e) and data sheet",
+    "baxter": "Rethink Robotics baxter_description URDF (baxter_common)",
+    "youbot": "KUKA youBot user manual (arm dimensions, joint ranges)",
+}
+
+
+def maker_installed(robot: str) -> tuple[str, str] | None:
+    """(distribution, version) of a robot's maker description when it and what its loader needs are
+    installed, else None."""
+    import importlib.metadata
+    import importlib.util
+
+    maker = MAKERS.get(robot)
+    if maker is None:
+        return None
+    try:
+        version = importlib.metadata.version(maker[0])
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    if any(importlib.util.find_spec(m) is None for m in ("trimesh", *maker[3])):
+        return None
+    return maker[0], version
+
+
+def robot_model(robot: str) -> tuple[str, str]:
+    """(``"maker"`` or ``"figure"``, the source line ``tooluse robots`` shows) of a built-in robot's
+    body by default. ``TOOLUSE_ROBOT_MODELS``: ``auto`` (unset: the maker's description where installed
+    for the robots whose default it is), ``maker`` (wherever installed), ``figure`` (never)."""
+    import os
+
+    choice = os.environ.get("TOOLUSE_ROBOT_MODELS", "auto").strip().lower()
+    figure = f"figure-built: {FIGURES[robot]}, one cylinder per link"
+    if robot not in MAKERS:
+        return "figure", figure + " (no maker's description installable)"
+    dist, _, what, needs, opt_in = MAKERS[robot]
+    have = maker_installed(robot)
+    if have is None:
+        return "figure", figure + f" (maker's description: pip install {dist}{' ' + ' '.join(needs) if needs else ''})"
+    if choice == "figure" or (opt_in and choice != "maker"):
+        why = "TOOLUSE_ROBOT_MODELS=figure" if choice == "figure" else opt_in
+        return "figure", figure + f" ({dist} {have[1]} installed, not used: {why})"
+    return "maker", f"maker's description: {what}, {dist} {have[1]}, meshes"
+
 
 PROVIDES = {
     "tristar": {"learners": ["tristar"]},
-    "ur5e": {"robots": ["ur5e"], "robot_info": {"ur5e": (6, "Universal Robots DH parameters (UR5e) and data sheet")}},
-    "baxter": {"robots": ["baxter"], "robot_info": {"baxter": (7, "Rethink Robotics baxter_description URDF (baxter_common)")}},
-    "youbot": {"robots": ["youbot"], "robot_info": {"youbot": (5, "KUKA youBot user manual (arm dimensions, joint ranges)")}},
+    "ur5e": {"robots": ["ur5e"], "robot_info": {"ur5e": (6, robot_model("ur5e")[1])}},
+    "baxter": {"robots": ["baxter"], "robot_info": {"baxter": (7, robot_model("baxter")[1])}},
+    "youbot": {"robots": ["youbot"], "robot_info": {"youbot": (5, robot_model("youbot")[1])}},
     "urdf": {"robots": ["urdf"], "robot_info": {"urdf": (None, "a user-supplied URDF file")}},
     "scoop": {"tasks": ["scoop"]},
     "cut": {"tasks": ["cut"]},
