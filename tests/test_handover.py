@@ -413,3 +413,20 @@ def test_the_screwdrivers_blade_is_turned_onto_the_sources() -> None:
     width = ali.T_srctool_subtool[:3, :3] @ np.array([0.0, 1.0, 0.0])   # the blade's width (tools.py: along y)
     assert abs(width[0]) >= np.cos(np.deg2rad(3.0)), (width, ali.method)
     assert "roll refined" in ali.method
+
+
+def test_a_contact_area_over_the_whole_handle_moves_the_hand_to_the_shaft() -> None:
+    """Pushing with the screwdriver's handle side, Star 2's contact area spans the handle (box frame
+    s = 0.029-0.102 m of a 0.105 m handle): no point of the handle keeps the fist off it, and a fist
+    there pushed the block itself (the hand, not the tool, touched it in physics; the block ended
+    rotated 32 degrees, 0/10). The hand then holds the shaft, clear of the contact area."""
+    mesh = tl.load_tool("screwdriver").mesh
+    h = hu.find_handle(mesh)
+    T_tool_box, _ = cf.primary_axis(mesh)
+    box = np.c_[np.linspace(0.029, 0.102, 8), np.full(8, 0.012), np.zeros(8)]
+    contact = (T_tool_box @ np.c_[box, np.ones(8)].T).T[:, :3]
+    s = nt.use_position(h, T_tool_box, contact)
+    assert s + hu.FIST_BREADTH_M / 2 <= 0.029 + 1e-9, s          # the fist clears the contact area
+    seg = next(g for g in h.segments if g[0] - 1e-9 <= s <= g[1] + 1e-9)
+    assert hu.HANDLE_WIDTH_M[0] <= seg[2] <= hu.HANDLE_WIDTH_M[1], seg   # on a part a hand closes around
+    assert s < h.s_lo   # off the handle (the shaft side)

@@ -39,7 +39,7 @@ from tooluse.core import se3
 from tooluse.core.errors import TaskFailed
 
 from .configure import FINGER_WIDTH_M, primary_axis
-from .human import FIST_BREADTH_M, Handle, Rula, find_handle, receiver_arm, rula, symmetric_turns
+from .human import FIST_BREADTH_M, HANDLE_WIDTH_M, Handle, Rula, find_handle, receiver_arm, rula, symmetric_turns
 from .receiver import HAND_CLEARANCE_M, HAND_M
 
 __all__ = ["ReceiverResult", "receive", "wrist_rotation_deg", "use_position", "grip_options", "take_position", "flipped", "LOOKAHEAD_CANDIDATES"]
@@ -104,12 +104,25 @@ def use_position(handle: Handle, T_tool_box: np.ndarray, contact_points: np.ndar
     middle, or, where the closed hand (:data:`.human.FIST_BREADTH_M`) there would cover the part of
     the tool that touches the manipulandum (``contact_points`` (K, 3), tool frame: the alignment's
     contact area), the point of the handle nearest its middle that keeps the hand off it, as one
-    chokes up on a hammer; the middle if the handle has no such point."""
+    chokes up on a hammer. When the contact area takes the whole handle (the screwdriver pushing
+    with its handle's side), the hand holds the tool elsewhere: the point nearest the handle's middle
+    on any segment of the tool's profile a hand can close around (:data:`.human.HANDLE_WIDTH_M`,
+    the shaft), as one holds a screwdriver by its shaft to push with its handle; the middle if the
+    tool has no such point (the hand then covers the contact area, and the task will tell)."""
     c = (se3.inv(T_tool_box) @ np.c_[contact_points, np.ones(len(contact_points))].T)[0]
     half = FIST_BREADTH_M / 2
-    options = np.linspace(handle.s_lo, handle.s_hi, 101)
-    clear = options[(options - half >= c.max()) | (options + half <= c.min())]
-    if abs(handle.s_mid - np.clip(handle.s_mid, c.min() - half, c.max() + half)) > 0 or not len(clear):
+
+    def clear_of_contact(s: np.ndarray) -> np.ndarray:
+        return s[(s - half >= c.max()) | (s + half <= c.min())]
+
+    if abs(handle.s_mid - np.clip(handle.s_mid, c.min() - half, c.max() + half)) > 0:
+        return handle.s_mid
+    clear = clear_of_contact(np.linspace(handle.s_lo, handle.s_hi, 101))
+    if not len(clear):
+        lo, hi = HANDLE_WIDTH_M
+        clear = clear_of_contact(np.concatenate([np.linspace(a, b, 41) for a, b, w in handle.segments if lo <= w <= hi]
+                                                or [np.empty(0)]))
+    if not len(clear):
         return handle.s_mid
     return float(clear[np.argmin(np.abs(clear - handle.s_mid))])
 
