@@ -30,7 +30,7 @@ from tooluse.core import se3
 from tooluse.core.documents import Skill
 
 __all__ = ["ToolAlignment", "align_tool", "principal_axis_alignment", "star2_alignment", "oriented_box", "STAND_IN",
-           "STAR2", "METHODS", "refine_roll"]
+           "STAR2", "METHODS", "refine_roll", "lay_flat"]
 
 STAND_IN = "stand-in: principal axes"
 STAR2 = "star2: three-step"
@@ -180,6 +180,85 @@ def refine_roll(al: ToolAlignment, source_mesh: trimesh.Trimesh, source_contact:
     return ToolAlignment(T_turn @ A, al.contact_points, al.score, f"{al.method}, roll refined {np.degrees(d):+.1f} deg")
 
 
+#: a source contact area is a flat face when its points' spread in their best plane (the smaller
+#: in-plane sd, m) is at least :data:`FACE_SPREAD_M` and their thickness across it (sd) at most
+#: :data:`FACE_FLATNESS` of that (the area takes points a few mm deep: a hammer's face 0.21, a rake's
+#: bar 0.14; a spoon's tip 0.95, a knife's edge 0.39, a screwdriver's blade 0.65)
+FACE_SPREAD_M = 0.003
+FACE_FLATNESS = 0.3
+#: laying the contact area flat turns the tool by at most this (rad)
+MAX_TILT_RAD = np.deg2rad(15.0)
+#: the tilt grid (per in-plane axis, from -MAX_TILT_RAD to +MAX_TILT_RAD)
+TILT_STEPS = 121
+#: the slices along the tool's axis in which the contact area's outermost point is taken (m)
+SLICE_M = 0.005
+
+
+def _face_normal(source_mesh: trimesh.Trimesh, source_contact: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """The outward normal (3,) of the source's contact area and its outermost level along it (m),
+    if the area is a flat face (:data:`FACE_SPREAD_M`, :data:`FACE_FLATNESS`); else None."""
+    c = np.asarray(source_contact, dtype=float)
+    if len(c) < 10:
+        return None
+    w, V = np.linalg.eigh(np.cov((c - c.mean(axis=0)).T))
+    sd = np.sqrt(np.maximum(w, 0.0))
+    if sd[1] < FACE_SPREAD_M or sd[0] > FACE_FLATNESS * sd[1]:
+        return None
+    n = V[:, 0]
+    if (c.mean(axis=0) - source_mesh.center_mass) @ n < 0:   # outward: away from the tool's body
+        n = -n
+    return n, float((c @ n).max())
+
+
+def lay_flat(al: ToolAlignment, source_mesh: trimesh.Trimesh, source_contact: np.ndarray,
+             tool_mesh: trimesh.Trimesh) -> ToolAlignment:
+    """Lay the aligned tool's contact area flat on the source's, where the source's is a flat face
+    (a hammer's striking face, a rake's bar; :func:`_face_normal`): the tilt of the tool's primary
+    axis against the face (about the axis across both, through the contact area's centre, within
+    :data:`MAX_TILT_RAD`; the roll about the tool's own axis is :func:`refine_roll`'s) that makes the
+    contact area's outermost line (its highest point across the face in each :data:`SLICE_M` slice
+    along the axis) most even, then the shift along the face's normal that puts the
+    area's outermost point on the face's level. Star 2's global step leaves a round tool's side
+    tilted (the screwdriver knocking: 8.8 degrees, the butt's edge meets the bell before the side
+    does and the strike is spent on it); where nothing is to be done ``al`` is returned."""
+    from .configure import primary_axis
+
+    face = _face_normal(source_mesh, source_contact)
+    if face is None:
+        return al
+    n, level = face
+    A = al.T_srctool_subtool
+    axis = A[:3, :3] @ primary_axis(tool_mesh)[0][:3, 0]
+    across = np.cross(n, axis)
+    if np.linalg.norm(across) < 0.2:   # the tool's axis along the face's normal: no tilt to lay flat
+        return al
+    across /= np.linalg.norm(across)
+    c = al.contact_points @ A[:3, :3].T + A[:3, 3]
+    centre = c.mean(axis=0)
+    # the area's outermost line along the tool's axis: the highest point (along n) in each slice
+    s_ax = (c - centre) @ axis
+    bins = np.floor((s_ax - s_ax.min()) / SLICE_M).astype(int)
+    full = [b for b in np.unique(bins) if np.count_nonzero(bins == b) >= 3]
+    if len(full) < 3:
+        return al
+
+    def unevenness(a: float) -> float:
+        d = (c - centre) @ se3.so3_exp(a * across).T @ n
+        return float(np.ptp([d[bins == b].max() for b in full]))
+
+    _, a = min(((round(unevenness(a), 6), abs(a), a) for a in np.linspace(-MAX_TILT_RAD, MAX_TILT_RAD, TILT_STEPS)))[::2]
+    if abs(a) >= MAX_TILT_RAD - 1e-9:   # no tilt in the range lays it flat: not a case of a tilted side
+        return al
+    R = se3.so3_exp(a * across)
+    c2 = (c - centre) @ R.T + centre
+    shift = (level - float((c2 @ n).max())) * n
+    if abs(a) < 1e-6 and np.linalg.norm(shift) < 1e-4:
+        return al
+    T = se3.transform_from(p=centre + shift) @ se3.transform_from(R) @ se3.transform_from(p=-centre)
+    return ToolAlignment(T @ A, al.contact_points, al.score,
+                         f"{al.method}, laid flat {np.degrees(a):+.1f} deg, {1000 * float(shift @ n):+.1f} mm")
+
+
 METHODS = ("star2", "stand-in")
 
 
@@ -188,11 +267,11 @@ def align_tool(skill: Skill, source_mesh: trimesh.Trimesh, source_contact: np.nd
     """``T_srctool_subtool`` and the contact area of ``tool_mesh`` for ``skill``, learned with
     ``source_mesh`` on ``man_mesh`` (``source_contact`` (K, 3): the source's contact area, used by
     the stand-in). ``method`` is ``"star2"`` (default) or ``"stand-in"`` (see the module docstring);
-    either is followed by :func:`refine_roll`."""
+    either is followed by :func:`refine_roll` and :func:`lay_flat`."""
     if method == "star2":
-        return refine_roll(star2_alignment(skill, source_mesh, man_mesh, tool_mesh, seed), source_mesh,
-                           source_contact, tool_mesh)
-    if method == "stand-in":
-        return refine_roll(principal_axis_alignment(source_mesh, source_contact, tool_mesh, seed), source_mesh,
-                           source_contact, tool_mesh)
-    raise ValueError(f"alignment method: expected one of {', '.join(METHODS)}, got {method!r}")
+        al = star2_alignment(skill, source_mesh, man_mesh, tool_mesh, seed)
+    elif method == "stand-in":
+        al = principal_axis_alignment(source_mesh, source_contact, tool_mesh, seed)
+    else:
+        raise ValueError(f"alignment method: expected one of {', '.join(METHODS)}, got {method!r}")
+    return lay_flat(refine_roll(al, source_mesh, source_contact, tool_mesh), source_mesh, source_contact, tool_mesh)

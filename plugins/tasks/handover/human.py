@@ -46,10 +46,11 @@ from scipy.spatial.transform import Rotation
 
 from tooluse.core import se3
 from tooluse.core.robot import UrdfRobot
+from tooluse.core.sim import Gripper
 
 __all__ = ["STATURE_M", "SEGMENTS", "LIMITS_DEG", "receiver_arm", "rula", "Rula", "Handle", "find_handle",
            "shoulder_position", "hip_position", "TABLE_HEIGHT_M", "J", "DOF", "trunk_score", "axis_symmetries",
-           "symmetric_turns", "LEAN_PLAY_DEG"]
+           "symmetric_turns", "LEAN_PLAY_DEG", "POWER_GRIP"]
 
 STATURE_M = 1.75
 #: Winter's segment-length ratios (fractions of stature)
@@ -92,6 +93,17 @@ R_HAND_GRIP = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 FIST_BREADTH_M = 0.08
 FIST_DEPTH_M = 0.06
 FIST_BEYOND_M = 0.03
+#: the person's hand holding the tool in the task's physics: a power grip's friction hold (the core's
+#: :class:`~tooluse.core.sim.Gripper` model: the tool held up to a force and a torque, slipping beyond).
+#: Not a robot gripper's (the Robotiq 2F-85's 141 N and 0.94 N m let the screwdriver turn 12 degrees
+#: in the hand at the knock, measured). A working grip, not a maximal one: 150 N, about half the mean
+#: maximal grip of women aged 20-29 and 28 % of men's (312 and 538 N: 70 and 121 lb, right hand,
+#: Mathiowetz et al., *Arch. Phys. Med. Rehabil.* 66, 1985); skin on a dry smooth handle at a
+#: friction of 0.5 (a choice at the low end of what is usually quoted); palm and fingers as two
+#: opposed pads of 2.5 cm radius over the 8 cm of the hand's breadth (a choice): 150 N, 2.5 N m.
+POWER_GRIP = Gripper("a person's power grip", grip_force_n=150.0, friction=0.5, fingers=2, pad_radius_m=0.025,
+                     source="working grip 150 N (Mathiowetz et al. 1985 maximal grip norms: women 20-29 312 N, "
+                            "men 538 N); friction 0.5 and 2.5 cm pads: choices")
 #: the radius (m) of the ball at each joint-only link (see :func:`_urdf_text`)
 JOINT_BALL_M = 0.05
 LIMB_BALL_M = {"forearm_f": 0.035, "hand_f": 0.03}

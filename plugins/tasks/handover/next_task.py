@@ -39,7 +39,7 @@ from tooluse.core import se3
 from tooluse.core.errors import TaskFailed
 
 from .configure import FINGER_WIDTH_M, primary_axis
-from .human import FIST_BREADTH_M, HANDLE_WIDTH_M, Handle, Rula, find_handle, receiver_arm, rula, symmetric_turns
+from .human import FIST_BREADTH_M, HANDLE_WIDTH_M, POWER_GRIP, Handle, Rula, find_handle, receiver_arm, rula, symmetric_turns
 from .receiver import HAND_CLEARANCE_M, HAND_M
 
 __all__ = ["ReceiverResult", "receive", "wrist_rotation_deg", "use_position", "grip_options", "take_position", "flipped", "LOOKAHEAD_CANDIDATES"]
@@ -101,8 +101,9 @@ def take_position(handle: Handle, s_gripper_m: float) -> float:
 
 def use_position(handle: Handle, T_tool_box: np.ndarray, contact_points: np.ndarray) -> float:
     """Where along the primary axis (m, box frame) the hand holds the tool for the task: the handle's
-    middle, or, where the closed hand (:data:`.human.FIST_BREADTH_M`) there would cover the part of
-    the tool that touches the manipulandum (``contact_points`` (K, 3), tool frame: the alignment's
+    middle, or, where the closed hand (:data:`.human.FIST_BREADTH_M`, and
+    :data:`.receiver.HAND_CLEARANCE_M` beside it: the curled fingers stand out of the handle and hit the
+    bell with no margin, measured) there would cover the part of the tool that touches the manipulandum (``contact_points`` (K, 3), tool frame: the alignment's
     contact area), the point of the handle nearest its middle that keeps the hand off it, as one
     chokes up on a hammer. When the contact area takes the whole handle (the screwdriver pushing
     with its handle's side), the hand holds the tool elsewhere: the point nearest the handle's middle
@@ -110,7 +111,7 @@ def use_position(handle: Handle, T_tool_box: np.ndarray, contact_points: np.ndar
     the shaft), as one holds a screwdriver by its shaft to push with its handle; the middle if the
     tool has no such point (the hand then covers the contact area, and the task will tell)."""
     c = (se3.inv(T_tool_box) @ np.c_[contact_points, np.ones(len(contact_points))].T)[0]
-    half = FIST_BREADTH_M / 2
+    half = FIST_BREADTH_M / 2 + HAND_CLEARANCE_M
 
     def clear_of_contact(s: np.ndarray) -> np.ndarray:
         return s[(s - half >= c.max()) | (s + half <= c.min())]
@@ -242,6 +243,38 @@ def wrist_rotation_deg(mesh, T_tool_grip: np.ndarray, T_world_grip_take: np.ndar
     return float(np.degrees(min(angles))), float(np.degrees(raw))
 
 
+#: the handover tool's mass in the task's physics (kg; the core's SubstituteTask default)
+TOOL_MASS_KG = 0.2
+
+
+def measured_as_substitute(task: Any, parts: list, contact: np.ndarray, mass_kg: float) -> Any:
+    """The task plugin ``task`` judging a substitute tool as ``tooluse eval --tool`` does (the knock
+    plugin's docstring: "a substitute tool's path sets its own"): where the evaluator measures a
+    feature of the tool in the tool frame, it is the substitute's own, from ``parts`` (convex pieces
+    in the source tool's frame) and the alignment's ``contact`` area (J, 3, same frame): the knock's
+    striking face with the substitute's mass behind a strike, the cut's edge and its thickness; the
+    task's thresholds unchanged. The stir's tip is not redirected (its monitor is the plugin's own
+    here). Without it the screwdriver's side was judged by the hammer's 2.5 cm face on a 4 cm bell:
+    pybullet's contact points on the bell's rim fell outside that face, so a strike counted only by
+    chance. A copy of ``task`` (or ``task`` itself) is returned."""
+    import copy
+
+    import trimesh
+    from tooluse.core.cli.substitute_eval import substitute_edge, substitute_face, substitute_thickness
+
+    pts = np.vstack([trimesh.util.concatenate(parts).sample(4000, seed=0)] + [m.vertices for m in parts])
+    if getattr(task, "name", "") == "knock" and hasattr(task, "face") and len(contact):
+        task = copy.copy(task)
+        task.face, task.face_half_m = substitute_face(pts, contact)
+        task.strike_mass_kg = mass_kg
+    elif getattr(task, "name", "") == "cut" and hasattr(task, "edge"):
+        source_edge, task = task.edge, copy.copy(task)
+        out = getattr(task, "edge_outward", np.array([0.0, 0.0, 1.0]))
+        task.edge = substitute_edge(pts, source_edge, out)
+        task.edge_thickness_m = substitute_thickness(pts, source_edge, out)
+    return task
+
+
 #: the leans a person tries (degrees): trunk flexion, and turning towards the task; no side bend, the
 #: shoulder girdle neutral (their play, :data:`.human.LEAN_PLAY_DEG`, is left to the arm)
 LEAN_FLEXION_DEG = (0.0, 10.0, 20.0, 30.0, 40.0, 55.0)
@@ -361,9 +394,11 @@ def receive(plan: Any, T_world_tool: np.ndarray, s_gripper_m: float, run_task: b
     res.translation_m = float(np.linalg.norm(T_world_grip_contact[:3, 3] - T_world_grip_take[:3, 3]))
     res.rula_task = max((rula(arm, joints[i]) for i in func), key=lambda r: (r.grand, r.score_a))
     parts = [m.copy().apply_transform(A) for m in mesh.split(only_watertight=False)]
-    task = SubstituteTask(plan.source.task, parts, [T_grip_src])
+    task = SubstituteTask(measured_as_substitute(plan.source.task, parts, plan.alignment.contact_points @ A[:3, :3].T
+                                                 + A[:3, 3], TOOL_MASS_KG), parts, [T_grip_src], tool_mass=TOOL_MASS_KG)
     try:
-        out = run_trajectory(task, arm, cfg, T_grip_src, joints, labels, commanded, rep, "receiver", recorder=recorder)
+        out = run_trajectory(task, arm, cfg, T_grip_src, joints, labels, commanded, rep, "receiver", recorder=recorder,
+                             gripper=POWER_GRIP)
     except TaskFailed as exc:
         res.reason = f"the task failed to run: {exc}"
         return res
