@@ -430,3 +430,55 @@ def test_a_contact_area_over_the_whole_handle_moves_the_hand_to_the_shaft() -> N
     seg = next(g for g in h.segments if g[0] - 1e-9 <= s <= g[1] + 1e-9)
     assert hu.HANDLE_WIDTH_M[0] <= seg[2] <= hu.HANDLE_WIDTH_M[1], seg   # on a part a hand closes around
     assert s < h.s_lo   # off the handle (the shaft side)
+
+
+def test_a_tilted_side_is_laid_flat_on_a_flat_face() -> None:
+    """Knocking, Star 2 leaves the screwdriver's axis 8.8 degrees off the hammer face's plane, so the
+    butt's edge meets the bell first; laid flat, the axis lies in the face's plane (within 1 degree)
+    and the contact area's outermost point on the face's level. A source area that is no flat face
+    (the screwdriver's blade for the screw) is left alone."""
+    from tooluse.plugins.tasks.handover import alignment as al
+    from tooluse.plugins.tasks.handover.source import source_skill
+
+    src, tool = source_skill("knock"), tl.load_tool("screwdriver")
+    raw = al.refine_roll(al.star2_alignment(src.skill, src.tool_mesh, src.man_mesh, tool.mesh), src.tool_mesh,
+                         src.contact_points, tool.mesh)
+    flat = al.lay_flat(raw, src.tool_mesh, src.contact_points, tool.mesh)
+    n, level = al._face_normal(src.tool_mesh, src.contact_points)
+    axis = lambda a: a.T_srctool_subtool[:3, :3] @ cf.primary_axis(tool.mesh)[0][:3, 0]  # noqa: E731
+    tilt = lambda a: np.degrees(np.arcsin(abs(axis(a) @ n)))  # noqa: E731
+    assert tilt(raw) > 5.0 and tilt(flat) < 1.0, (tilt(raw), tilt(flat))
+    c = flat.contact_points @ flat.T_srctool_subtool[:3, :3].T + flat.T_srctool_subtool[:3, 3]
+    assert float((c @ n).max()) == pytest.approx(level, abs=1e-4)
+    screw = source_skill("screw")
+    assert al._face_normal(screw.tool_mesh, screw.contact_points) is None
+
+
+def test_the_receivers_knock_is_judged_by_the_screwdrivers_own_face() -> None:
+    """As ``tooluse eval --tool`` does, the knock evaluator measures the substitute's own striking face
+    (the screwdriver's side across the contact area, about its length) and its mass, not the hammer's
+    2.5 cm face; the task's thresholds are the plugin's."""
+    from tooluse.plugins.tasks.handover.run import tool_alignment
+    from tooluse.plugins.tasks.handover.source import source_skill
+
+    src, tool = source_skill("knock"), tl.load_tool("screwdriver")
+    ali = tool_alignment(src, tool)
+    A = ali.T_srctool_subtool
+    parts = [m.copy().apply_transform(A) for m in tool.mesh.split(only_watertight=False)]
+    c = ali.contact_points @ A[:3, :3].T + A[:3, 3]
+    t = nt.measured_as_substitute(src.task, parts, c, 0.2)
+    assert t is not src.task and src.task.strike_mass_kg is None   # a copy; the plugin object untouched
+    assert t.strike_mass_kg == 0.2 and t.face_half_m[0] > 0.02 > src.task.face_half_m[0], (t.face_half_m, src.task.face_half_m)
+    assert nt.measured_as_substitute(source_skill("stir").task, parts, c, 0.2) is source_skill("stir").task
+
+
+def test_the_receivers_hand_holds_like_a_person_not_a_robot_gripper() -> None:
+    """The receiver's hold in physics is a person's power grip (150 N working grip, 2.5 N m), stronger
+    in torsion than the Robotiq 2F-85's (0.94 N m) that let the screwdriver turn 12 degrees in the hand."""
+    from tooluse.core.sim import ROBOTIQ_2F85
+
+    g = hu.POWER_GRIP
+    assert g.force_limit_n == pytest.approx(150.0) and g.torque_limit_nm == pytest.approx(2.5)
+    assert g.torque_limit_nm > 2 * ROBOTIQ_2F85.torque_limit_nm
+    import inspect
+    assert "gripper=POWER_GRIP" in inspect.getsource(nt.receive)
