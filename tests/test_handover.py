@@ -482,3 +482,23 @@ def test_the_receivers_hand_holds_like_a_person_not_a_robot_gripper() -> None:
     assert g.torque_limit_nm > 2 * ROBOTIQ_2F85.torque_limit_nm
     import inspect
     assert "gripper=POWER_GRIP" in inspect.getsource(nt.receive)
+
+
+def test_the_receivers_cut_is_judged_by_the_spoons_edge_where_it_meets_the_putty() -> None:
+    """The cut's edge for the spoon is its lowest points along the contact area (as the knock's face is
+    taken there): over the whole spoon they were 10 cm from where it meets the putty, so no contact was
+    ever the edge's (edge force 0 N, measured; along the contact area: 14 cells separated, 32 N)."""
+    from tooluse.plugins.tasks.handover.run import tool_alignment
+    from tooluse.plugins.tasks.handover.source import source_skill
+
+    src, tool = source_skill("cut"), tl.load_tool("spoon")
+    ali = tool_alignment(src, tool)
+    A = ali.T_srctool_subtool
+    parts = [m.copy().apply_transform(A) for m in tool.mesh.split(only_watertight=False)]
+    c = ali.contact_points @ A[:3, :3].T + A[:3, 3]
+    t = nt.measured_as_substitute(src.task, parts, c, 0.2)
+    d = np.asarray(src.task.edge[1], float) - np.asarray(src.task.edge[0], float)
+    d /= np.linalg.norm(d)
+    lo, hi = (c @ d).min() - 0.005, (c @ d).max() + 0.005
+    assert all(lo - 1e-9 <= float(np.asarray(e) @ d) <= hi + 1e-9 for e in t.edge), (t.edge, lo, hi)
+    assert t.edge_thickness_m > 0

@@ -252,8 +252,9 @@ def measured_as_substitute(task: Any, parts: list, contact: np.ndarray, mass_kg:
     plugin's docstring: "a substitute tool's path sets its own"): where the evaluator measures a
     feature of the tool in the tool frame, it is the substitute's own, from ``parts`` (convex pieces
     in the source tool's frame) and the alignment's ``contact`` area (J, 3, same frame): the knock's
-    striking face with the substitute's mass behind a strike, the cut's edge and its thickness; the
-    task's thresholds unchanged. The stir's tip is not redirected (its monitor is the plugin's own
+    striking face with the substitute's mass behind a strike, the cut's edge and its thickness (taken
+    along the contact area only, as the face is: over the whole spoon the lowest points were 10 cm
+    from where it meets the putty, measured); the task's thresholds unchanged. The stir's tip is not redirected (its monitor is the plugin's own
     here). Without it the screwdriver's side was judged by the hammer's 2.5 cm face on a 4 cm bell:
     pybullet's contact points on the bell's rim fell outside that face, so a strike counted only by
     chance. A copy of ``task`` (or ``task`` itself) is returned."""
@@ -270,6 +271,12 @@ def measured_as_substitute(task: Any, parts: list, contact: np.ndarray, mass_kg:
     elif getattr(task, "name", "") == "cut" and hasattr(task, "edge"):
         source_edge, task = task.edge, copy.copy(task)
         out = getattr(task, "edge_outward", np.array([0.0, 0.0, 1.0]))
+        if len(contact):   # the edge where the tool meets the material: along the contact area, 5 mm around
+            d = np.asarray(source_edge[1], float) - np.asarray(source_edge[0], float)
+            d /= np.linalg.norm(d)
+            u, uc = pts @ d, np.asarray(contact) @ d
+            near = pts[(u >= uc.min() - 0.005) & (u <= uc.max() + 0.005)]
+            pts = near if len(near) >= 10 else pts
         task.edge = substitute_edge(pts, source_edge, out)
         task.edge_thickness_m = substitute_thickness(pts, source_edge, out)
     return task
