@@ -21,7 +21,9 @@
    core (:func:`tooluse.core.robot.choose_candidate`); the
    trajectory runs in the task plugin's physics with the arm, and the plugin's own evaluator judges it
    (:func:`tooluse.core.evaluation.run_trajectory`). The tool's body has the source tool's frame under
-   the alignment (as in ``tooluse eval --tool``), so the evaluator's tool features apply.
+   the alignment (as in ``tooluse eval --tool``), and where the evaluator measures a feature of the
+   tool (the knock's face, the cut's edge) it is this tool's own (:func:`measured_as_substitute`). The
+   hand holds the tool with a person's power grip (:data:`.human.POWER_GRIP`), not a robot gripper's.
 3. **Measured.** The wrist's rotation (degrees) and translation (m) from the grip pose at taking to
    the grip pose at the first functional pose of the task (the contact pose), the rotation without
    turns about the tool's own symmetry axis (:func:`wrist_rotation_deg`); RULA at taking and
@@ -42,7 +44,8 @@ from .configure import FINGER_WIDTH_M, primary_axis
 from .human import FIST_BREADTH_M, HANDLE_WIDTH_M, POWER_GRIP, Handle, Rula, find_handle, receiver_arm, rula, symmetric_turns
 from .receiver import HAND_CLEARANCE_M, HAND_M
 
-__all__ = ["ReceiverResult", "receive", "wrist_rotation_deg", "use_position", "grip_options", "take_position", "flipped", "LOOKAHEAD_CANDIDATES"]
+__all__ = ["ReceiverResult", "receive", "wrist_rotation_deg", "use_position", "grip_options", "take_position", "flipped",
+           "LOOKAHEAD_CANDIDATES", "measured_as_substitute"]
 
 ROLLS_DEG = np.arange(0.0, 360.0, 45.0)
 #: how obliquely the handle may lie across the palm (degrees about the palm's normal): a power grip
