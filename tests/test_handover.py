@@ -454,18 +454,26 @@ def test_a_tilted_side_is_laid_flat_on_a_flat_face() -> None:
     assert al._face_normal(screw.tool_mesh, screw.contact_points) is None
 
 
+def _aligned_parts(task: str, tool: str) -> tuple:
+    """The source skill of ``task``, ``tool``'s convex parts and its contact area (K, 3), both in the
+    source tool's frame under the handover's alignment (as the receiver's trial has them)."""
+    from tooluse.plugins.tasks.handover.run import tool_alignment
+    from tooluse.plugins.tasks.handover.source import source_skill
+
+    src, t = source_skill(task), tl.load_tool(tool)
+    ali = tool_alignment(src, t)
+    A = ali.T_srctool_subtool
+    parts = [m.copy().apply_transform(A) for m in t.mesh.split(only_watertight=False)]
+    return src, parts, ali.contact_points @ A[:3, :3].T + A[:3, 3]
+
+
 def test_the_receivers_knock_is_judged_by_the_screwdrivers_own_face() -> None:
     """As ``tooluse eval --tool`` does, the knock evaluator measures the substitute's own striking face
     (the screwdriver's side across the contact area, about its length) and its mass, not the hammer's
     2.5 cm face; the task's thresholds are the plugin's."""
-    from tooluse.plugins.tasks.handover.run import tool_alignment
     from tooluse.plugins.tasks.handover.source import source_skill
 
-    src, tool = source_skill("knock"), tl.load_tool("screwdriver")
-    ali = tool_alignment(src, tool)
-    A = ali.T_srctool_subtool
-    parts = [m.copy().apply_transform(A) for m in tool.mesh.split(only_watertight=False)]
-    c = ali.contact_points @ A[:3, :3].T + A[:3, 3]
+    src, parts, c = _aligned_parts("knock", "screwdriver")
     t = nt.measured_as_substitute(src.task, parts, c, 0.2)
     assert t is not src.task and src.task.strike_mass_kg is None   # a copy; the plugin object untouched
     assert t.strike_mass_kg == 0.2 and t.face_half_m[0] > 0.02 > src.task.face_half_m[0], (t.face_half_m, src.task.face_half_m)
@@ -488,14 +496,7 @@ def test_the_receivers_cut_is_judged_by_the_spoons_edge_where_it_meets_the_putty
     """The cut's edge for the spoon is its lowest points along the contact area (as the knock's face is
     taken there): over the whole spoon they were 10 cm from where it meets the putty, so no contact was
     ever the edge's (edge force 0 N, measured; along the contact area: 14 cells separated, 32 N)."""
-    from tooluse.plugins.tasks.handover.run import tool_alignment
-    from tooluse.plugins.tasks.handover.source import source_skill
-
-    src, tool = source_skill("cut"), tl.load_tool("spoon")
-    ali = tool_alignment(src, tool)
-    A = ali.T_srctool_subtool
-    parts = [m.copy().apply_transform(A) for m in tool.mesh.split(only_watertight=False)]
-    c = ali.contact_points @ A[:3, :3].T + A[:3, 3]
+    src, parts, c = _aligned_parts("cut", "spoon")
     t = nt.measured_as_substitute(src.task, parts, c, 0.2)
     d = np.asarray(src.task.edge[1], float) - np.asarray(src.task.edge[0], float)
     d /= np.linalg.norm(d)
