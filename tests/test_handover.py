@@ -374,7 +374,8 @@ def test_a_flipped_screwdriver_leaves_no_comfortable_grip_for_the_task(ur5e) -> 
                "the wrist rotation (174 against 58 deg) and RULA at taking (4 against 2) get worse", strict=False)),
     ("push", "spoon"), ("screw", "screwdriver"),
     pytest.param("cut", "spoon", marks=pytest.mark.xfail(
-        reason="open (issue 15): the receiver cuts but the spoon's edge leaves the piece whole (separated 0 %)",
+        reason="open (issue 15): the spoon's edge parts part of the putty (seed 7: 14 cells, 15 %, 32 N) but the "
+               "piece stays whole and is shoved 10 mm", 
         strict=False)),
 ])
 def test_the_receiver_does_the_task_and_a_flipped_tool_makes_it_worse(task, tool, ur5e) -> None:
