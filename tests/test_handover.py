@@ -374,7 +374,8 @@ def test_a_flipped_screwdriver_leaves_no_comfortable_grip_for_the_task(ur5e) -> 
                "the wrist rotation (174 against 58 deg) and RULA at taking (4 against 2) get worse", strict=False)),
     ("push", "spoon"), ("screw", "screwdriver"),
     pytest.param("cut", "spoon", marks=pytest.mark.xfail(
-        reason="open (issue 15): the receiver cuts but the spoon's edge leaves the piece whole (separated 0 %)",
+        reason="open (issue 15): the spoon's edge parts part of the putty (seed 7: 14 cells, 15 %, 32 N) but the "
+               "piece stays whole and is shoved 10 mm", 
         strict=False)),
 ])
 def test_the_receiver_does_the_task_and_a_flipped_tool_makes_it_worse(task, tool, ur5e) -> None:
@@ -413,3 +414,93 @@ def test_the_screwdrivers_blade_is_turned_onto_the_sources() -> None:
     width = ali.T_srctool_subtool[:3, :3] @ np.array([0.0, 1.0, 0.0])   # the blade's width (tools.py: along y)
     assert abs(width[0]) >= np.cos(np.deg2rad(3.0)), (width, ali.method)
     assert "roll refined" in ali.method
+
+
+def test_a_contact_area_over_the_whole_handle_moves_the_hand_to_the_shaft() -> None:
+    """Pushing with the screwdriver's handle side, Star 2's contact area spans the handle (box frame
+    s = 0.029-0.102 m of a 0.105 m handle): no point of the handle keeps the fist off it, and a fist
+    there pushed the block itself (the hand, not the tool, touched it in physics; the block ended
+    rotated 32 degrees, 0/10). The hand then holds the shaft, clear of the contact area."""
+    mesh = tl.load_tool("screwdriver").mesh
+    h = hu.find_handle(mesh)
+    T_tool_box, _ = cf.primary_axis(mesh)
+    box = np.c_[np.linspace(0.029, 0.102, 8), np.full(8, 0.012), np.zeros(8)]
+    contact = (T_tool_box @ np.c_[box, np.ones(8)].T).T[:, :3]
+    s = nt.use_position(h, T_tool_box, contact)
+    assert s + hu.FIST_BREADTH_M / 2 <= 0.029 + 1e-9, s          # the fist clears the contact area
+    seg = next(g for g in h.segments if g[0] - 1e-9 <= s <= g[1] + 1e-9)
+    assert hu.HANDLE_WIDTH_M[0] <= seg[2] <= hu.HANDLE_WIDTH_M[1], seg   # on a part a hand closes around
+    assert s < h.s_lo   # off the handle (the shaft side)
+
+
+def test_a_tilted_side_is_laid_flat_on_a_flat_face() -> None:
+    """Knocking, Star 2 leaves the screwdriver's axis 8.8 degrees off the hammer face's plane, so the
+    butt's edge meets the bell first; laid flat, the axis lies in the face's plane (within 1 degree)
+    and the contact area's outermost point on the face's level. A source area that is no flat face
+    (the screwdriver's blade for the screw) is left alone."""
+    from tooluse.plugins.tasks.handover import alignment as al
+    from tooluse.plugins.tasks.handover.source import source_skill
+
+    src, tool = source_skill("knock"), tl.load_tool("screwdriver")
+    raw = al.refine_roll(al.star2_alignment(src.skill, src.tool_mesh, src.man_mesh, tool.mesh), src.tool_mesh,
+                         src.contact_points, tool.mesh)
+    flat = al.lay_flat(raw, src.tool_mesh, src.contact_points, tool.mesh)
+    n, level = al._face_normal(src.tool_mesh, src.contact_points)
+    axis = lambda a: a.T_srctool_subtool[:3, :3] @ cf.primary_axis(tool.mesh)[0][:3, 0]  # noqa: E731
+    tilt = lambda a: np.degrees(np.arcsin(abs(axis(a) @ n)))  # noqa: E731
+    assert tilt(raw) > 5.0 and tilt(flat) < 1.0, (tilt(raw), tilt(flat))
+    c = flat.contact_points @ flat.T_srctool_subtool[:3, :3].T + flat.T_srctool_subtool[:3, 3]
+    assert float((c @ n).max()) == pytest.approx(level, abs=1e-4)
+    screw = source_skill("screw")
+    assert al._face_normal(screw.tool_mesh, screw.contact_points) is None
+
+
+def _aligned_parts(task: str, tool: str) -> tuple:
+    """The source skill of ``task``, ``tool``'s convex parts and its contact area (K, 3), both in the
+    source tool's frame under the handover's alignment (as the receiver's trial has them)."""
+    from tooluse.plugins.tasks.handover.run import tool_alignment
+    from tooluse.plugins.tasks.handover.source import source_skill
+
+    src, t = source_skill(task), tl.load_tool(tool)
+    ali = tool_alignment(src, t)
+    A = ali.T_srctool_subtool
+    parts = [m.copy().apply_transform(A) for m in t.mesh.split(only_watertight=False)]
+    return src, parts, ali.contact_points @ A[:3, :3].T + A[:3, 3]
+
+
+def test_the_receivers_knock_is_judged_by_the_screwdrivers_own_face() -> None:
+    """As ``tooluse eval --tool`` does, the knock evaluator measures the substitute's own striking face
+    (the screwdriver's side across the contact area, about its length) and its mass, not the hammer's
+    2.5 cm face; the task's thresholds are the plugin's."""
+    from tooluse.plugins.tasks.handover.source import source_skill
+
+    src, parts, c = _aligned_parts("knock", "screwdriver")
+    t = nt.measured_as_substitute(src.task, parts, c, 0.2)
+    assert t is not src.task and src.task.strike_mass_kg is None   # a copy; the plugin object untouched
+    assert t.strike_mass_kg == 0.2 and t.face_half_m[0] > 0.02 > src.task.face_half_m[0], (t.face_half_m, src.task.face_half_m)
+    assert nt.measured_as_substitute(source_skill("stir").task, parts, c, 0.2) is source_skill("stir").task
+
+
+def test_the_receivers_hand_holds_like_a_person_not_a_robot_gripper() -> None:
+    """The receiver's hold in physics is a person's power grip (150 N working grip, 2.5 N m), stronger
+    in torsion than the Robotiq 2F-85's (0.94 N m) that let the screwdriver turn 12 degrees in the hand."""
+    from tooluse.core.sim import ROBOTIQ_2F85
+
+    g = hu.POWER_GRIP
+    assert g.force_limit_n == pytest.approx(150.0) and g.torque_limit_nm == pytest.approx(2.5)
+    assert g.torque_limit_nm > 2 * ROBOTIQ_2F85.torque_limit_nm
+    import inspect
+    assert "gripper=POWER_GRIP" in inspect.getsource(nt.receive)
+
+
+def test_the_receivers_cut_is_judged_by_the_spoons_edge_where_it_meets_the_putty() -> None:
+    """The cut's edge for the spoon is its lowest points along the contact area (as the knock's face is
+    taken there): over the whole spoon they were 10 cm from where it meets the putty, so no contact was
+    ever the edge's (edge force 0 N, measured; along the contact area: 14 cells separated, 32 N)."""
+    src, parts, c = _aligned_parts("cut", "spoon")
+    t = nt.measured_as_substitute(src.task, parts, c, 0.2)
+    d = np.asarray(src.task.edge[1], float) - np.asarray(src.task.edge[0], float)
+    d /= np.linalg.norm(d)
+    lo, hi = (c @ d).min() - 0.005, (c @ d).max() + 0.005
+    assert all(lo - 1e-9 <= float(np.asarray(e) @ d) <= hi + 1e-9 for e in t.edge), (t.edge, lo, hi)
+    assert t.edge_thickness_m > 0

@@ -21,7 +21,9 @@
    core (:func:`tooluse.core.robot.choose_candidate`); the
    trajectory runs in the task plugin's physics with the arm, and the plugin's own evaluator judges it
    (:func:`tooluse.core.evaluation.run_trajectory`). The tool's body has the source tool's frame under
-   the alignment (as in ``tooluse eval --tool``), so the evaluator's tool features apply.
+   the alignment (as in ``tooluse eval --tool``), and where the evaluator measures a feature of the
+   tool (the knock's face, the cut's edge) it is this tool's own (:func:`measured_as_substitute`). The
+   hand holds the tool with a person's power grip (:data:`.human.POWER_GRIP`), not a robot gripper's.
 3. **Measured.** The wrist's rotation (degrees) and translation (m) from the grip pose at taking to
    the grip pose at the first functional pose of the task (the contact pose), the rotation without
    turns about the tool's own symmetry axis (:func:`wrist_rotation_deg`); RULA at taking and
@@ -39,10 +41,11 @@ from tooluse.core import se3
 from tooluse.core.errors import TaskFailed
 
 from .configure import FINGER_WIDTH_M, primary_axis
-from .human import FIST_BREADTH_M, Handle, Rula, find_handle, receiver_arm, rula, symmetric_turns
+from .human import FIST_BREADTH_M, HANDLE_WIDTH_M, POWER_GRIP, Handle, Rula, find_handle, receiver_arm, rula, symmetric_turns
 from .receiver import HAND_CLEARANCE_M, HAND_M
 
-__all__ = ["ReceiverResult", "receive", "wrist_rotation_deg", "use_position", "grip_options", "take_position", "flipped", "LOOKAHEAD_CANDIDATES"]
+__all__ = ["ReceiverResult", "receive", "wrist_rotation_deg", "use_position", "grip_options", "take_position", "flipped",
+           "LOOKAHEAD_CANDIDATES", "measured_as_substitute"]
 
 ROLLS_DEG = np.arange(0.0, 360.0, 45.0)
 #: how obliquely the handle may lie across the palm (degrees about the palm's normal): a power grip
@@ -101,15 +104,29 @@ def take_position(handle: Handle, s_gripper_m: float) -> float:
 
 def use_position(handle: Handle, T_tool_box: np.ndarray, contact_points: np.ndarray) -> float:
     """Where along the primary axis (m, box frame) the hand holds the tool for the task: the handle's
-    middle, or, where the closed hand (:data:`.human.FIST_BREADTH_M`) there would cover the part of
-    the tool that touches the manipulandum (``contact_points`` (K, 3), tool frame: the alignment's
+    middle, or, where the closed hand (:data:`.human.FIST_BREADTH_M`, and
+    :data:`.receiver.HAND_CLEARANCE_M` beside it: the curled fingers stand out of the handle and hit the
+    bell with no margin, measured) there would cover the part of the tool that touches the manipulandum (``contact_points`` (K, 3), tool frame: the alignment's
     contact area), the point of the handle nearest its middle that keeps the hand off it, as one
-    chokes up on a hammer; the middle if the handle has no such point."""
+    chokes up on a hammer. When the contact area takes the whole handle (the screwdriver pushing
+    with its handle's side), the hand holds the tool elsewhere: the point nearest the handle's middle
+    on any segment of the tool's profile a hand can close around (:data:`.human.HANDLE_WIDTH_M`,
+    the shaft), as one holds a screwdriver by its shaft to push with its handle; the middle if the
+    tool has no such point (the hand then covers the contact area, and the task will tell)."""
     c = (se3.inv(T_tool_box) @ np.c_[contact_points, np.ones(len(contact_points))].T)[0]
-    half = FIST_BREADTH_M / 2
-    options = np.linspace(handle.s_lo, handle.s_hi, 101)
-    clear = options[(options - half >= c.max()) | (options + half <= c.min())]
-    if abs(handle.s_mid - np.clip(handle.s_mid, c.min() - half, c.max() + half)) > 0 or not len(clear):
+    half = FIST_BREADTH_M / 2 + HAND_CLEARANCE_M
+
+    def clear_of_contact(s: np.ndarray) -> np.ndarray:
+        return s[(s - half >= c.max()) | (s + half <= c.min())]
+
+    if abs(handle.s_mid - np.clip(handle.s_mid, c.min() - half, c.max() + half)) > 0:
+        return handle.s_mid
+    clear = clear_of_contact(np.linspace(handle.s_lo, handle.s_hi, 101))
+    if not len(clear):
+        lo, hi = HANDLE_WIDTH_M
+        clear = clear_of_contact(np.concatenate([np.linspace(a, b, 41) for a, b, w in handle.segments if lo <= w <= hi]
+                                                or [np.empty(0)]))
+    if not len(clear):
         return handle.s_mid
     return float(clear[np.argmin(np.abs(clear - handle.s_mid))])
 
@@ -227,6 +244,45 @@ def wrist_rotation_deg(mesh, T_tool_grip: np.ndarray, T_world_grip_take: np.ndar
     angles = [se3.rotation_angle(R_take.T @ (T_world_tool @ G @ T_tool_grip)[:3, :3]) for G in symmetric_turns(mesh)]
     raw = se3.rotation_angle(R_take.T @ T_world_grip_contact[:3, :3])
     return float(np.degrees(min(angles))), float(np.degrees(raw))
+
+
+#: the handover tool's mass in the task's physics (kg; the core's SubstituteTask default)
+TOOL_MASS_KG = 0.2
+
+
+def measured_as_substitute(task: Any, parts: list, contact: np.ndarray, mass_kg: float) -> Any:
+    """The task plugin ``task`` judging a substitute tool as ``tooluse eval --tool`` does (the knock
+    plugin's docstring: "a substitute tool's path sets its own"): where the evaluator measures a
+    feature of the tool in the tool frame, it is the substitute's own, from ``parts`` (convex pieces
+    in the source tool's frame) and the alignment's ``contact`` area (J, 3, same frame): the knock's
+    striking face with the substitute's mass behind a strike, the cut's edge and its thickness (taken
+    along the contact area only, as the face is: over the whole spoon the lowest points were 10 cm
+    from where it meets the putty, measured); the task's thresholds unchanged. The stir's tip is not redirected (its monitor is the plugin's own
+    here). Without it the screwdriver's side was judged by the hammer's 2.5 cm face on a 4 cm bell:
+    pybullet's contact points on the bell's rim fell outside that face, so a strike counted only by
+    chance. A copy of ``task`` (or ``task`` itself) is returned."""
+    import copy
+
+    import trimesh
+    from tooluse.core.cli.substitute_eval import substitute_edge, substitute_face, substitute_thickness
+
+    pts = np.vstack([trimesh.util.concatenate(parts).sample(4000, seed=0)] + [m.vertices for m in parts])
+    if getattr(task, "name", "") == "knock" and hasattr(task, "face") and len(contact):
+        task = copy.copy(task)
+        task.face, task.face_half_m = substitute_face(pts, contact)
+        task.strike_mass_kg = mass_kg
+    elif getattr(task, "name", "") == "cut" and hasattr(task, "edge"):
+        source_edge, task = task.edge, copy.copy(task)
+        out = getattr(task, "edge_outward", np.array([0.0, 0.0, 1.0]))
+        if len(contact):   # the edge where the tool meets the material: along the contact area, 5 mm around
+            d = np.asarray(source_edge[1], float) - np.asarray(source_edge[0], float)
+            d /= np.linalg.norm(d)
+            u, uc = pts @ d, np.asarray(contact) @ d
+            near = pts[(u >= uc.min() - 0.005) & (u <= uc.max() + 0.005)]
+            pts = near if len(near) >= 10 else pts
+        task.edge = substitute_edge(pts, source_edge, out)
+        task.edge_thickness_m = substitute_thickness(pts, source_edge, out)
+    return task
 
 
 #: the leans a person tries (degrees): trunk flexion, and turning towards the task; no side bend, the
@@ -348,9 +404,11 @@ def receive(plan: Any, T_world_tool: np.ndarray, s_gripper_m: float, run_task: b
     res.translation_m = float(np.linalg.norm(T_world_grip_contact[:3, 3] - T_world_grip_take[:3, 3]))
     res.rula_task = max((rula(arm, joints[i]) for i in func), key=lambda r: (r.grand, r.score_a))
     parts = [m.copy().apply_transform(A) for m in mesh.split(only_watertight=False)]
-    task = SubstituteTask(plan.source.task, parts, [T_grip_src])
+    task = SubstituteTask(measured_as_substitute(plan.source.task, parts, plan.alignment.contact_points @ A[:3, :3].T
+                                                 + A[:3, 3], TOOL_MASS_KG), parts, [T_grip_src], tool_mass=TOOL_MASS_KG)
     try:
-        out = run_trajectory(task, arm, cfg, T_grip_src, joints, labels, commanded, rep, "receiver", recorder=recorder)
+        out = run_trajectory(task, arm, cfg, T_grip_src, joints, labels, commanded, rep, "receiver", recorder=recorder,
+                             gripper=POWER_GRIP)
     except TaskFailed as exc:
         res.reason = f"the task failed to run: {exc}"
         return res
