@@ -132,3 +132,16 @@ def _warmed() -> bool:
 def test_the_pools_workers_start_with_the_plugins_loaded():
     with open_pool(1) as pool:  # forked from here, or from the fork server where this process has threads
         assert pool.submit(_warmed).result()
+
+
+def test_workers_from_the_fork_server_load_the_plugins_themselves():
+    import threading
+
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait, daemon=True)  # a thread here: open_pool must not fork this process
+    t.start()
+    try:
+        with open_pool(1) as pool:
+            assert pool.submit(_warmed).result()
+    finally:
+        stop.set()

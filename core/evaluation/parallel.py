@@ -93,6 +93,8 @@ def _worker_init() -> None:
     for key in [k for k in _STATE if k != "plugins"]:
         del _STATE[key]
     _STATE["init"] = (time.time(), time.process_time())
+    if "plugins" not in _STATE:  # a worker from the fork server: load them before the first chunk
+        warm()
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:
@@ -112,8 +114,9 @@ def _plugins() -> Any:
 
 def warm() -> None:
     """What every worker would otherwise do first: the plugin manager and the task, robot and
-    perception plugins' modules (``tooluse.core.evaluation.warm`` calls it in the fork server, so the
-    workers forked from it start with them). A failure here is left for the worker to meet."""
+    perception plugins' modules (:func:`open_pool` calls it before it forks the workers, so they start
+    with them; a worker from the fork server calls it in :func:`_worker_init`). A failure here is left
+    for the worker to meet."""
     try:
         pm = _plugins()
         for kind in ("tasks", "robots", "perception"):
@@ -123,9 +126,10 @@ def warm() -> None:
 
 
 #: imported once by the fork server, before it forks the workers (each would take seconds to import
-#: them); the last one builds the plugin manager there (:func:`warm`)
-PRELOAD = ["tooluse.core.evaluation", "tooluse.core.cli.eval", "tooluse.core.tristar", "PIL.Image",
-           "tooluse.core.evaluation.warm"]
+#: them). The plugin manager is not built there: a core module that loads plugins on import would break
+#: the rule that importing core loads no plugin; a worker from the fork server builds it in
+#: :func:`_worker_init` instead (a fraction of a second, before its first chunk)
+PRELOAD = ["tooluse.core.evaluation", "tooluse.core.cli.eval", "tooluse.core.tristar", "PIL.Image"]
 
 
 def _context() -> Any:
