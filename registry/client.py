@@ -334,7 +334,28 @@ def verify_batch(payloads: list[tuple[str, bytes]], trust: Trust, held: set[str]
 def _verify_batch(payloads: list[tuple[str, bytes]], trust: Trust, held: set[str],
                   covered: dict[str, tuple[str, str, str]] | None,
                   pool: SignaturePool | None) -> tuple[list[SignedSkill], list[str], set[str]]:
-    good, refused, refused_ids = [], [], set()
+    return _finish_batch(_start_batch(_open_batch(payloads, held), trust, covered, pool))
+
+
+@dataclass
+class _Batch:
+    """A batch of received envelopes on its way through :func:`_open_batch` (parsed, deduplicated),
+    :func:`_start_batch` (the workers' share sent, this process's share checked) and
+    :func:`_finish_batch` (the workers' answers taken: whatever they cannot answer is checked here)."""
+
+    opened: list[tuple[str, bytes, object, str]]
+    refused: list[str]
+    results: list = field(default_factory=list)
+    rest: list = field(default_factory=list)  # the workers' share: (key, env, sid)
+    ticket: object = None
+    pool: SignaturePool | None = None
+    trust: Trust | None = None
+    covered: dict[str, tuple[str, str, str]] | None = None
+
+
+def _open_batch(payloads: list[tuple[str, bytes]], held: set[str]) -> _Batch:
+    """Parse each envelope once; skip what is held (by id) or repeated in the batch."""
+    refused: list[str] = []
     seen: set[str] = set()
     opened = []
     for key, data in payloads:
@@ -348,18 +369,37 @@ def _verify_batch(payloads: list[tuple[str, bytes]], trust: Trust, held: set[str
             continue
         seen.add(sid)
         opened.append((key, data, env, sid))
-    items = [(key, env, sid) for key, _, env, sid in opened]
+    return _Batch(opened, refused)
+
+
+def _start_batch(b: _Batch, trust: Trust, covered: dict[str, tuple[str, str, str]] | None,
+                 pool: SignaturePool | None) -> _Batch:
+    """Send the workers their share of ``b`` (every check of it), then check the rest here."""
+    items = [(key, env, sid) for key, _, env, sid in b.opened]
     keep = len(items) - (pool.share(len(items)) if pool is not None else 0)
     ticket = pool.submit_checks(items[keep:], trust, covered) if keep < len(items) else None
     if ticket is None:
         keep = len(items)
+    b.ticket, b.pool, b.trust, b.covered, b.rest = ticket, pool, trust, covered, items[keep:]
     try:  # the workers check their share while this process checks its own
-        results = check_batch(items[:keep], trust, covered)
-    finally:
-        theirs = pool.collect_checks(ticket) if ticket is not None else None
-    if keep < len(items):
-        results += theirs if theirs is not None else check_batch(items[keep:], trust, covered)
-    for (key, data, env, sid), res in zip(opened, results):
+        b.results = check_batch(items[:keep], trust, covered)
+    except BaseException:
+        if ticket is not None:  # take their answers (and free the pool) before giving up
+            pool.collect_checks(ticket)
+            b.ticket = None
+        raise
+    return b
+
+
+def _finish_batch(b: _Batch) -> tuple[list[SignedSkill], list[str], set[str]]:
+    """The workers' answers to ``b`` (checked here if they have none), and the verdicts."""
+    results = list(b.results)
+    if b.rest:
+        theirs = b.pool.collect_checks(b.ticket) if b.ticket is not None else None
+        b.ticket = None
+        results += theirs if theirs is not None else check_batch(b.rest, b.trust, b.covered)
+    good, refused, refused_ids = [], list(b.refused), set()
+    for (key, data, env, sid), res in zip(b.opened, results):
         if isinstance(res, str):
             refused.append(res)
             refused_ids.add(sid)
@@ -426,6 +466,7 @@ def _sync_round(session: zenoh.Session, store: Store, trusted: Trust, namespace:
         cover = _Cover(store, trusted)
         writer = _Writer(store, result, on_progress)
         pool = None
+        flight = _Flight(writer, trusted, held, result, refused_ids)
         try:
             for key, payload in iter_replies(session, f"{skills_prefix(namespace)}/**", payload=query, timeout=timeout):
                 replied = True
@@ -449,9 +490,11 @@ def _sync_round(session: zenoh.Session, store: Store, trusted: Trust, namespace:
                 if len(pending) >= batch:
                     if pool is None:  # started at the first full batch, so a small sync never starts it
                         pool = shared_pool()
-                    _commit(writer, trusted, pending, held, result, refused_ids, cover.get(), pool)
-            _commit(writer, trusted, pending, held, result, refused_ids, cover.get(), pool)
+                    flight.next(pending, cover.get(), pool)
+            flight.next(pending, cover.get(), pool)
+            flight.land()
         finally:
+            flight.abandon()
             writer.close()
         if replied or time.monotonic() - start > min(wait, 2.0):
             return
@@ -517,17 +560,47 @@ class _Writer:
             raise self.error
 
 
-def _commit(writer: _Writer, trust: Trust, pending: list[tuple[str, bytes]], held: set[str], result: SyncResult, refused_ids: set[str],
-            covered: dict[str, tuple[str, str, str]] | None = None, pool: SignaturePool | None = None) -> None:
-    if not pending:
-        return
-    good, refused, bad = verify_batch(pending, trust, held, covered, pool)
-    result.refused += refused
-    refused_ids |= bad
-    if good:
-        writer.put(good)
-        held |= {g.id for g in good}
-    pending.clear()
+class _Flight:
+    """Batches verified one behind the other: a full batch is parsed, then the batch before it is
+    finished (the workers' answers, which they made while this process received and parsed this
+    one) and committed, then this one is started (the workers' share sent, this process's checked).
+    So the workers check batch k while this process receives batch k + 1, with one ticket at a time
+    in the pool. A skill of batch k + 1 that batch k also carried is checked twice and committed
+    once (the held ids are those committed before it finishes)."""
+
+    def __init__(self, writer: _Writer, trust: Trust, held: set[str], result: SyncResult, refused_ids: set[str]) -> None:
+        self.writer, self.trust, self.held, self.result, self.refused_ids = writer, trust, held, result, refused_ids
+        self.flying: _Batch | None = None
+
+    def next(self, pending: list[tuple[str, bytes]], covered: dict[str, tuple[str, str, str]] | None,
+             pool: SignaturePool | None) -> None:
+        if not pending:
+            return
+        with paused_gc():  # one bounded batch: see paused_gc
+            opened = _open_batch(pending, self.held)
+            pending.clear()
+            self.land()
+            self.flying = _start_batch(opened, self.trust, covered, pool)
+
+    def land(self) -> None:
+        """Finish and commit the batch in flight, if any."""
+        b, self.flying = self.flying, None
+        if b is None:
+            return
+        with paused_gc():
+            good, refused, bad = _finish_batch(b)
+        self.result.refused += refused
+        self.refused_ids |= bad
+        good = [g for g in good if g.id not in self.held]
+        if good:
+            self.writer.put(good)
+            self.held |= {g.id for g in good}
+
+    def abandon(self) -> None:
+        """After a failure: take the workers' answers to a batch in flight (freeing the pool), keep nothing."""
+        b, self.flying = self.flying, None
+        if b is not None and b.ticket is not None:
+            b.pool.collect_checks(b.ticket)
 
 
 def announce(

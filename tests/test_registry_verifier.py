@@ -187,3 +187,49 @@ def test_a_well_formed_check_answer_is_taken():
     assert _answered(2, [("yale/a", "1.0"), "refused: x"]) == [("yale/a", "1.0"), "refused: x"]
     with pytest.raises(OSError):
         _answered(2, [("yale/a", "1.0"), "refused: x"], count=3)
+
+
+class _Writer:
+    """What the sync's writer thread is handed, in order."""
+
+    def __init__(self) -> None:
+        self.batches: list[list] = []
+
+    def put(self, good) -> None:
+        self.batches.append(list(good))
+
+
+def test_batches_in_flight_one_behind_another_give_the_serial_verdicts(batch):
+    """The sync's :class:`client._Flight`: the workers check batch k while the next is parsed; every
+    batch's flaws are still refused, a skill that two batches carry is committed once, and the
+    verdicts are those of the batches verified one at a time in this process."""
+    trust, items, good_ids = batch
+    stream = items + items  # all again, as a second node would send them: batches of 34, 34, 16
+    pool = SignaturePool(workers=1)
+    try:
+        assert pool.wait_ready()
+        writer, held, refused_ids = _Writer(), set(), set()
+        result = client.SyncResult()
+        flight = client._Flight(writer, trust, held, result, refused_ids)
+        pending = []
+        for item in stream:
+            pending.append(item)
+            if len(pending) >= 34:  # >= the pool's smallest batch: every batch is shared with the worker
+                flight.next(pending, None, pool)
+                assert flight.flying is not None and not pending
+        flight.next(pending, None, pool)
+        flight.land()
+        assert pool.used >= 2 and not pool.broken and flight.flying is None
+    finally:
+        pool.close()
+    committed = [g.id for b in writer.batches for g in b]
+    assert sorted(committed) == sorted(good_ids) and len(committed) == len(set(committed))
+    assert held == good_ids
+    assert any("source=bad-sig" in r for r in result.refused) and any("source=bad-hash" in r for r in result.refused)
+    # the same verdicts as one batch at a time, every check in this process
+    alone_held, alone_refused = set(), []
+    for a in range(0, len(stream), 34):
+        good, refused, _ = client.verify_batch(stream[a:a + 34], trust, alone_held, None, None)
+        alone_held |= {g.id for g in good}
+        alone_refused += refused
+    assert alone_held == held and sorted(alone_refused) == sorted(result.refused)
