@@ -94,23 +94,28 @@ def bare_get(session, n_expected: int, cpu: list[float] | None = None) -> tuple[
 
 
 class _CpuSplit:
-    """Where a sync's CPU goes in this process: the syncing thread (and, of it, the checks in
-    ``client.verify_batch``), the writer thread; the rest is Zenoh's threads. Wraps the two
-    functions with per-thread CPU clocks while installed."""
+    """Where a sync's CPU goes in this process: the syncing thread (and, of it, the checks: the
+    client's ``_open_batch``, ``_start_batch`` and ``_finish_batch``, which the sync's batches in
+    flight go through), the writer thread; the rest is Zenoh's threads. Wraps those functions with
+    per-thread CPU clocks while installed."""
+
+    CHECKS = ("_open_batch", "_start_batch", "_finish_batch")
 
     def __init__(self) -> None:
         self.verify = self.writer = 0.0
-        self._saved = (client.verify_batch, client._Writer._run)
+        self._saved = tuple(getattr(client, n) for n in self.CHECKS) + (client._Writer._run,)
 
     def __enter__(self) -> "_CpuSplit":
-        verify, run = self._saved
+        *checks, run = self._saved
 
-        def timed_verify(*a, **k):
-            c = time.thread_time()
-            try:
-                return verify(*a, **k)
-            finally:
-                self.verify += time.thread_time() - c
+        def timed(f):
+            def wrapped(*a, **k):
+                c = time.thread_time()
+                try:
+                    return f(*a, **k)
+                finally:
+                    self.verify += time.thread_time() - c
+            return wrapped
 
         def timed_run(writer):
             c = time.thread_time()
@@ -119,11 +124,16 @@ class _CpuSplit:
             finally:
                 self.writer += time.thread_time() - c
 
-        client.verify_batch, client._Writer._run = timed_verify, timed_run
+        for name, f in zip(self.CHECKS, checks):
+            setattr(client, name, timed(f))
+        client._Writer._run = timed_run
         return self
 
     def __exit__(self, *exc) -> None:
-        client.verify_batch, client._Writer._run = self._saved
+        *checks, run = self._saved
+        for name, f in zip(self.CHECKS, checks):
+            setattr(client, name, f)
+        client._Writer._run = run
 
 
 def bench_pull_and_sync(ctx, root: Path, args) -> None:
@@ -188,7 +198,7 @@ def bench_pull_and_sync(ctx, root: Path, args) -> None:
                   f"{_spread(run['workers'])}; both {_spread(total)}")
             med = {k: statistics.median(run[k]) for k in ("cpu", "main", "verify", "writer")}
             print(f"[check workers: {v}] CPU of this process, medians: syncing thread {med['main']:.3f} s (of it the checks in "
-                  f"verify_batch {med['verify']:.3f} s), writer thread {med['writer']:.3f} s, Zenoh's threads and the rest "
+                  f"the batches' checks {med['verify']:.3f} s), writer thread {med['writer']:.3f} s, Zenoh's threads and the rest "
                   f"{med['cpu'] - med['main'] - med['writer']:.3f} s")
         print(f"load average at the end: {os.getloadavg()[0]:.1f}")
     finally:
