@@ -169,3 +169,22 @@ def test_the_head_carries_the_intended_friction_and_inertia():
     b = S.add_screw(w, S.screw_pose(np.array([0.5, 0.0]), 0.0, 0.01), "screw")
     info = w.client.getDynamicsInfo(b, 1)
     assert info[1] == pytest.approx(S.TIP_FRICTION) and np.allclose(info[2], S.SCREW_INERTIA), info
+
+
+def test_a_substitute_driver_gets_the_slots_collision_margin():
+    """A substitute tool driving the screw (``eval --tool``, a handover's receiver) gets what the slot's
+    fit needs of the task's own driver (:meth:`Screw.tool_dynamics`): with pybullet's default margin a
+    1 mm blade never entered the 1.2 mm slot (the handover's screwdriver: advance 0 in every trial)."""
+    import trimesh
+
+    from tooluse.core.sim import World
+    from tooluse.core.substitution.evaluate import SubstituteTask
+
+    blade = trimesh.creation.box((0.0055, 0.001, 0.02))
+    margin = {}
+    for name, task in (("own", S.TASK), ("substitute", SubstituteTask(S.TASK, [blade], [np.eye(4)]))):
+        with World(kinematic=True) as world:
+            task.add_tool(world, np.eye(4), "tool")
+            margin[name] = world.client.getDynamicsInfo(world.body("tool"), -1)[11]
+    assert margin["own"] == pytest.approx(S.COLLISION_MARGIN_M)
+    assert margin["substitute"] == pytest.approx(S.COLLISION_MARGIN_M)

@@ -137,11 +137,15 @@ class SubstituteTask:
         return scene
 
     def add_tool(self, world: Any, T_world_tool: np.ndarray, name: str = "tool") -> None:
-        """The substitute tool (or the task's) at ``T_world_tool``."""
+        """The substitute tool (or the task's) at ``T_world_tool``; a task plugin's ``tool_dynamics(world,
+        name)``, where it has one, is applied to the substitute's body as to its own tool."""
         if self.tool_parts is None:
             self.task.add_tool(world, T_world_tool, name)
         else:
             add_compound(world, name, self.tool_parts, T_world_tool, self.tool_mass, (0.9, 0.45, 0.1, 1.0), 0.5)
+            own = getattr(self.task, "tool_dynamics", None)  # what the task needs of any tool body (the screw's margin)
+            if callable(own):
+                own(world, name)
         if self._add_tool is not None:
             self._add_tool(world, name, self)
 

@@ -268,8 +268,14 @@ class Screw(TaskBase):
     def add_tool(self, world: Any, T_world_tool: np.ndarray, name: str = "tool") -> None:
         """The screwdriver at ``T_world_tool``; it collides with the screw's head (and its slot), with
         the small collision margin (:data:`COLLISION_MARGIN_M`) the slot's fit needs."""
-        body = self.tool_model.add_to(world, T_world_tool, name)
-        world.client.changeDynamics(body, -1, collisionMargin=COLLISION_MARGIN_M)
+        self.tool_model.add_to(world, T_world_tool, name)
+        self.tool_dynamics(world, name)
+
+    def tool_dynamics(self, world: Any, name: str = "tool") -> None:
+        """What the slot's fit needs of whatever body drives the screw (this driver, or a substitute
+        tool in ``tooluse eval --tool`` and a handover's receiver): the small collision margin
+        (:data:`COLLISION_MARGIN_M`); with pybullet's default a 1 mm blade cannot enter the 1.2 mm slot."""
+        world.client.changeDynamics(world.body(name), -1, collisionMargin=COLLISION_MARGIN_M)
 
     def monitor(self, world: Any, log: dict[str, Any]) -> None:
         """The thread: the screw's advance follows its turn (``pitch`` per turn); and per step the
