@@ -113,25 +113,36 @@ def substitute_tip(points: Any, tip: Any) -> Any:
     return P[int(np.argmax(P @ (t / np.linalg.norm(t))))]
 
 
+def measured_task(task: Any, points: Any, contact: Any = None, mass: float | None = None) -> Any:
+    """``task`` judging a substitute tool whose surface samples are ``points`` (tool frame): where its
+    evaluator measures a feature of the tool, the substitute's own: the cut's edge and its thickness,
+    the knock's striking face (from the alignment's ``contact`` area) and ``mass`` behind a strike. A
+    copy of ``task``, or ``task`` itself when it measures no such feature (the stir's tip is followed
+    by :class:`_SubstituteMeasure`'s monitor)."""
+    import numpy as np
+
+    if task.name == "cut" and hasattr(task, "edge"):  # the material and the line mask: the substitute's edge
+        task = copy.copy(task)
+        out = getattr(task, "edge_outward", np.array([0, 0, 1.0]))
+        task.edge, task.edge_thickness_m = (substitute_edge(points, task.edge, out),
+                                            substitute_thickness(points, task.edge, out))
+    elif task.name == "knock" and hasattr(task, "face") and contact is not None and len(contact):
+        # the substitute's own striking face, and its own mass behind a strike
+        task = copy.copy(task)
+        task.face, task.face_half_m = substitute_face(points, contact)
+        task.strike_mass_kg = mass
+    return task
+
+
 class _SubstituteMeasure:
     """A wrapped task whose tool-frame features are the substitute's (see the module docstring)."""
 
     def __init__(self, task: Any, points: Any, contact: Any = None, mass: float | None = None) -> None:
-        self.task = task
         import numpy as np
 
+        self.task = measured_task(task, points, contact, mass)
         self.tip = None
-        if task.name == "cut" and hasattr(task, "edge"):  # the material and the line mask: the substitute's edge
-            self.task = copy.copy(task)
-            out = getattr(task, "edge_outward", np.array([0, 0, 1.0]))
-            self.task.edge = substitute_edge(points, task.edge, out)
-            self.task.edge_thickness_m = substitute_thickness(points, task.edge, out)
-        elif task.name == "knock" and hasattr(task, "face") and contact is not None and len(contact):
-            # the substitute's own striking face, and its own mass behind a strike
-            self.task = copy.copy(task)
-            self.task.face, self.task.face_half_m = substitute_face(points, contact)
-            self.task.strike_mass_kg = mass
-        elif task.name == "stir":  # the tip the evaluator follows is the substitute's own
+        if task.name == "stir":  # the tip the evaluator follows is the substitute's own
             task_mod = __import__(type(task).__module__, fromlist=["TIP_Z"])
             self.tip = substitute_tip(points, np.array([0.0, 0.0, float(task_mod.TIP_Z)]))
 
@@ -208,5 +219,5 @@ def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: 
     return runs, res, skill
 
 
-__all__ = ["TOOL_DENSITY_KG_M3", "convex_parts", "parts_volume", "substitute_edge", "substitute_face", "substitute_runs",
+__all__ = ["TOOL_DENSITY_KG_M3", "convex_parts", "measured_task", "parts_volume", "substitute_edge", "substitute_face", "substitute_runs",
            "substitute_thickness", "substitute_tip"]

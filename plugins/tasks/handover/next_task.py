@@ -261,28 +261,18 @@ def measured_as_substitute(task: Any, parts: list, contact: np.ndarray, mass_kg:
     here). Without it the screwdriver's side was judged by the hammer's 2.5 cm face on a 4 cm bell:
     pybullet's contact points on the bell's rim fell outside that face, so a strike counted only by
     chance. A copy of ``task`` (or ``task`` itself) is returned."""
-    import copy
-
     import trimesh
-    from tooluse.core.cli.substitute_eval import substitute_edge, substitute_face, substitute_thickness
+    from tooluse.core.cli.substitute_eval import measured_task
 
     pts = np.vstack([trimesh.util.concatenate(parts).sample(4000, seed=0)] + [m.vertices for m in parts])
-    if getattr(task, "name", "") == "knock" and hasattr(task, "face") and len(contact):
-        task = copy.copy(task)
-        task.face, task.face_half_m = substitute_face(pts, contact)
-        task.strike_mass_kg = mass_kg
-    elif getattr(task, "name", "") == "cut" and hasattr(task, "edge"):
-        source_edge, task = task.edge, copy.copy(task)
-        out = getattr(task, "edge_outward", np.array([0.0, 0.0, 1.0]))
-        if len(contact):   # the edge where the tool meets the material: along the contact area, 5 mm around
-            d = np.asarray(source_edge[1], float) - np.asarray(source_edge[0], float)
-            d /= np.linalg.norm(d)
-            u, uc = pts @ d, np.asarray(contact) @ d
-            near = pts[(u >= uc.min() - 0.005) & (u <= uc.max() + 0.005)]
-            pts = near if len(near) >= 10 else pts
-        task.edge = substitute_edge(pts, source_edge, out)
-        task.edge_thickness_m = substitute_thickness(pts, source_edge, out)
-    return task
+    if getattr(task, "name", "") == "cut" and hasattr(task, "edge") and len(contact):
+        # the edge where the tool meets the material: along the contact area, 5 mm around
+        d = np.asarray(task.edge[1], float) - np.asarray(task.edge[0], float)
+        d /= np.linalg.norm(d)
+        u, uc = pts @ d, np.asarray(contact) @ d
+        near = pts[(u >= uc.min() - 0.005) & (u <= uc.max() + 0.005)]
+        pts = near if len(near) >= 10 else pts
+    return measured_task(task, pts, contact, mass_kg)
 
 
 #: the leans a person tries (degrees): trunk flexion, and turning towards the task; no side bend, the
