@@ -11,7 +11,6 @@ import re
 import tempfile
 from pathlib import Path
 
-from cryptography.exceptions import InvalidSignature
 from cryptography.hazmat.primitives import serialization
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey, Ed25519PublicKey
 
@@ -37,24 +36,39 @@ def check_key_id(key: str) -> str:
     return key
 
 
-_PUBLIC: dict[str, Ed25519PublicKey] = {}
+_VERIFY: dict[str, object] = {}
 
 
-def _public(key: str) -> Ed25519PublicKey:
-    """``key``'s public key object, parsed once per process (a sync checks 1,000 signatures of a few keys)."""
-    public = _PUBLIC.get(key)
-    if public is None:
-        public = Ed25519PublicKey.from_public_bytes(bytes.fromhex(check_key_id(key)[len(KEY_PREFIX):]))
-        if len(_PUBLIC) < 4096:
-            _PUBLIC[key] = public
-    return public
+def _verify_key(key: str):
+    """``key``'s libsodium verify key (:class:`nacl.signing.VerifyKey`), made once per process (a
+    sync checks 1,000 signatures of a few keys)."""
+    vk = _VERIFY.get(key)
+    if vk is None:
+        from nacl.signing import VerifyKey
+
+        vk = VerifyKey(bytes.fromhex(check_key_id(key)[len(KEY_PREFIX):]))
+        if len(_VERIFY) < 4096:
+            _VERIFY[key] = vk
+    return vk
 
 
 def verify_signature(key: str, signature: bytes, data: bytes) -> bool:
-    """True when ``signature`` is ``key``'s ed25519 signature of ``data``."""
+    """True when ``signature`` is ``key``'s ed25519 signature of ``data``.
+
+    Checked by libsodium (PyNaCl's ``VerifyKey``), not by ``cryptography`` (OpenSSL), which signs and
+    stores the keys: on this machine it verifies in 69 us against OpenSSL's 122 us, the largest single
+    cost of a sync (docs/registry.md, "Speed"). libsodium is the stricter of the two (it also refuses
+    small-order public keys and R points and a non-canonical S, where OpenSSL refuses only the
+    last), so every signature OpenSSL's signer makes verifies here, and a crafted one that OpenSSL
+    would take may be refused; every node runs the same check (PyNaCl is a dependency, with no
+    fallback), so no two nodes disagree on a signature."""
+    from nacl.exceptions import BadSignatureError
+
+    if type(signature) is not bytes or len(signature) != 64:
+        return False
     try:
-        _public(key).verify(signature, data)
-    except (InvalidSignature, ValueError, RegistryError):
+        _verify_key(key).verify(data, signature)
+    except (BadSignatureError, ValueError, RegistryError):  # (PyNaCl's ValueError is one)
         return False
     return True
 

@@ -233,3 +233,52 @@ def test_batches_in_flight_one_behind_another_give_the_serial_verdicts(batch):
         alone_held |= {g.id for g in good}
         alone_refused += refused
     assert alone_held == held and sorted(alone_refused) == sorted(result.refused)
+
+
+# --- the signature check itself: libsodium (PyNaCl) against OpenSSL (cryptography, the signer) ---
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.binary(min_size=32, max_size=32), message=st.binary(max_size=3000),
+       flip=st.integers(min_value=0, max_value=64 * 8 + 3000 * 8 - 1))
+def test_libsodium_takes_every_openssl_signature_and_no_flipped_bit(seed, message, flip):
+    """A sync's signatures are checked by libsodium, signed by OpenSSL: both agree on every honest
+    signature (taken) and on every one-bit change of the signature or the message (refused)."""
+    from cryptography.exceptions import InvalidSignature
+    from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
+
+    from tooluse.registry.identity import key_id_from_public, verify_signature
+
+    private = Ed25519PrivateKey.from_private_bytes(seed)
+    key, sig = key_id_from_public(private.public_key()), private.sign(message)
+    assert verify_signature(key, sig, message)
+    bit = flip % (8 * (64 + len(message)))
+    sig2, msg2 = bytearray(sig), bytearray(message)
+    if bit < 64 * 8:
+        sig2[bit // 8] ^= 1 << (bit % 8)
+    else:
+        msg2[bit // 8 - 64] ^= 1 << (bit % 8)
+    sig2, msg2 = bytes(sig2), bytes(msg2)
+    try:
+        private.public_key().verify(sig2, msg2)
+        openssl = True
+    except InvalidSignature:
+        openssl = False
+    assert openssl is False and verify_signature(key, sig2, msg2) is False
+
+
+def test_a_signature_of_the_wrong_length_or_key_is_refused():
+    from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
+
+    from tooluse.registry.identity import key_id_from_public, verify_signature
+
+    a, b = Ed25519PrivateKey.generate(), Ed25519PrivateKey.generate()
+    sig = a.sign(b"data")
+    assert verify_signature(key_id_from_public(a.public_key()), sig, b"data")
+    assert not verify_signature(key_id_from_public(b.public_key()), sig, b"data")
+    assert not verify_signature(key_id_from_public(a.public_key()), sig[:63], b"data")
+    assert not verify_signature(key_id_from_public(a.public_key()), sig + b"\0", b"data")
+    assert not verify_signature("ed25519:zz", sig, b"data")
