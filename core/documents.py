@@ -48,14 +48,19 @@ class Pose(_Doc):
     @field_validator("position")
     @classmethod
     def _bounded(cls, v: list[float]) -> list[float]:
-        if max(abs(x) for x in v) > MAX_COORDINATE_M:
+        # (written out: a skill has several poses and a registry sync validates 1,000 skills;
+        # finite numbers, so "every |x| <= M" is "max |x| <= M")
+        x, y, z = v
+        m = MAX_COORDINATE_M
+        if not (-m <= x <= m and -m <= y <= m and -m <= z <= m):
             raise ValueError(f"position must be within {MAX_COORDINATE_M} m of the origin, got {v}")
         return v
 
     @field_validator("quaternion")
     @classmethod
     def _unit(cls, q: list[float]) -> list[float]:
-        n = math.sqrt(sum(x * x for x in q))
+        x, y, z, w = q
+        n = math.sqrt(x * x + y * y + z * z + w * w)  # the same additions, in the same order, as sum()
         if abs(n - 1.0) > QUATERNION_NORM_TOLERANCE:
             raise ValueError(
                 f"quaternion [x, y, z, w] must have unit norm (within {QUATERNION_NORM_TOLERANCE}), got norm {n:.6g}"

@@ -175,3 +175,31 @@ def test_canonical_json_of_a_dict_matches_the_model():
     raw = json.loads(sk.model_dump_json())  # includes None fields
     assert any(v is None for v in raw.values())
     assert canonical_json(raw, exclude={"content_hash"}) == canonical_json(sk, exclude={"content_hash"})
+
+
+_COORD = st.floats(min_value=-2000.0, max_value=2000.0, allow_nan=False)
+_QUAT = st.floats(min_value=-1.0005, max_value=1.0005, allow_nan=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(p=st.lists(_COORD, min_size=3, max_size=3), q=st.one_of(
+    st.lists(_QUAT, min_size=4, max_size=4),
+    st.lists(st.floats(min_value=-1.0, max_value=1.0, allow_nan=False), min_size=4, max_size=4).map(
+        lambda v: [x / n for x in v] if (n := sum(x * x for x in v) ** 0.5) > 0 else v)))
+def test_pose_validators_accept_refuse_and_normalise_as_the_plain_formulas(p, q):
+    """The pose checks written out for speed give what ``max(|x|) > M`` and ``sqrt(sum(x * x))``
+    gave: the same refusals and, to the bit, the same normalised quaternion."""
+    import math
+
+    from tooluse.core.documents import MAX_COORDINATE_M, QUATERNION_NORM_TOLERANCE
+
+    n = math.sqrt(sum(x * x for x in q))
+    ok = max(abs(x) for x in p) <= MAX_COORDINATE_M and abs(n - 1.0) <= QUATERNION_NORM_TOLERANCE
+    try:
+        pose = Pose(position=p, quaternion=q)
+    except ValueError:
+        assert not ok
+        return
+    assert ok
+    assert pose.position == p
+    assert pose.quaternion == (q if abs(n - 1.0) <= 1e-12 else [x / n for x in q])
