@@ -29,7 +29,7 @@ import json
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import TYPE_CHECKING, Any
 
 from packaging.version import InvalidVersion, Version
@@ -185,10 +185,15 @@ def open_envelope(data: bytes | str, source: str = "<data>", max_bytes: int = MA
     return Envelope(ptype, body, keyid, sig_bytes)
 
 
+@lru_cache(maxsize=4096)
+def _version(version: str) -> Version:
+    return Version(version)  # (immutable; a sync parses the same few versions a thousand times)
+
+
 def parse_version(version: str) -> Version:
     """The PEP 440 version (``packaging``); :class:`VerificationError` if it is not one."""
     try:
-        return Version(version)
+        return _version(version)
     except (InvalidVersion, TypeError):
         raise VerificationError(f"refused: version {str(version)[:64]!r} is not a PEP 440 version (e.g. 1.2.0, 2.0.0rc1)") from None
 

@@ -19,6 +19,7 @@ import threading
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
+from functools import lru_cache
 from pathlib import Path
 
 from packaging.version import InvalidVersion, Version
@@ -76,6 +77,7 @@ def version_key(version: str) -> Version:
         raise RegistryError(f"version {version[:64]!r} is not a PEP 440 version") from None
 
 
+@lru_cache(maxsize=4096)  # (a sync stores the same few versions a thousand times)
 def normal_version(version: str) -> str:
     """The PEP 440 normal form used for uniqueness (``1.0`` and ``1.0.0`` are one version)."""
     from packaging.utils import canonicalize_version  # here: it loads packaging.tags, which listing needs not
