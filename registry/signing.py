@@ -380,29 +380,51 @@ class _Unsure(Exception):
     """Raised inside :func:`_plain` where orjson's text could differ from ``json.dumps``'s."""
 
 
-def _unsure() -> Any:
-    raise _Unsure
-
-
 def _plain(obj: Any) -> Any:
     """``obj`` with every None-valued key of every nested object removed (lists keep their Nones,
     as ``canonical_json``); :class:`_Unsure` at a float that is not 0 and not in
     [1e-4, 1e16) in magnitude. Python writes those with an exponent (``1e-05``, ``1e+16``),
     orjson otherwise (``0.00001``, ``1e16``); NaN and infinity (which orjson would write as
     ``null``, where json.dumps refuses) fail the test as well. Containers are tested by exact
-    type: parsed JSON has no subclasses."""
-    if type(obj) is dict:
-        return {k: _plain(v) if type(v) in _CONTAINERS else v if type(v) is not float or 1e-4 <= abs(v) < 1e16 or v == 0.0
-                else _unsure() for k, v in obj.items() if v is not None}
-    if type(obj) is list:
-        return [_plain(v) if type(v) in _CONTAINERS else v if type(v) is not float or 1e-4 <= abs(v) < 1e16 or v == 0.0
-                else _unsure() for v in obj]
-    if type(obj) is float and not (1e-4 <= abs(obj) < 1e16 or obj == 0.0):
+    type: parsed JSON has no subclasses. A container with nothing to remove is returned itself,
+    not copied (a sync's skills have a few nulls in thousands of numbers: 21 against 36 us each)."""
+    t = type(obj)
+    if t is dict:
+        out = None
+        for k, v in obj.items():
+            tv = type(v)
+            if tv is float:
+                if not (1e-4 <= abs(v) < 1e16 or v == 0.0):
+                    raise _Unsure
+            elif tv is dict or tv is list:
+                w = _plain(v)
+                if w is not v:
+                    if out is None:
+                        out = dict(obj)
+                    out[k] = w
+            elif v is None:
+                if out is None:
+                    out = dict(obj)
+                del out[k]
+        return obj if out is None else out
+    if t is list:
+        out = None
+        for i, v in enumerate(obj):
+            tv = type(v)
+            if tv is float:
+                if not (1e-4 <= abs(v) < 1e16 or v == 0.0):
+                    raise _Unsure
+            elif tv is dict or tv is list:
+                w = _plain(v)
+                if w is not v:
+                    if out is None:
+                        out = list(obj)
+                    out[i] = w
+        return obj if out is None else out
+    if t is float and not (1e-4 <= abs(obj) < 1e16 or obj == 0.0):
         raise _Unsure
     return obj
 
-
-_CONTAINERS = (dict, list)
 
 
 def _fast_content(raw: dict[str, Any]) -> bytes | None:
