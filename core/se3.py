@@ -401,6 +401,22 @@ def average_poses(Ts: ArrayLike, weights: ArrayLike | None = None) -> Array:
     return out
 
 
+def average_poses_many(Ts: ArrayLike) -> Array:
+    """:func:`average_poses` (unweighted) of K stacks at once: (K, 4, 4) means of Ts (K, N, 4, 4),
+    all rotations converted in one call and the K eigenproblems solved in one batch."""
+    Ts = np.asarray(Ts, dtype=float)
+    if Ts.ndim != 4 or Ts.shape[2:] != (4, 4) or Ts.shape[1] == 0:
+        raise ValueError(f"Ts: expected K non-empty stacks of 4x4 transforms, got shape {Ts.shape}")
+    K, N = Ts.shape[:2]
+    q = quaternions_from_matrices(Ts[:, :, :3, :3].reshape(-1, 3, 3)).reshape(K, N, 4)
+    _, vecs = np.linalg.eigh((q[:, :, :, None] * q[:, :, None, :]).sum(axis=1))
+    out = np.zeros((K, 4, 4))
+    out[:, :3, :3] = matrices_from_quaternions(vecs[:, :, -1])
+    out[:, :3, 3] = Ts[:, :, :3, 3].sum(axis=1) / float(N)
+    out[:, 3, 3] = 1.0
+    return out
+
+
 def average_screws(Ss: ArrayLike, thetas: ArrayLike | None = None) -> tuple[Array, float]:
     """Average of normalised screw axes, and the summed angle.
 

@@ -16,7 +16,7 @@ import numpy as np
 from .. import se3
 from ..documents import AffordanceAxis, PossibleAffordances
 from .settings import DEFAULT, LearnSettings
-from .taxonomy import cluster_screws
+from .taxonomy import cluster_count, cluster_screws
 
 
 def _axes(screws: list[np.ndarray], thetas: list[float], labels: np.ndarray) -> list[AffordanceAxis]:
@@ -51,16 +51,16 @@ def learn_affordances(
     Sm = np.asarray(man, dtype=float)
     Sw_all = _adjoint_many(T, Sm)
     world = list(se3.screws_from_twists(Sw_all)[0])
-    lab_m, lab_w = cluster_screws(man, s), cluster_screws(world, s)
+    # the counts decide the frame; only the kept frame's clusters are labelled
+    km, kw = cluster_count(man, s), cluster_count(world, s)
     n = len(effects)
-    km, kw = int(lab_m.max()) + 1, int(lab_w.max()) + 1
     limit = max(1, int(np.floor(n * s.finite_cluster_share)))
     fin_m, fin_w = km <= limit, kw <= limit
     base = dict(clusters_world=kw, clusters_manipulandum=km)
     if fin_m and (not fin_w or km <= kw):
-        return PossibleAffordances(frame="manipulandum", axes=_axes(man, th, lab_m), **base)
+        return PossibleAffordances(frame="manipulandum", axes=_axes(man, th, cluster_screws(man, s)), **base)
     if fin_w:
-        return PossibleAffordances(frame="world", axes=_axes(world, th, lab_w), **base)
+        return PossibleAffordances(frame="world", axes=_axes(world, th, cluster_screws(world, s)), **base)
     # both infinite: any pose; keep the span of the world twists seen
     X = Sw_all * np.asarray(th, dtype=float)[:, None]
     _, sv, Vt = np.linalg.svd(X, full_matrices=False)

@@ -45,7 +45,7 @@ from .contact import learn_contact_class
 from .frames import goal_directed_frames
 from .grouping import Segment, classify_steps, group_keyframes, group_steps, similar
 from .settings import DEFAULT, LearnSettings
-from .taxonomy import cluster_screws, effects_from_step_sums, in_place_many
+from .taxonomy import cluster_count, effects_from_step_sums, in_place_many
 
 
 @dataclass
@@ -187,36 +187,59 @@ def parse_demo(demo_keys: list[np.ndarray], T_start: np.ndarray, T_goal: np.ndar
     return parsed
 
 
+def _poses(Ts: np.ndarray) -> list[Pose]:
+    """:meth:`Pose.from_matrix` of a stack of rigid transforms (N, 4, 4) built here (averages of
+    rotations, so rigid by construction), the quaternions converted in one call; each Pose is
+    still validated as a document."""
+    q = se3.quaternions_from_matrices(Ts[:, :3, :3]).tolist()
+    return [Pose(position=p, quaternion=qq) for p, qq in zip(Ts[:, :3, 3].tolist(), q)]
+
+
 def _template(parsed: list[ParsedDemo], keep_functional: bool) -> tuple[TrajectoryTemplate, int]:
     """Average the parametrised demonstrations; drop those whose functional segment count is not
-    the majority's. Returns the template and how many were dropped."""
+    the majority's. Returns the template and how many were dropped.
+
+    The functional segments' screws are averaged for all segments at once (``se3.average_screws``
+    in one batch), and the three pose averages in one call (``se3.average_poses_many``)."""
     used = parsed
     func: list[ScrewSegment] = []
+    twists = np.zeros((0, 6))
     if keep_functional:
         counts = Counter(len(p.functional) for p in parsed)
         majority = counts.most_common(1)[0][0]
         used = [p for p in parsed if len(p.functional) == majority]
-        for k in range(majority):
-            Ss = [p.functional[k].screw for p in used]
-            ths = [p.functional[k].theta for p in used]
-            S, total = se3.average_screws(Ss, ths)
-            func.append(ScrewSegment(screw=S.tolist(), theta=total / len(used)))
-    avg = lambda Ts: Pose.from_matrix(se3.average_poses(Ts))  # noqa: E731
-    inv_fs = se3.inv_many(np.stack([p.fs for p in used]))
-    inv_fe = se3.inv_many(np.stack([p.fe for p in used]))
-    tpl = TrajectoryTemplate(
-        T_fs_prep_start=avg(inv_fs @ np.stack([p.prep_start for p in used])),
-        T_fs_prep_end=avg(inv_fs @ np.stack([p.prep_end for p in used])),
-        functional=func,
-        T_fe_fin_end=avg(inv_fe @ np.stack([p.fin_end for p in used])),
-    )
+        if majority:
+            Ss = np.array([[seg.screw for seg in p.functional] for p in used])  # (U, K, 6)
+            ths = np.array([[seg.theta for seg in p.functional] for p in used])  # (U, K)
+            S, total = _average_screws_many(Ss, ths)
+            theta = total / len(used)
+            func = [ScrewSegment(screw=a, theta=t) for a, t in zip(S.tolist(), theta.tolist())]
+            twists = S * theta[:, None]
+    fs, fe = np.stack([p.fs for p in used]), np.stack([p.fe for p in used])
+    inv_fs, inv_fe = se3.inv_many(fs), se3.inv_many(fe)
+    rel = np.stack([inv_fs @ np.stack([p.prep_start for p in used]), inv_fs @ np.stack([p.prep_end for p in used]),
+                    inv_fe @ np.stack([p.fin_end for p in used])])
+    prep_start, prep_end, fin_end = _poses(se3.average_poses_many(rel))
+    tpl = TrajectoryTemplate(T_fs_prep_start=prep_start, T_fs_prep_end=prep_end, functional=func, T_fe_fin_end=fin_end)
     if func:
         T = np.eye(4)
-        for seg in func:
-            T = T @ se3.se3_exp(seg.screw, seg.theta)
+        for E in se3.exp6_many(twists):
+            T = T @ E
         d, a = se3.pose_distance(T, np.eye(4))
         tpl.periodic = bool(d < 0.005 and a < np.deg2rad(5.0))
     return tpl, len(parsed) - len(used)
+
+
+def _average_screws_many(Ss: np.ndarray, ths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``se3.average_screws(Ss[:, k], ths[:, k])`` for every k at once: screws (K, 6), sums (K,)."""
+    X = (Ss * ths[:, :, None]).sum(axis=0)
+    S, total = se3.screws_from_twists(X)
+    big = np.abs(ths).argmax(axis=0)
+    k = np.arange(ths.shape[1])
+    sign = np.sign(ths[big, k])
+    ref = Ss[big, k] * np.where(sign == 0, 1.0, sign)[:, None]
+    flip = np.einsum("ki,ki->k", S, ref) < 0
+    return np.where(flip[:, None], -S, S), np.where(flip, -total, total)
 
 
 def learn_skill(
@@ -243,8 +266,7 @@ def learn_skill(
         task_type = "non_pose_based"
     else:
         screws = [p.effect[0] for p in parsed]
-        labels = cluster_screws(screws, s)
-        effect_clusters = int(labels.max()) + 1
+        effect_clusters = cluster_count(screws, s)
         task_type = "finite_effects" if effect_clusters == 1 else "infinite_effects"
         if task_type == "finite_effects":
             S, total = se3.average_screws(screws, [p.effect[1] for p in parsed])

@@ -88,13 +88,60 @@ def cluster_screws(screws: list[np.ndarray], s: LearnSettings = DEFAULT) -> np.n
     """Cluster labels (0-based) of normalised screw axes: complete linkage, cut at distance 1.
 
     Complete linkage bounds each cluster's diameter, so effects spread evenly over many directions
-    do not chain into one cluster.
+    do not chain into one cluster. When no pair is farther apart than 1, every merge is within the
+    cut and there is one cluster (labels all 0, as scipy's); otherwise scipy's ``linkage`` and
+    ``fcluster`` number the clusters (in the order of their tree).
     """
     n = len(screws)
-    if n == 0:
-        return np.zeros(0, dtype=int)
-    if n == 1:
-        return np.zeros(1, dtype=int)
+    if n <= 1:
+        return np.zeros(n, dtype=int)
     D = screw_distance_matrix(screws, s)
+    if D.max() <= 1.0:
+        return np.zeros(n, dtype=int)
+    return _scipy_labels(D)
+
+
+def _scipy_labels(D: np.ndarray) -> np.ndarray:
     Z = linkage(squareform(D, checks=False), method="complete")
     return fcluster(Z, t=1.0, criterion="distance") - 1
+
+
+def cluster_count(screws: list[np.ndarray], s: LearnSettings = DEFAULT) -> int:
+    """How many clusters :func:`cluster_screws` finds, without building the whole tree.
+
+    Complete linkage merges, step by step, the two clusters whose farthest members are closest;
+    the heights only grow, so the clusters at the cut are those left when the closest pair is
+    farther apart than 1. That greedy loop (only the merges below the cut, on the distance
+    matrix, max-updated) gives scipy's tree whenever each step's closest pair is unique; a tie
+    (several pairs at the same distance) goes to scipy, whose tie-breaking decides it.
+    """
+    n = len(screws)
+    if n <= 1:
+        return n
+    return complete_linkage_count(screw_distance_matrix(screws, s))
+
+
+def complete_linkage_count(D: np.ndarray) -> int:
+    """Clusters of complete linkage cut at 1 on a distance matrix (n, n) (see :func:`cluster_count`)."""
+    n = len(D)
+    if n <= 1:
+        return n
+    if D.max() <= 1.0:
+        return 1
+    E = np.array(D, dtype=float)
+    np.fill_diagonal(E, np.inf)
+    k = n
+    while k > 1:
+        f = int(E.argmin())
+        v = E.flat[f]
+        if v > 1.0:
+            break
+        if np.count_nonzero(E == v) > 2:  # the closest pair is not unique (E is symmetric)
+            return int(_scipy_labels(D).max()) + 1
+        i, j = divmod(f, n)
+        row = np.maximum(E[i], E[j])
+        E[i], E[:, i] = row, row
+        E[i, i] = np.inf
+        E[j], E[:, j] = np.inf, np.inf
+        k -= 1
+    return k

@@ -1,0 +1,115 @@
+"""The closed forms and batches Star 1's learning uses in place of library calls, each against the
+call it replaces: complete-linkage cluster counts against scipy's linkage/fcluster, batched pose and
+screw averages against one call per stack."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.cluster.hierarchy import fcluster, linkage
+from scipy.spatial.distance import squareform
+
+from tooluse.core import se3
+from tooluse.core.tristar import learn as learn_mod
+from tooluse.core.tristar.taxonomy import cluster_count, cluster_screws, complete_linkage_count, screw_distance_matrix
+
+
+def _scipy(screws):
+    D = screw_distance_matrix(screws)
+    return fcluster(linkage(squareform(D, checks=False), method="complete"), t=1.0, criterion="distance") - 1
+
+
+@st.composite
+def screw_sets(draw):
+    """Screws around a few centres (rotations and translations), spread so that clusters chain,
+    split and merge near the cut; sometimes exact duplicates (ties)."""
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    n = draw(st.integers(2, 24))
+    k = draw(st.integers(1, 5))
+    spread = draw(st.sampled_from([0.01, 0.03, 0.06, 0.1, 0.3]))
+    centres = []
+    for _ in range(k):
+        if rng.random() < 0.5:  # rotation: unit omega, v (m) small
+            w = rng.normal(size=3)
+            centres.append(np.concatenate([w / np.linalg.norm(w), rng.normal(scale=0.01, size=3)]))
+        else:
+            v = rng.normal(size=3)
+            centres.append(np.concatenate([np.zeros(3), v / np.linalg.norm(v)]))
+    out = []
+    for i in range(n):
+        c = centres[rng.integers(k)]
+        rot = np.linalg.norm(c[:3]) > 0.5
+        x = c.copy()
+        if rot:
+            x[:3] += rng.normal(scale=spread, size=3)
+            x[:3] /= np.linalg.norm(x[:3])
+            x[3:] += rng.normal(scale=spread * 0.1, size=3)
+        else:
+            x[3:] += rng.normal(scale=spread, size=3)
+            x[3:] /= np.linalg.norm(x[3:])
+        out.append(x)
+    if draw(st.booleans()) and n > 2:
+        out[1] = out[0].copy()  # a tie at distance 0
+    return out
+
+
+@settings(max_examples=300, deadline=None)
+@given(screw_sets())
+def test_cluster_count_is_scipys(screws):
+    ref = _scipy(screws)
+    assert cluster_count(screws) == int(ref.max()) + 1
+    assert np.array_equal(cluster_screws(screws), ref)
+
+
+def test_cluster_count_on_chains():
+    """A chain (each neighbour within the cut, the ends beyond it): complete linkage splits it,
+    single linkage would not; and unequal gaps so the greedy order matters."""
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        gaps = rng.uniform(0.02, 0.09, size=12)
+        x = np.concatenate([[0.0], np.cumsum(gaps)])
+        screws = [np.array([0, 0, 0, np.cos(a), np.sin(a), 0.0]) for a in x]
+        assert cluster_count(screws) == int(_scipy(screws).max()) + 1 > 1
+
+
+@pytest.mark.parametrize("n", [1, 2, 20])
+def test_average_poses_many_is_average_poses(n):
+    rng = np.random.default_rng(n)
+    Ts = se3.exp6_many(rng.normal(size=(3 * n, 6))).reshape(3, n, 4, 4)
+    assert np.array_equal(se3.average_poses_many(Ts), np.stack([se3.average_poses(T) for T in Ts]))
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 20), st.integers(1, 6))
+def test_average_screws_many_is_average_screws(seed, u, k):
+    rng = np.random.default_rng(seed)
+    Ss = rng.normal(size=(u, k, 6))
+    Ss[..., :3] /= np.linalg.norm(Ss[..., :3], axis=2, keepdims=True)
+    ths = rng.normal(size=(u, k))
+    if seed % 3 == 0:
+        ths[:, 0] = 0.0  # every angle zero: the sign rule's fallback
+    S, total = learn_mod._average_screws_many(Ss, ths)
+    for j in range(k):
+        S1, t1 = se3.average_screws(Ss[:, j], ths[:, j])
+        assert np.allclose(S[j], S1, atol=1e-12) and abs(total[j] - t1) <= 1e-12 * max(1.0, abs(t1))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(2, 9).flatmap(lambda n: st.lists(st.sampled_from([0.0, 0.5, 1.0, 1.5, 2.0, 1e6]),
+                                                     min_size=n * (n - 1) // 2, max_size=n * (n - 1) // 2)))
+def test_complete_linkage_count_with_ties_is_scipys(y):
+    """Distances from a few values: ties everywhere, where the merge order (scipy's tie-breaking)
+    decides the clusters (0, 1, 2, 3 on a line, gaps at the cut: 2 or 3 clusters)."""
+    D = squareform(np.array(y))
+    ref = fcluster(linkage(np.array(y), method="complete"), t=1.0, criterion="distance")
+    assert complete_linkage_count(D) == int(ref.max())
+
+
+def test_a_tie_decides_the_count():
+    x = np.arange(4.0)
+    D = np.abs(x[:, None] - x[None, :])
+    ref = fcluster(linkage(squareform(D), method="complete"), t=1.0, criterion="distance")
+    assert complete_linkage_count(D) == int(ref.max())
