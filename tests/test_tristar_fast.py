@@ -13,6 +13,7 @@ from scipy.spatial.distance import squareform
 
 from tooluse.core import se3
 from tooluse.core.tristar import learn as learn_mod
+from tooluse.core.tristar.grouping import group_steps, group_steps_many
 from tooluse.core.tristar.taxonomy import cluster_count, cluster_screws, complete_linkage_count, screw_distance_matrix
 
 
@@ -113,3 +114,50 @@ def test_a_tie_decides_the_count():
     D = np.abs(x[:, None] - x[None, :])
     ref = fcluster(linkage(squareform(D), method="complete"), t=1.0, criterion="distance")
     assert complete_linkage_count(D) == int(ref.max())
+
+
+@st.composite
+def step_blocks(draw):
+    """Step sequences as the grouping sees them: runs of rotations and translations about drifting
+    or jumping screws, pauses anywhere (leading too), some sequences all pauses or empty."""
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    blocks = []
+    for _ in range(draw(st.integers(1, 6))):
+        steps = []
+        for _ in range(rng.integers(0, 5)):  # runs
+            rot = rng.random() < 0.5
+            c = rng.normal(size=6)
+            c[:3] /= np.linalg.norm(c[:3])
+            c[3:] = rng.normal(scale=0.01, size=3) if rot else c[3:] / np.linalg.norm(c[3:])
+            drift = rng.choice([0.0, 0.02, 0.08, 0.2])
+            for _ in range(rng.integers(1, 12)):
+                if rng.random() < 0.15:
+                    steps.append((np.zeros(6), 0.0, "pause"))
+                    continue
+                c = c + rng.normal(scale=drift, size=6) * np.r_[1, 1, 1, 0.05, 0.05, 0.05] if rot else c + rng.normal(scale=drift, size=6)
+                x = c.copy()
+                if rot:
+                    x[:3] /= np.linalg.norm(x[:3])
+                    steps.append((x, float(rng.uniform(0.1, 0.5)), "rotation"))
+                else:
+                    x[:3] = 0.0
+                    x[3:] /= np.linalg.norm(x[3:])
+                    steps.append((x, float(rng.uniform(0.01, 0.05)), "translation"))
+        blocks.append(steps)
+    return blocks
+
+
+@settings(max_examples=300, deadline=None)
+@given(step_blocks())
+def test_group_steps_many_is_the_scan(blocks):
+    S = np.array([x for b in blocks for x, _, _ in b]).reshape(-1, 6)
+    th = np.array([t for b in blocks for _, t, _ in b], dtype=float)
+    kind = np.array([k for b in blocks for _, _, k in b], dtype="<U11")
+    lens = [len(b) for b in blocks]
+    off = np.cumsum(lens) - lens
+    rows = [np.arange(o, o + n) for o, n in zip(off, lens)]
+    got = group_steps_many(S, th, kind, rows)
+    for r, segs in zip(rows, got):
+        ref = group_steps(S[r], th[r], kind[r])
+        assert [(g.start, g.end, g.theta) for g in segs] == [(g.start, g.end, g.theta) for g in ref]
+        assert all(np.array_equal(a.screw, b.screw) for a, b in zip(segs, ref))

@@ -145,3 +145,94 @@ def group_keyframes(keys: list[np.ndarray] | np.ndarray, s: LearnSettings = DEFA
     if len(K) < 2:
         return []
     return group_steps(*classify_steps(se3.inv_many(K[:-1]) @ K[1:], s), s)
+
+
+_CODE_ROT, _CODE_TR = 1, 2
+
+
+def _similar_rows(A: np.ndarray, B: np.ndarray, rot: np.ndarray, s: LearnSettings) -> np.ndarray:
+    """:func:`similar_lists` for rows of screws A, B (..., 6) of one kind each (``rot``: rotation),
+    with the same floating-point operations in the same order."""
+    d = A - B
+    d2 = d * d
+    dv = np.sqrt(d2[..., 3] + d2[..., 4] + d2[..., 5])
+    dw = np.sqrt(d2[..., 0] + d2[..., 1] + d2[..., 2])
+    return np.where(rot, (dw < s.merge_omega) & (dv < s.merge_v_rot), dv < s.merge_direction)
+
+
+def _normalise_rows(P: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_normalise` for rows of summed twists P (..., 6), ``rot`` per row."""
+    Q = np.where(rot[..., None], P[..., :3], P[..., 3:])
+    n = np.sqrt(Q[..., 0] * Q[..., 0] + Q[..., 1] * Q[..., 1] + Q[..., 2] * Q[..., 2])
+    pos = n > 0
+    return np.where(pos[..., None], P / np.where(pos, n, 1.0)[..., None], 0.0), np.where(pos, n, 0.0)
+
+
+def group_steps_many(S: np.ndarray, th: np.ndarray, kind: np.ndarray, rows: list[np.ndarray],
+                     s: LearnSettings = DEFAULT) -> list[list[Segment]]:
+    """:func:`group_steps` of many step sequences, bit for bit: ``rows[b]`` indexes the steps of
+    sequence b in the screws ``S`` (N, 6), angles ``th`` (N,) and kinds ``kind`` (N,).
+
+    Guess, then check, all sequences at once. Pauses never start a segment and add nothing, so
+    only the moving steps matter. The guess: a segment starts wherever a step differs in kind
+    from the one before or is not similar to it. The check replays the scan on the guess: each
+    guessed segment's prefix sums by one cumulative sum (from zero, in the scan's order of
+    additions), every step compared with its segment's average before it (must be similar) and
+    each next segment's first step with the whole segment's average (must not be). A sequence
+    whose guess passes has exactly the scan's segments; any other runs the scan itself.
+    """
+    B = len(rows)
+    out: list[list[Segment] | None] = [None] * B
+    lens = [len(r) for r in rows]
+    kind = np.asarray(kind)
+    code_all = np.where(kind == "rotation", _CODE_ROT, np.where(kind == "translation", _CODE_TR, 0))
+    idx = np.concatenate(rows).astype(int) if sum(lens) else np.zeros(0, dtype=int)
+    owner = np.repeat(np.arange(B), lens)
+    local = np.concatenate([np.arange(n) for n in lens]) if B else np.zeros(0, dtype=int)
+    mv = code_all[idx] > 0
+    idx, owner, local = idx[mv], owner[mv], local[mv]
+    for b in set(range(B)) - set(owner.tolist()):
+        out[b] = []  # nothing moves: no segment
+    if len(idx):
+        Sm, thm, cm = S[idx], th[idx], code_all[idx]
+        rot_m = cm == _CODE_ROT
+        new_block = np.concatenate([[True], owner[1:] != owner[:-1]])
+        brk = new_block.copy()
+        brk[1:] |= (cm[1:] != cm[:-1]) | ~_similar_rows(Sm[:-1], Sm[1:], rot_m[1:], s)
+        first = np.flatnonzero(brk)  # guessed segments' first moving steps
+        seg_len = np.diff(np.concatenate([first, [len(idx)]]))
+        L = int(seg_len.max())
+        col = np.arange(L)
+        inside = col[None, :] < seg_len[:, None]
+        gi = np.where(inside, first[:, None] + col[None, :], len(idx))
+        X = np.concatenate([Sm * thm[:, None], np.zeros((1, 6))])[gi]  # the scan's S_i * theta_i
+        P = np.cumsum(X, axis=1)
+        rot_seg = rot_m[first]
+        A, n = _normalise_rows(P, rot_seg[:, None])
+        Sp = np.concatenate([Sm, np.zeros((1, 6))])[gi]
+        ok_in = _similar_rows(A[:, :-1], Sp[:, 1:], rot_seg[:, None], s) | ~inside[:, 1:]
+        seg_ok = ok_in.all(axis=1)
+        last = seg_len - 1
+        r = np.arange(len(first))
+        A_end, n_end = A[r, last], n[r, last]
+        # the next segment of the same sequence must not have merged
+        nxt = first[1:]
+        same = ~new_block[nxt]
+        merges = same & (cm[nxt] == cm[first[:-1]]) & _similar_rows(A_end[:-1], Sm[nxt], rot_seg[:-1], s)
+        seg_ok[:-1] &= ~merges
+        bad = np.zeros(B, dtype=bool)
+        np.logical_or.at(bad, owner[first], ~seg_ok)
+        seg_owner, starts = owner[first].tolist(), local[first].tolist()
+        n_end_l = n_end.tolist()
+        for q, b in enumerate(seg_owner):
+            if bad[b]:
+                continue
+            if out[b] is None:
+                out[b] = []
+            segs = out[b]
+            if segs:
+                segs[-1].end = starts[q]
+            segs.append(Segment(0 if not segs else starts[q], lens[b], A_end[q], n_end_l[q]))
+        for b in np.flatnonzero(bad).tolist():
+            out[b] = group_steps(S[rows[b]], th[rows[b]], kind[rows[b]], s)
+    return out  # type: ignore[return-value]

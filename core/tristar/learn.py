@@ -43,7 +43,7 @@ from ..errors import LearningError
 from .affordance import learn_affordances
 from .contact import learn_contact_class
 from .frames import goal_directed_frames
-from .grouping import Segment, classify_steps, group_keyframes, group_steps, similar
+from .grouping import Segment, classify_steps, group_keyframes, group_steps_many, similar
 from .settings import DEFAULT, LearnSettings
 from .taxonomy import cluster_count, effects_from_step_sums, in_place_many
 
@@ -97,8 +97,8 @@ def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based:
     K = np.concatenate(keys)
     off = np.cumsum(lens) - lens
     S_all, th_all, kind_all = _steps(K[:-1], K[1:], s)  # pairs across demonstrations are never used
-    segs_all = [group_steps(S_all[o:o + n - 1], th_all[o:o + n - 1], kind_all[o:o + n - 1], s) if n > 1 else []
-                for o, n in zip(off, lens)]
+    segs_all = group_steps_many(S_all, th_all, kind_all,
+                                [np.arange(o, o + n - 1) if n > 1 else np.zeros(0, dtype=int) for o, n in zip(off, lens)], s)
     need = 2 if pose_based else 3
     ok = [len(g) >= need for g in segs_all]
     out: list[ParsedDemo | None] = [None] * len(raw)
@@ -153,21 +153,24 @@ def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based:
     owner = np.repeat(np.arange(len(idx)), nsteps)
     np.add.at(sums, owner, xis)
     effects = effects_from_step_sums(T_start, T_goal, sums, s)
+    # the functional steps of every demonstration, grouped in one batch: the first (fs -> next
+    # keyframe, from S1) and then the keyframe steps (from S_all), as rows into both
+    n_all = len(th_all)
+    S_cat, th_cat, k_cat = np.concatenate([S_all, S1]), np.concatenate([th_all, th1]), np.concatenate([kind_all, k1])
+    func_rows = []
     for n, i in enumerate(idx):
-        k, g, f = keys[i], segs_all[i], fkeys[n]
-        func_segs: list[Segment] = []
-        if len(f) > 1:
-            o, a = off[i], starts[n] if g[1:-1] else None
-            r = row[n]
-            if a is None:  # fs -> functional end only
-                Sx, tx, kx = S1[r:r + 1], th1[r:r + 1], k1[r:r + 1]
-            else:
-                fe_idx = g[-1].start
-                Sx = np.concatenate([S1[r:r + 1], S_all[o + a:o + fe_idx]])
-                tx = np.concatenate([th1[r:r + 1], th_all[o + a:o + fe_idx]])
-                kx = np.concatenate([k1[r:r + 1], kind_all[o + a:o + fe_idx]])
-            func_segs = group_steps(Sx, tx, kx, s)
-        d = ParsedDemo(raw[i][1], raw[i][2], k[0], prep_end[n], fs[n], fe[n], k[-1], functional=func_segs,
+        g = segs_all[i]
+        if len(fkeys[n]) <= 1:
+            func_rows.append(np.zeros(0, dtype=int))
+        elif not g[1:-1]:  # fs -> functional end only
+            func_rows.append(np.array([n_all + row[n]]))
+        else:
+            o = off[i]
+            func_rows.append(np.concatenate([[n_all + row[n]], np.arange(o + starts[n], o + g[-1].start)]))
+    func_segs_all = group_steps_many(S_cat, th_cat, k_cat, func_rows, s)
+    for n, i in enumerate(idx):
+        k, f = keys[i], fkeys[n]
+        d = ParsedDemo(raw[i][1], raw[i][2], k[0], prep_end[n], fs[n], fe[n], k[-1], functional=func_segs_all[n],
                        functional_keys=list(f))
         d.effect = effects[n]
         out[i] = d
