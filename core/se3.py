@@ -144,12 +144,20 @@ def pq_from_transform(T: ArrayLike) -> tuple[Array, Array]:
     return T[:3, 3].copy(), quaternions_from_matrices(T[None, :3, :3])[0]
 
 
+def _norms(x: Array) -> Array:
+    """Row norms of an (N, k) array: what ``np.linalg.norm(x, axis=1)`` computes for real input
+    (``sqrt(add.reduce(x * x))``, the same floats), without its per-call overhead."""
+    return np.sqrt(np.add.reduce(x * x, axis=1))
+
+
 def quaternions_from_matrices(R: ArrayLike) -> Array:
     """Quaternions ``[x, y, z, w]`` (N, 4), w >= 0, of rotation matrices (N, 3, 3): Shepperd's method
     (from the largest of the trace and the diagonal, as scipy's ``Rotation.from_matrix`` does for a
     rotation matrix, without its per-call cost)."""
     R = np.asarray(R, dtype=float).reshape(-1, 3, 3)
-    d = np.stack([R[:, 0, 0], R[:, 1, 1], R[:, 2, 2], R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2]], axis=1)
+    d = np.empty((len(R), 4))
+    d[:, 0], d[:, 1], d[:, 2] = R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]
+    d[:, 3] = R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2]
     k = np.argmax(d, axis=1)
     q = np.empty((len(R), 4))
     for i in range(3):  # the largest entry is x, y or z
@@ -166,7 +174,7 @@ def quaternions_from_matrices(R: ArrayLike) -> Array:
     q[m, 1] = Rm[:, 0, 2] - Rm[:, 2, 0]
     q[m, 2] = Rm[:, 1, 0] - Rm[:, 0, 1]
     q[m, 3] = 1.0 + d[m, 3]
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    q /= _norms(q)[:, None]
     return np.where(q[:, 3:] < 0, -q, q)
 
 
@@ -215,14 +223,15 @@ def _rotvec_many(R: Array) -> Array:
     0 and near pi; scipy's ``Rotation.from_matrix`` gives the same to 1e-12 but costs about 100
     microseconds a call, which IK paid thousands of times per trajectory.
     """
-    v = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
+    v = np.empty((len(R), 3))
+    v[:, 0], v[:, 1], v[:, 2] = R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]
     c = np.clip((R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2] - 1.0) / 2.0, -1.0, 1.0)
-    sn = 0.5 * np.linalg.norm(v, axis=1)
+    sn = 0.5 * _norms(v)
     th = np.arctan2(sn, c)
     factor = np.where(th < 1e-4, 0.5 * (1.0 + th**2 / 6.0), th / (2.0 * np.where(sn > 0, sn, 1.0)))
     out = v * factor[:, None]
     near_pi = np.pi - th < 1e-2
-    if np.any(near_pi):
+    if near_pi.any():
         Rp = R[near_pi]
         M = (0.5 * (Rp + np.transpose(Rp, (0, 2, 1))) - c[near_pi, None, None] * np.eye(3)) / (1.0 - c[near_pi, None, None])
         k = np.argmax(np.diagonal(M, axis1=1, axis2=2), axis=1)
@@ -457,7 +466,7 @@ def exp6_many(xis: ArrayLike) -> Array:
     vectorised (Rodrigues for the rotation, the left Jacobian for the translation)."""
     xi = np.asarray(xis, dtype=float).reshape(-1, 6)
     w, v = xi[:, :3], xi[:, 3:]
-    th = np.linalg.norm(w, axis=1)
+    th = _norms(w)
     small = th < 1e-6
     safe = np.where(small, 1.0, th)
     W = skew_many(w)
@@ -545,7 +554,7 @@ def log6_many(Ts: ArrayLike) -> Array:
     if len(Ts) == 0:
         return np.zeros((0, 6))
     w = _rotvec_many(Ts[:, :3, :3])
-    th = np.linalg.norm(w, axis=1)
+    th = _norms(w)
     W = skew_many(w)
     W2 = W @ W
     small = th < 1e-4

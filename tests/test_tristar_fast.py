@@ -13,6 +13,7 @@ from scipy.spatial.distance import squareform
 
 from tooluse.core import se3
 from tooluse.core.tristar import learn as learn_mod
+from tooluse.core.tristar.contact import ks_uniform_keeps, ks_uniform_pvalue
 from tooluse.core.tristar.grouping import group_steps, group_steps_many
 from tooluse.core.tristar.taxonomy import cluster_count, cluster_screws, complete_linkage_count, screw_distance_matrix
 
@@ -161,3 +162,29 @@ def test_group_steps_many_is_the_scan(blocks):
         ref = group_steps(S[r], th[r], kind[r])
         assert [(g.start, g.end, g.theta) for g in segs] == [(g.start, g.end, g.theta) for g in ref]
         assert all(np.array_equal(a.screw, b.screw) for a, b in zip(segs, ref))
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.integers(5, 80), st.floats(0.0, 1.0), st.sampled_from([0.01, 0.05, 0.1]))
+def test_ks_bound_never_decides_against_the_exact_pvalue(n, D, alpha):
+    """Where the DKW-Massart bound rejects, scipy's exact p-value is below alpha too."""
+    from scipy import stats
+
+    if 2.0 * np.exp(-2.0 * n * D * D) < 0.5 * alpha:
+        assert stats.kstwo.sf(D, n) < alpha
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(5, 40), st.sampled_from(["uniform", "two", "clustered"]))
+def test_ks_uniform_keeps_is_the_pvalue_test(seed, n, shape):
+    rng = np.random.default_rng(seed)
+    if shape == "uniform":
+        x = rng.uniform(0, 2, size=n)
+    elif shape == "two":
+        x = np.where(rng.random(n) < 0.5, 0.0, np.pi) + rng.normal(scale=0.01, size=n)
+    else:
+        x = rng.normal(scale=0.3, size=n) + rng.integers(0, 3, size=n)
+    x = np.sort(x)
+    for alpha in (0.01, 0.05):
+        assert ks_uniform_keeps(x, float(x[0]), float(x[-1] - x[0]), alpha) == (
+            ks_uniform_pvalue(x, float(x[0]), float(x[-1] - x[0])) > alpha)

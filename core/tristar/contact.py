@@ -8,6 +8,7 @@ by any of a set of angles: one angle (unique), a few (discrete) or a range.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import stats
@@ -53,11 +54,20 @@ def _signed_angle(C0_inv_Ci: np.ndarray, axis: np.ndarray) -> float:
     return float(w @ axis[:3])
 
 
+@lru_cache(maxsize=64)
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``np.triu_indices(n, k=1)``, made once per n (read-only)."""
+    ii, jj = np.triu_indices(n, k=1)
+    ii.flags.writeable = False
+    jj.flags.writeable = False
+    return ii, jj
+
+
 def _majority_axis(contacts: list[np.ndarray], s: LearnSettings) -> tuple[np.ndarray | None, np.ndarray]:
     """The axis most pairwise rotations share, and per pose the share of its pairs agreeing with it."""
     n = len(contacts)
     C = np.asarray(contacts, dtype=float)
-    ii, jj = np.triu_indices(n, k=1)
+    ii, jj = _pairs(n)
     xis = se3.log6_many(se3.inv_many(C)[ii] @ C[jj])
     th = np.linalg.norm(xis[:, :3], axis=1)
     sel = th >= s.contact_same_rad
@@ -146,6 +156,21 @@ def ks_uniform_pvalue(x: np.ndarray, loc: float, scale: float) -> float:
     return float(np.clip(stats.kstwo.sf(D, n), 0.0, 1.0))
 
 
+def ks_uniform_keeps(x: np.ndarray, loc: float, scale: float, alpha: float) -> bool:
+    """``ks_uniform_pvalue(x, loc, scale) > alpha``, without the exact p-value where the
+    Dvoretzky-Kiefer-Wolfowitz inequality (Massart's constant) already rejects: for n points and
+    the statistic D, ``P(D_n >= D) <= 2 exp(-2 n D^2)``, so a bound below half of ``alpha`` puts
+    the p-value below ``alpha`` (e.g. two contact angles half a turn apart: D ~ 0.5, bound ~1e-4).
+    The exact p-value (scipy's ``kstwo``, ~0.3 ms) is computed only when the bound cannot decide."""
+    u = np.clip((np.sort(np.asarray(x, dtype=float)) - loc) / scale, 0.0, 1.0)
+    n = len(u)
+    i = np.arange(1, n + 1)
+    D = max(float(np.max(i / n - u)), float(np.max(u - (i - 1) / n)))
+    if 2.0 * np.exp(-2.0 * n * D * D) < 0.5 * alpha:
+        return False
+    return float(np.clip(stats.kstwo.sf(D, n), 0.0, 1.0)) > alpha
+
+
 def largest_gap_pvalue(g: float, n: int) -> float:
     """P(largest gap >= g) for n points uniform on a circle of circumference 1 (Fisher's gap test)."""
     from math import comb
@@ -167,7 +192,7 @@ def _classify_angles(line: np.ndarray, s: LearnSettings) -> tuple[str, list[floa
         gaps = np.diff(np.concatenate([line, [line[0] + TWO_PI]]))
         if kuiper_uniform_pvalue(np.mod(line, TWO_PI) / TWO_PI) > s.ks_alpha and largest_gap_pvalue(gaps.max() / TWO_PI, len(line)) > s.gap_alpha:
             return "range", [0.0, TWO_PI]
-        if ks_uniform_pvalue(line, float(line[0]), spread) > s.ks_alpha:
+        if ks_uniform_keeps(line, float(line[0]), spread, s.ks_alpha):
             return "range", [float(line[0]), float(line[-1])]
     labels = dbscan_sorted_1d(line, s.dbscan_eps, max(2, len(line) // 10))
     values = [_circular_mean(line[labels == k]) for k in sorted(set(labels) - {-1})]
