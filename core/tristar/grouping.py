@@ -57,11 +57,14 @@ def similar(S1: np.ndarray, kind1: str, S2: np.ndarray, kind2: str, s: LearnSett
     return dw < s.merge_omega and dv < s.merge_v_rot
 
 
-def classify_steps(rel: np.ndarray, s: LearnSettings = DEFAULT) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def classify_steps(rel: np.ndarray, s: LearnSettings = DEFAULT,
+                   xis: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`step_screw` for a stack of relative poses ``inv(T_a) @ T_b`` (M, 4, 4) in one batch:
-    normalised screws (M, 6), angles (M,) and kinds (M,) (``rotation``, ``translation``, ``pause``)."""
+    normalised screws (M, 6), angles (M,) and kinds (M,) (``rotation``, ``translation``, ``pause``).
+    ``xis``: the poses' ``se3.log6_many``, when the caller computed it in a larger batch."""
     rel = np.asarray(rel, dtype=float).reshape(-1, 4, 4)
-    xis = se3.log6_many(rel)
+    if xis is None:
+        xis = se3.log6_many(rel)
     rot = np.linalg.norm(xis[:, :3], axis=1)
     d = rel[:, :3, 3]
     n = np.linalg.norm(d, axis=1)
@@ -194,36 +197,33 @@ def group_steps_many(S: np.ndarray, th: np.ndarray, kind: np.ndarray, rows: list
     for b in set(range(B)) - set(owner.tolist()):
         out[b] = []  # nothing moves: no segment
     if len(idx):
+        N = len(idx)
         Sm, thm, cm = S[idx], th[idx], code_all[idx]
         rot_m = cm == _CODE_ROT
-        new_block = np.concatenate([[True], owner[1:] != owner[:-1]])
+        new_block = np.empty(N, dtype=bool)
+        new_block[0] = True
+        new_block[1:] = owner[1:] != owner[:-1]
         brk = new_block.copy()
         brk[1:] |= (cm[1:] != cm[:-1]) | ~_similar_rows(Sm[:-1], Sm[1:], rot_m[1:], s)
         first = np.flatnonzero(brk)  # guessed segments' first moving steps
-        seg_len = np.diff(np.concatenate([first, [len(idx)]]))
-        L = int(seg_len.max())
-        col = np.arange(L)
-        inside = col[None, :] < seg_len[:, None]
-        gi = np.where(inside, first[:, None] + col[None, :], len(idx))
-        X = np.concatenate([Sm * thm[:, None], np.zeros((1, 6))])[gi]  # the scan's S_i * theta_i
-        P = np.cumsum(X, axis=1)
-        rot_seg = rot_m[first]
-        A, n = _normalise_rows(P, rot_seg[:, None])
-        Sp = np.concatenate([Sm, np.zeros((1, 6))])[gi]
-        ok_in = _similar_rows(A[:, :-1], Sp[:, 1:], rot_seg[:, None], s) | ~inside[:, 1:]
-        seg_ok = ok_in.all(axis=1)
-        last = seg_len - 1
-        r = np.arange(len(first))
-        A_end, n_end = A[r, last], n[r, last]
-        # the next segment of the same sequence must not have merged
-        nxt = first[1:]
-        same = ~new_block[nxt]
-        merges = same & (cm[nxt] == cm[first[:-1]]) & _similar_rows(A_end[:-1], Sm[nxt], rot_seg[:-1], s)
-        seg_ok[:-1] &= ~merges
+        seg = np.cumsum(brk) - 1
+        pos = np.arange(N) - first[seg]
+        # each guessed segment's prefix sums from zero: padded (position, segment, 6), summed
+        # along positions (the scan's additions in its order), read back at the steps
+        gi = np.full((int(pos.max()) + 1, len(first)), N)
+        gi[pos, seg] = np.arange(N)
+        X = np.concatenate([Sm * thm[:, None], np.zeros((1, 6))])  # the scan's S_i * theta_i
+        P = np.cumsum(X[gi], axis=0)[pos, seg]
+        rot_seg = rot_m[first][seg]  # a segment's kind: its first step's
+        A, n = _normalise_rows(P, rot_seg)
+        # the scan's test of step j against the average through j - 1, with j - 1's segment's kind
+        sim = (cm[1:] == cm[first][seg[:-1]]) & _similar_rows(A[:-1], Sm[1:], rot_seg[:-1], s)
+        wrong = (brk[1:] == sim) & ~new_block[1:]  # merged where the scan splits, or split where it merges
         bad = np.zeros(B, dtype=bool)
-        np.logical_or.at(bad, owner[first], ~seg_ok)
+        bad[owner[1:][wrong]] = True
+        ends = np.concatenate([first[1:] - 1, [N - 1]])
+        A_end, n_end = A[ends], n[ends].tolist()
         seg_owner, starts = owner[first].tolist(), local[first].tolist()
-        n_end_l = n_end.tolist()
         for q, b in enumerate(seg_owner):
             if bad[b]:
                 continue
@@ -232,7 +232,7 @@ def group_steps_many(S: np.ndarray, th: np.ndarray, kind: np.ndarray, rows: list
             segs = out[b]
             if segs:
                 segs[-1].end = starts[q]
-            segs.append(Segment(0 if not segs else starts[q], lens[b], A_end[q], n_end_l[q]))
+            segs.append(Segment(0 if not segs else starts[q], lens[b], A_end[q], n_end[q]))
         for b in np.flatnonzero(bad).tolist():
             out[b] = group_steps(S[rows[b]], th[rows[b]], kind[rows[b]], s)
     return out  # type: ignore[return-value]

@@ -139,16 +139,19 @@ def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based:
             fkeys.append(np.stack([fs[n], keys[i][fe_idx]]) if far else fs[n][None])
         else:
             fkeys.append(np.concatenate([fs[n][None], keys[i][starts[n]:fe_idx + 1]]))
-    # first functional step of each (fs -> next keyframe) in one batch; the rest are keyframe steps
+    # first functional step of each (fs -> next keyframe), body frame, and the spatial steps of
+    # every functional path (for the effect): one batched logarithm for both
     has_next = np.array([len(f) > 1 for f in fkeys])
-    S1, th1, k1 = _steps(fs[has_next], np.stack([f[1] for f in fkeys if len(f) > 1]) if has_next.any()
-                         else np.zeros((0, 4, 4)), s)
-    row = np.cumsum(has_next) - 1
-    # effects: the spatial steps of every functional path in one batch
+    nxt = np.stack([f[1] for f in fkeys if len(f) > 1]) if has_next.any() else np.zeros((0, 4, 4))
+    rel1 = se3.inv_many(fs[has_next]) @ nxt
     F_a = np.concatenate([f[:-1] for f in fkeys])
     F_b = np.concatenate([f[1:] for f in fkeys])
+    m = len(rel1)
+    xis_both = se3.log6_many(np.concatenate([rel1, F_b @ se3.inv_many(F_a)]))
+    S1, th1, k1 = classify_steps(rel1, s, xis=xis_both[:m]) if m else (np.zeros((0, 6)), np.zeros(0), np.zeros(0, dtype="<U11"))
+    row = np.cumsum(has_next) - 1
     nsteps = np.array([len(f) - 1 for f in fkeys])
-    xis = se3.log6_many(F_b @ se3.inv_many(F_a)) if len(F_a) else np.zeros((0, 6))
+    xis = xis_both[m:]
     sums = np.zeros((len(idx), 6))
     owner = np.repeat(np.arange(len(idx)), nsteps)
     np.add.at(sums, owner, xis)
@@ -256,8 +259,9 @@ def learn_skill(
     poses = [p for d in ds for p in (d.manipulandum_start, d.manipulandum_goal, *d.tool_keyframes)]
     T_all = pose_matrices(poses)
     sizes = np.array([2 + len(d.tool_keyframes) for d in ds])
-    raw = [(T_all[o + 2:o + n], T_all[o], T_all[o + 1]) for o, n in zip(np.cumsum(sizes) - sizes, sizes)]
-    pose_based = not bool(np.all(in_place_many(np.stack([r[1] for r in raw]), np.stack([r[2] for r in raw]), s)))
+    first = np.cumsum(sizes) - sizes
+    raw = [(T_all[o + 2:o + n], T_all[o], T_all[o + 1]) for o, n in zip(first.tolist(), sizes.tolist())]
+    pose_based = not bool(np.all(in_place_many(T_all[first], T_all[first + 1], s)))
     parsed = [p for p in _parse_all(raw, pose_based, s) if p is not None]
     unparsed = len(raw) - len(parsed)
     if not parsed:

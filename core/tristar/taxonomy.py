@@ -57,14 +57,15 @@ def effects_from_step_sums(T_start: np.ndarray, T_goal: np.ndarray, sums: np.nda
     xi = np.concatenate([np.einsum("nij,nj->ni", Rt, w), np.einsum("nij,nj->ni", Rt, v - np.cross(p, w))], axis=1)
     rot = np.linalg.norm(xi[:, :3], axis=1)
     rel = np.einsum("nij,nj->ni", Rt, T_goal[:, :3, 3] - p)
-    out = []
-    for n in range(len(xi)):
-        if rot[n] >= s.effect_rotation_min:
-            out.append((xi[n] / rot[n], float(rot[n])))
-            continue
-        d = float(np.linalg.norm(rel[n]))
-        out.append((np.zeros(6), 0.0) if d < 1e-9 else (np.concatenate([np.zeros(3), rel[n] / d]), d))
-    return out
+    d = np.sqrt(np.add.reduce(rel * rel, axis=1))
+    turn = rot >= s.effect_rotation_min
+    moved = d >= 1e-9
+    S = np.zeros((len(xi), 6))
+    S[turn] = xi[turn] / rot[turn, None]
+    tr = ~turn & moved
+    S[tr, 3:] = rel[tr] / d[tr, None]
+    th = np.where(turn, rot, np.where(moved, d, 0.0)).tolist()
+    return list(zip(S, th))
 
 
 def screw_distance_matrix(screws: list[np.ndarray], s: LearnSettings = DEFAULT) -> np.ndarray:
