@@ -553,17 +553,22 @@ def log6_many(Ts: ArrayLike) -> Array:
     Ts = np.asarray(Ts, dtype=float).reshape(-1, 4, 4)
     if len(Ts) == 0:
         return np.zeros((0, 6))
-    w = _rotvec_many(Ts[:, :3, :3])
+    out = np.empty((len(Ts), 6))
+    w = out[:, :3]
+    w[...] = _rotvec_many(Ts[:, :3, :3])
     th = _norms(w)
-    W = skew_many(w)
-    W2 = W @ W
     small = th < 1e-4
     safe = np.where(small, 1.0, th)
     half = safe / 2.0
     coef = np.where(small, 1.0 / 12.0 + th**2 / 720.0, (1.0 - half * np.cos(half) / np.sin(half)) / safe**2)
-    Ginv = np.eye(3)[None] - W / 2.0 + coef[:, None, None] * W2
-    v = np.einsum("nij,nj->ni", Ginv, Ts[:, :3, 3])
-    return np.concatenate([w, v], axis=1)
+    # v = G^-1 p = p - (w x p) / 2 + coef w x (w x p), component by component (no 3x3 products)
+    w0, w1, w2 = w[:, 0], w[:, 1], w[:, 2]
+    p0, p1, p2 = Ts[:, 0, 3], Ts[:, 1, 3], Ts[:, 2, 3]
+    c0, c1, c2 = w1 * p2 - w2 * p1, w2 * p0 - w0 * p2, w0 * p1 - w1 * p0
+    out[:, 3] = p0 - 0.5 * c0 + coef * (w1 * c2 - w2 * c1)
+    out[:, 4] = p1 - 0.5 * c1 + coef * (w2 * c0 - w0 * c2)
+    out[:, 5] = p2 - 0.5 * c2 + coef * (w0 * c1 - w1 * c0)
+    return out
 
 
 def matrices_from_quaternions(quaternions: ArrayLike) -> Array:

@@ -188,3 +188,18 @@ def test_ks_uniform_keeps_is_the_pvalue_test(seed, n, shape):
     for alpha in (0.01, 0.05):
         assert ks_uniform_keeps(x, float(x[0]), float(x[-1] - x[0]), alpha) == (
             ks_uniform_pvalue(x, float(x[0]), float(x[-1] - x[0])) > alpha)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([1e-7, 1e-3, 0.3, 3.0, np.pi]))
+def test_log6_many_is_log6(seed, scale):
+    """The batched logarithm (cross products in place of G^-1 as a matrix) against log6 pose by
+    pose, near the identity, at moderate angles and at half a turn."""
+    rng = np.random.default_rng(seed)
+    xi = rng.normal(size=(30, 6))
+    xi[:, :3] *= scale / np.linalg.norm(xi[:, :3], axis=1, keepdims=True) * rng.uniform(0.9, 1.0, size=(30, 1))
+    T = se3.exp6_many(xi)
+    got = se3.log6_many(T)
+    ref = np.stack([se3.log6(t) for t in T])
+    assert np.allclose(got, ref, rtol=0, atol=1e-10)
+    assert np.allclose(se3.exp6_many(got), T, atol=1e-10)

@@ -191,7 +191,7 @@ def group_steps_many(S: np.ndarray, th: np.ndarray, kind: np.ndarray, rows: list
     code_all = np.where(kind == "rotation", _CODE_ROT, np.where(kind == "translation", _CODE_TR, 0))
     idx = np.concatenate(rows).astype(int) if sum(lens) else np.zeros(0, dtype=int)
     owner = np.repeat(np.arange(B), lens)
-    local = np.concatenate([np.arange(n) for n in lens]) if B else np.zeros(0, dtype=int)
+    local = np.arange(len(idx)) - np.repeat(np.cumsum(lens) - lens, lens)  # each step's index in its sequence
     mv = code_all[idx] > 0
     idx, owner, local = idx[mv], owner[mv], local[mv]
     for b in set(range(B)) - set(owner.tolist()):

@@ -37,7 +37,6 @@ from ..documents import (
     ScrewSegment,
     Skill,
     TrajectoryTemplate,
-    pose_matrices,
 )
 from ..errors import LearningError
 from .affordance import learn_affordances
@@ -257,7 +256,8 @@ def learn_skill(
     # every pose of every demonstration converted in one call
     ds = demos.demonstrations
     poses = [p for d in ds for p in (d.manipulandum_start, d.manipulandum_goal, *d.tool_keyframes)]
-    T_all = pose_matrices(poses)
+    pq = np.array([p.position + p.quaternion for p in poses], dtype=float).reshape(-1, 7)
+    T_all = se3.transforms_from_pq(pq[:, :3], pq[:, 3:])  # documents.pose_matrices, one list per pose
     sizes = np.array([2 + len(d.tool_keyframes) for d in ds])
     first = np.cumsum(sizes) - sizes
     raw = [(T_all[o + 2:o + n], T_all[o], T_all[o + 1]) for o, n in zip(first.tolist(), sizes.tolist())]
