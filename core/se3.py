@@ -155,25 +155,25 @@ def quaternions_from_matrices(R: ArrayLike) -> Array:
     (from the largest of the trace and the diagonal, as scipy's ``Rotation.from_matrix`` does for a
     rotation matrix, without its per-call cost)."""
     R = np.asarray(R, dtype=float).reshape(-1, 3, 3)
-    d = np.empty((len(R), 4))
-    d[:, 0], d[:, 1], d[:, 2] = R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]
-    d[:, 3] = R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2]
+    N = len(R)
+    R00, R01, R02 = R[:, 0, 0], R[:, 0, 1], R[:, 0, 2]
+    R10, R11, R12 = R[:, 1, 0], R[:, 1, 1], R[:, 1, 2]
+    R20, R21, R22 = R[:, 2, 0], R[:, 2, 1], R[:, 2, 2]
+    d = np.empty((N, 4))
+    d[:, 0], d[:, 1], d[:, 2] = R00, R11, R22
+    tr = d[:, 3] = R00 + R11 + R22
     k = np.argmax(d, axis=1)
-    q = np.empty((len(R), 4))
-    for i in range(3):  # the largest entry is x, y or z
-        m = k == i
-        j, l = (i + 1) % 3, (i + 2) % 3
-        Rm = R[m]
-        q[m, i] = 1.0 - d[m, 3] + 2.0 * Rm[:, i, i]
-        q[m, j] = Rm[:, j, i] + Rm[:, i, j]
-        q[m, l] = Rm[:, l, i] + Rm[:, i, l]
-        q[m, 3] = Rm[:, l, j] - Rm[:, j, l]
-    m = k == 3
-    Rm = R[m]
-    q[m, 0] = Rm[:, 2, 1] - Rm[:, 1, 2]
-    q[m, 1] = Rm[:, 0, 2] - Rm[:, 2, 0]
-    q[m, 2] = Rm[:, 1, 0] - Rm[:, 0, 1]
-    q[m, 3] = 1.0 + d[m, 3]
+    # the four cases' quaternions for every matrix (largest of x, y, z or w first), then each
+    # matrix's own case picked: no masked copies
+    s01, s02, s12 = R10 + R01, R20 + R02, R21 + R12
+    d21, d02, d10 = R21 - R12, R02 - R20, R10 - R01
+    one_m = 1.0 - tr
+    Q = np.empty((4, N, 4))
+    Q[0, :, 0], Q[0, :, 1], Q[0, :, 2], Q[0, :, 3] = one_m + 2.0 * R00, s01, s02, d21
+    Q[1, :, 0], Q[1, :, 1], Q[1, :, 2], Q[1, :, 3] = s01, one_m + 2.0 * R11, s12, d02
+    Q[2, :, 0], Q[2, :, 1], Q[2, :, 2], Q[2, :, 3] = s02, s12, one_m + 2.0 * R22, d10
+    Q[3, :, 0], Q[3, :, 1], Q[3, :, 2], Q[3, :, 3] = d21, d02, d10, 1.0 + tr
+    q = Q[k, np.arange(N)]
     q /= _norms(q)[:, None]
     return np.where(q[:, 3:] < 0, -q, q)
 
