@@ -153,7 +153,7 @@ def group_keyframes(keys: list[np.ndarray] | np.ndarray, s: LearnSettings = DEFA
 _CODE_ROT, _CODE_TR = 1, 2
 
 
-def _similar_rows(A: np.ndarray, B: np.ndarray, rot: np.ndarray, s: LearnSettings) -> np.ndarray:
+def similar_rows(A: np.ndarray, B: np.ndarray, rot: np.ndarray, s: LearnSettings) -> np.ndarray:
     """:func:`similar_lists` for rows of screws A, B (..., 6) of one kind each (``rot``: rotation),
     with the same floating-point operations in the same order."""
     d = A - B
@@ -204,7 +204,7 @@ def group_steps_many(S: np.ndarray, th: np.ndarray, kind: np.ndarray, rows: list
         new_block[0] = True
         new_block[1:] = owner[1:] != owner[:-1]
         brk = new_block.copy()
-        brk[1:] |= (cm[1:] != cm[:-1]) | ~_similar_rows(Sm[:-1], Sm[1:], rot_m[1:], s)
+        brk[1:] |= (cm[1:] != cm[:-1]) | ~similar_rows(Sm[:-1], Sm[1:], rot_m[1:], s)
         first = np.flatnonzero(brk)  # guessed segments' first moving steps
         seg = np.cumsum(brk) - 1
         pos = np.arange(N) - first[seg]
@@ -217,7 +217,7 @@ def group_steps_many(S: np.ndarray, th: np.ndarray, kind: np.ndarray, rows: list
         rot_seg = rot_m[first][seg]  # a segment's kind: its first step's
         A, n = _normalise_rows(P, rot_seg)
         # the scan's test of step j against the average through j - 1, with j - 1's segment's kind
-        sim = (cm[1:] == cm[first][seg[:-1]]) & _similar_rows(A[:-1], Sm[1:], rot_seg[:-1], s)
+        sim = (cm[1:] == cm[first][seg[:-1]]) & similar_rows(A[:-1], Sm[1:], rot_seg[:-1], s)
         wrong = (brk[1:] == sim) & ~new_block[1:]  # merged where the scan splits, or split where it merges
         bad = np.zeros(B, dtype=bool)
         bad[owner[1:][wrong]] = True

@@ -42,7 +42,7 @@ from ..errors import LearningError
 from .affordance import learn_affordances
 from .contact import learn_contact_class
 from .frames import goal_directed_frames
-from .grouping import Segment, classify_steps, group_keyframes, group_steps_many, similar
+from .grouping import Segment, classify_steps, group_keyframes, group_steps_many, similar_rows
 from .settings import DEFAULT, LearnSettings
 from .taxonomy import cluster_count, effects_from_step_sums, in_place_many
 
@@ -82,6 +82,14 @@ def _contact_reach(th: list[float], th_c: float) -> int:
     return j
 
 
+def _spatial(T_a: np.ndarray, xi_body: np.ndarray) -> np.ndarray:
+    """``Ad(T_a) xi``: body twists (N, 6) of steps from poses T_a (N, 4, 4) as spatial twists
+    ``(R w, p x R w + R v)``."""
+    R, p = T_a[:, :3, :3], T_a[:, :3, 3]
+    w = np.einsum("nij,nj->ni", R, xi_body[:, :3])
+    return np.concatenate([w, np.cross(p, w) + np.einsum("nij,nj->ni", R, xi_body[:, 3:])], axis=1)
+
+
 def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based: bool,
                s: LearnSettings) -> list[ParsedDemo | None]:
     """Every demonstration cut into its components; None for one that cannot be cut.
@@ -95,7 +103,9 @@ def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based:
     lens = np.array([len(k) for k in keys])
     K = np.concatenate(keys)
     off = np.cumsum(lens) - lens
-    S_all, th_all, kind_all = _steps(K[:-1], K[1:], s)  # pairs across demonstrations are never used
+    rel_all = se3.inv_many(K[:-1]) @ K[1:]  # pairs across demonstrations are never used
+    xi_all = se3.log6_many(rel_all)  # body twists of every step (kept for the effects below)
+    S_all, th_all, kind_all = classify_steps(rel_all, s, xis=xi_all)
     segs_all = group_steps_many(S_all, th_all, kind_all,
                                 [np.arange(o, o + n - 1) if n > 1 else np.zeros(0, dtype=int) for o, n in zip(off, lens)], s)
     need = 2 if pose_based else 3
@@ -116,43 +126,50 @@ def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based:
     fs = T_start @ se3.inv_many(T_goal) @ fe
     C, th_c, kind_c = _steps(prep_end, fs, s)
     # the functional keyframes: fs, then the keyframes after what the contact component covers
+    # (when the contact step moves like the first middle segment: tested for all at once)
+    mid = [n for n, i in enumerate(idx) if len(segs_all[i]) > 2]
+    reach = np.zeros(len(idx), dtype=bool)
+    if mid:
+        F1 = np.array([segs_all[idx[n]][1].screw for n in mid])
+        rot1 = np.sqrt(np.add.reduce(F1[:, :3] * F1[:, :3], axis=1)) > 0.5  # Segment.rotational
+        kc = kind_c[mid]
+        same_kind = np.where(rot1, kc == "rotation", kc == "translation")
+        reach[mid] = same_kind & similar_rows(F1, C[mid], rot1, s)
     starts = []
     for n, i in enumerate(idx):
-        g, o = segs_all[i], off[i]
-        middle, fe_idx = g[1:-1], g[-1].start
-        if not middle:
-            starts.append(fe_idx)  # fs and the functional end (dropped below when they coincide)
+        g = segs_all[i]
+        if len(g) <= 2:
+            starts.append(g[-1].start)  # fs and the functional end (dropped below when they coincide)
             continue
-        first = middle[0]
-        start_idx = first.start + 1
-        first_kind = "rotation" if first.rotational else "translation"
-        if kind_c[n] != "pause" and similar(first.screw, first_kind, C[n], str(kind_c[n]), s):
-            j = first.start + _contact_reach(th_all[o + first.start:o + first.end].tolist(), float(th_c[n]))
-            start_idx = j + 1
-        starts.append(start_idx)
+        first = g[1]
+        if reach[n]:
+            o = off[i]
+            starts.append(first.start + _contact_reach(th_all[o + first.start:o + first.end].tolist(), float(th_c[n])) + 1)
+        else:
+            starts.append(first.start + 1)
     fkeys = []
     for n, i in enumerate(idx):
         g, fe_idx = segs_all[i], segs_all[i][-1].start
-        if not g[1:-1]:
-            far = se3.pose_distance(fs[n], keys[i][fe_idx])[0] > 1e-9
+        if len(g) <= 2:
+            far = float(np.linalg.norm(fs[n][:3, 3] - keys[i][fe_idx][:3, 3])) > 1e-9  # se3.pose_distance's
             fkeys.append(np.stack([fs[n], keys[i][fe_idx]]) if far else fs[n][None])
         else:
             fkeys.append(np.concatenate([fs[n][None], keys[i][starts[n]:fe_idx + 1]]))
-    # first functional step of each (fs -> next keyframe), body frame, and the spatial steps of
-    # every functional path (for the effect): one batched logarithm for both
+    # first functional step of each (fs -> next keyframe), body frame, in one batch
     has_next = np.array([len(f) > 1 for f in fkeys])
     nxt = np.stack([f[1] for f in fkeys if len(f) > 1]) if has_next.any() else np.zeros((0, 4, 4))
     rel1 = se3.inv_many(fs[has_next]) @ nxt
-    F_a = np.concatenate([f[:-1] for f in fkeys])
-    F_b = np.concatenate([f[1:] for f in fkeys])
-    m = len(rel1)
-    xis_both = se3.log6_many(np.concatenate([rel1, F_b @ se3.inv_many(F_a)]))
-    S1, th1, k1 = classify_steps(rel1, s, xis=xis_both[:m]) if m else (np.zeros((0, 6)), np.zeros(0), np.zeros(0, dtype="<U11"))
+    xi1 = se3.log6_many(rel1)
+    S1, th1, k1 = classify_steps(rel1, s, xis=xi1) if len(rel1) else (np.zeros((0, 6)), np.zeros(0), np.zeros(0, dtype="<U11"))
     row = np.cumsum(has_next) - 1
-    nsteps = np.array([len(f) - 1 for f in fkeys])
-    xis = xis_both[m:]
+    # effects: the spatial twists of every functional path's steps, summed; each is its body
+    # twist (xi1 for the first step, the keyframe steps' from xi_all) moved by Ad(T_a):
+    # log(T_b inv(T_a)) = Ad(T_a) log(inv(T_a) T_b)
+    body = [np.concatenate([xi1[row[n]:row[n] + 1], xi_all[off[i] + starts[n]:off[i] + segs_all[i][-1].start]])
+            if len(segs_all[i]) > 2 else xi1[row[n]:row[n] + 1] for n, i in enumerate(idx) if has_next[n]]
+    xis = _spatial(np.concatenate([f[:-1] for f in fkeys]), np.concatenate(body) if body else np.zeros((0, 6)))
     sums = np.zeros((len(idx), 6))
-    owner = np.repeat(np.arange(len(idx)), nsteps)
+    owner = np.repeat(np.arange(len(idx)), [len(f) - 1 for f in fkeys])
     np.add.at(sums, owner, xis)
     effects = effects_from_step_sums(T_start, T_goal, sums, s)
     # the functional steps of every demonstration, grouped in one batch: the first (fs -> next
