@@ -209,11 +209,15 @@ def group_steps_many(S: np.ndarray, th: np.ndarray, kind: np.ndarray, rows: list
         seg = np.cumsum(brk) - 1
         pos = np.arange(N) - first[seg]
         # each guessed segment's prefix sums from zero: padded (position, segment, 6), summed
-        # along positions (the scan's additions in its order), read back at the steps
+        # along positions (the scan's additions in its order: x + y == y + x), read back at the steps
         gi = np.full((int(pos.max()) + 1, len(first)), N)
         gi[pos, seg] = np.arange(N)
         X = np.concatenate([Sm * thm[:, None], np.zeros((1, 6))])  # the scan's S_i * theta_i
-        P = np.cumsum(X[gi], axis=0)[pos, seg]
+        Xp = X[gi]
+        flat = Xp.reshape(len(Xp), -1)
+        for t in range(1, len(flat)):  # a running sum along positions, row by row (numpy's
+            flat[t] += flat[t - 1]  # cumsum along a leading axis is 2-3x slower here)
+        P = Xp[pos, seg]
         rot_seg = rot_m[first][seg]  # a segment's kind: its first step's
         A, n = _normalise_rows(P, rot_seg)
         # the scan's test of step j against the average through j - 1, with j - 1's segment's kind
