@@ -10,12 +10,13 @@ The CPU medians go to the run_all table. To time another checkout's code against
 reference, put its package first on the path (``PYTHONPATH=/copy/with/tooluse``; see
 docs/status/i19.md, session 6).
 
-Run: ``python benchmarks/bench_tristar.py [--repeat N] [--seed S] [--tasks push,screw]``.
+Run: ``python benchmarks/bench_tristar.py [--repeat N] [--seed S] [--tasks push,screw] [--json PATH]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import sys
 import time
@@ -69,11 +70,18 @@ def line(label: str, m: dict) -> str:
             f"{b['cpu']:8.2f} {b['wall']:8.2f} | {a['cpu'] / b['cpu']:9.3f} {a['wall'] / b['wall']:10.3f}")
 
 
+def dump(args: argparse.Namespace, case: str, m: dict) -> None:
+    if args.json:
+        with open(args.json, "a", encoding="utf-8") as f:
+            f.write(json.dumps({"case": case, "seed": args.seed, **m}) + "\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=21)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tasks", default=",".join(PARAMS), help="comma-separated subset of " + ",".join(PARAMS))
+    ap.add_argument("--json", metavar="PATH", help="also append each case's timings to PATH as one JSON line")
     args = ap.parse_args()
     tasks = [t for t in args.tasks.split(",") if t]
     bad = sorted(set(tasks) - set(PARAMS))
@@ -87,6 +95,7 @@ def main() -> None:
             m = timings_ms({"new": lambda: learn_skill(demos), "ref": lambda: ref_learn.learn_skill(demos)},
                            args.repeat)
             print(line("learn " + task, m), flush=True)
+            dump(args, f"learn {task}", m)
             record(SCRIPT, f"learn {task} (20 demonstrations), CPU median", m["new"]["cpu"], "ms",
                    "per-demonstration reference", m["ref"]["cpu"])
             skill, skill_ref = learn_skill(demos), ref_learn.learn_skill(demos)
@@ -96,6 +105,7 @@ def main() -> None:
                            args.repeat)
             label = f"apply {task} ({n} candidate{'s' if n > 1 else ''})"
             print(line(label, m), flush=True)
+            dump(args, f"apply {task}", m)
             record(SCRIPT, f"{label}, CPU median", m["new"]["cpu"], "ms", "per-candidate reference", m["ref"]["cpu"])
 
 
