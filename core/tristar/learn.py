@@ -114,8 +114,9 @@ def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based:
     idx = [i for i in range(len(raw)) if ok[i]]
     if not idx:
         return out
-    prep_end = np.stack([keys[i][segs_all[i][0].end] for i in idx])
-    fe = np.stack([keys[i][segs_all[i][-1].start] for i in idx])
+    o_idx = off[idx]
+    prep_end = K[o_idx + np.array([segs_all[i][0].end for i in idx])]
+    fe = K[o_idx + np.array([segs_all[i][-1].start for i in idx])]
     if not pose_based:
         for n, i in enumerate(idx):
             k, (_, Ts, Tg), g = keys[i], raw[i], segs_all[i]
@@ -237,10 +238,9 @@ def _template(parsed: list[ParsedDemo], keep_functional: bool) -> tuple[Trajecto
             theta = total / len(used)
             func = [ScrewSegment(screw=a, theta=t) for a, t in zip(S.tolist(), theta.tolist())]
             twists = S * theta[:, None]
-    fs, fe = np.stack([p.fs for p in used]), np.stack([p.fe for p in used])
-    inv_fs, inv_fe = se3.inv_many(fs), se3.inv_many(fe)
-    rel = np.stack([inv_fs @ np.stack([p.prep_start for p in used]), inv_fs @ np.stack([p.prep_end for p in used]),
-                    inv_fe @ np.stack([p.fin_end for p in used])])
+    P = np.array([(p.fs, p.prep_start, p.prep_end, p.fe, p.fin_end) for p in used])  # (U, 5, 4, 4)
+    inv_fs, inv_fe = se3.inv_many(P[:, 0]), se3.inv_many(P[:, 3])
+    rel = np.stack([inv_fs @ P[:, 1], inv_fs @ P[:, 2], inv_fe @ P[:, 4]])
     prep_start, prep_end, fin_end = _poses(se3.average_poses_many(rel))
     tpl = TrajectoryTemplate(T_fs_prep_start=prep_start, T_fs_prep_end=prep_end, functional=func, T_fe_fin_end=fin_end)
     if func:
