@@ -144,10 +144,20 @@ def pq_from_transform(T: ArrayLike) -> tuple[Array, Array]:
     return T[:3, 3].copy(), quaternions_from_matrices(T[None, :3, :3])[0]
 
 
-def _norms(x: Array) -> Array:
-    """Row norms of an (N, k) array: what ``np.linalg.norm(x, axis=1)`` computes for real input
-    (``sqrt(add.reduce(x * x))``, the same floats), without its per-call overhead."""
-    return np.sqrt(np.add.reduce(x * x, axis=1))
+def norms(x: ArrayLike, axis: int = -1, keepdims: bool = False) -> Array:
+    """Euclidean norms along ``axis``: what ``np.linalg.norm(x, axis=axis)`` computes for real
+    input (``sqrt(add.reduce(x * x))``, the same floats), without its per-call overhead."""
+    x = np.asarray(x, dtype=float)
+    return np.sqrt(np.add.reduce(x * x, axis=axis, keepdims=keepdims))
+
+
+def cross(a: ArrayLike, b: ArrayLike) -> Array:
+    """``np.cross`` of 3-vectors along the last axis (broadcast), with the same products and
+    differences, without its axis handling (~15 us a call)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def quaternions_from_matrices(R: ArrayLike) -> Array:
@@ -174,7 +184,7 @@ def quaternions_from_matrices(R: ArrayLike) -> Array:
     Q[2, :, 0], Q[2, :, 1], Q[2, :, 2], Q[2, :, 3] = s02, s12, one_m + 2.0 * R22, d10
     Q[3, :, 0], Q[3, :, 1], Q[3, :, 2], Q[3, :, 3] = d21, d02, d10, 1.0 + tr
     q = Q[k, np.arange(N)]
-    q /= _norms(q)[:, None]
+    q /= norms(q)[:, None]
     return np.where(q[:, 3:] < 0, -q, q)
 
 
@@ -226,7 +236,7 @@ def _rotvec_many(R: Array) -> Array:
     v = np.empty((len(R), 3))
     v[:, 0], v[:, 1], v[:, 2] = R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]
     c = np.clip((R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2] - 1.0) / 2.0, -1.0, 1.0)
-    sn = 0.5 * _norms(v)
+    sn = 0.5 * norms(v)
     th = np.arctan2(sn, c)
     factor = np.where(th < 1e-4, 0.5 * (1.0 + th**2 / 6.0), th / (2.0 * np.where(sn > 0, sn, 1.0)))
     out = v * factor[:, None]
@@ -466,7 +476,7 @@ def exp6_many(xis: ArrayLike) -> Array:
     vectorised (Rodrigues for the rotation, the left Jacobian for the translation)."""
     xi = np.asarray(xis, dtype=float).reshape(-1, 6)
     w, v = xi[:, :3], xi[:, 3:]
-    th = _norms(w)
+    th = norms(w)
     small = th < 1e-6
     safe = np.where(small, 1.0, th)
     W = skew_many(w)
@@ -556,7 +566,7 @@ def log6_many(Ts: ArrayLike) -> Array:
     out = np.empty((len(Ts), 6))
     w = out[:, :3]
     w[...] = _rotvec_many(Ts[:, :3, :3])
-    th = _norms(w)
+    th = norms(w)
     small = th < 1e-4
     safe = np.where(small, 1.0, th)
     half = safe / 2.0
@@ -575,7 +585,7 @@ def matrices_from_quaternions(quaternions: ArrayLike) -> Array:
     """Rotation matrices (N, 3, 3) of quaternions ``[x, y, z, w]`` (N, 4), normalised first (as
     scipy's ``Rotation.from_quat``, which costs about 100 microseconds a call)."""
     q = np.asarray(quaternions, dtype=float).reshape(-1, 4)
-    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    q = q / norms(q, keepdims=True)
     x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
     R = np.empty((len(q), 3, 3))
     R[:, 0, 0] = 1 - 2 * (y * y + z * z)
@@ -593,8 +603,8 @@ def matrices_from_quaternions(quaternions: ArrayLike) -> Array:
 def screws_from_twists(xis: ArrayLike) -> tuple[Array, Array]:
     """:func:`screw_from_twist` for a stack of twists (N, 6): normalised screws (N, 6), angles (N,)."""
     xi = np.asarray(xis, dtype=float).reshape(-1, 6)
-    th = np.linalg.norm(xi[:, :3], axis=1)
-    d = np.linalg.norm(xi[:, 3:], axis=1)
+    th = norms(xi[:, :3])
+    d = norms(xi[:, 3:])
     rot = th > TOL.zero
     tr = ~rot & (d > TOL.zero)
     S = np.zeros_like(xi)

@@ -203,3 +203,15 @@ def test_log6_many_is_log6(seed, scale):
     ref = np.stack([se3.log6(t) for t in T])
     assert np.allclose(got, ref, rtol=0, atol=1e-10)
     assert np.allclose(se3.exp6_many(got), T, atol=1e-10)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([(1, 3), (20, 3), (7, 9, 3), (3,)]))
+def test_norms_and_cross_are_numpys(seed, shape):
+    """se3.norms and se3.cross give numpy's floats exactly (they only skip its call overhead)."""
+    rng = np.random.default_rng(seed)
+    a, b = rng.normal(size=shape) * 10.0 ** rng.integers(-8, 8), rng.normal(size=shape)
+    assert np.array_equal(se3.norms(a), np.linalg.norm(a, axis=-1))
+    assert np.array_equal(se3.norms(a, keepdims=True), np.linalg.norm(a, axis=-1, keepdims=True))
+    assert np.array_equal(se3.cross(a, b), np.cross(a, b))
+    assert np.array_equal(se3.cross(np.array([0.0, 0.0, -1.0]), b), np.cross(np.array([0.0, 0.0, -1.0]), b))

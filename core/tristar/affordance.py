@@ -33,7 +33,7 @@ def _adjoint_many(T: np.ndarray, S: np.ndarray) -> np.ndarray:
     """``Ad(T_n) @ S_n`` for stacks T (N, 4, 4), S (N, 6): ``(R w, p x R w + R v)``."""
     R, p = T[:, :3, :3], T[:, :3, 3]
     w = np.einsum("nij,nj->ni", R, S[:, :3])
-    return np.concatenate([w, np.cross(p, w) + np.einsum("nij,nj->ni", R, S[:, 3:])], axis=1)
+    return np.concatenate([w, se3.cross(p, w) + np.einsum("nij,nj->ni", R, S[:, 3:])], axis=1)
 
 
 def learn_affordances(

@@ -69,7 +69,7 @@ def _majority_axis(contacts: list[np.ndarray], s: LearnSettings) -> tuple[np.nda
     C = np.asarray(contacts, dtype=float)
     ii, jj = _pairs(n)
     xis = se3.log6_many(se3.inv_many(C)[ii] @ C[jj])
-    th = np.linalg.norm(xis[:, :3], axis=1)
+    th = se3.norms(xis[:, :3])
     sel = th >= s.contact_same_rad
     if not sel.any():
         return None, np.ones(n)

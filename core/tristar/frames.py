@@ -33,12 +33,12 @@ def goal_directed_frame(T_world_start: np.ndarray, T_world_goal: np.ndarray) -> 
 def goal_directed_frames(T_world_start: np.ndarray, T_world_goal: np.ndarray) -> np.ndarray:
     """:func:`goal_directed_frame` for stacks (N, 4, 4): (N, 4, 4)."""
     d = T_world_goal[:, :3, 3] - T_world_start[:, :3, 3]
-    n = np.linalg.norm(d, axis=1)
+    n = se3.norms(d)
     x = np.where((n > 1e-9)[:, None], d / np.where(n > 1e-9, n, 1.0)[:, None], FALLBACK_X)
     x = np.where((np.abs(x @ GRAVITY) > 0.999)[:, None], FALLBACK_X, x)
-    y = np.cross(GRAVITY, x)
-    y /= np.linalg.norm(y, axis=1, keepdims=True)
-    z = np.cross(x, y)
+    y = se3.cross(GRAVITY, x)
+    y /= se3.norms(y, keepdims=True)
+    z = se3.cross(x, y)
     out = np.tile(np.eye(4), (len(d), 1, 1))
     out[:, :3, 0], out[:, :3, 1], out[:, :3, 2] = x, y, z
     out[:, :3, 3] = T_world_start[:, :3, 3]

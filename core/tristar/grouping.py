@@ -65,9 +65,9 @@ def classify_steps(rel: np.ndarray, s: LearnSettings = DEFAULT,
     rel = np.asarray(rel, dtype=float).reshape(-1, 4, 4)
     if xis is None:
         xis = se3.log6_many(rel)
-    rot = np.linalg.norm(xis[:, :3], axis=1)
+    rot = se3.norms(xis[:, :3])
     d = rel[:, :3, 3]
-    n = np.linalg.norm(d, axis=1)
+    n = se3.norms(d)
     is_rot = rot >= s.step_rotation_min
     is_pause = ~is_rot & (n < s.pause_m)
     S = np.zeros((len(rel), 6))

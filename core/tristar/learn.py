@@ -87,7 +87,7 @@ def _spatial(T_a: np.ndarray, xi_body: np.ndarray) -> np.ndarray:
     ``(R w, p x R w + R v)``."""
     R, p = T_a[:, :3, :3], T_a[:, :3, 3]
     w = np.einsum("nij,nj->ni", R, xi_body[:, :3])
-    return np.concatenate([w, np.cross(p, w) + np.einsum("nij,nj->ni", R, xi_body[:, 3:])], axis=1)
+    return np.concatenate([w, se3.cross(p, w) + np.einsum("nij,nj->ni", R, xi_body[:, 3:])], axis=1)
 
 
 def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based: bool,

@@ -41,8 +41,8 @@ def effect_from_path(
 
 def in_place_many(T_start: np.ndarray, T_goal: np.ndarray, s: LearnSettings = DEFAULT) -> np.ndarray:
     """:func:`in_place` for stacks (N, 4, 4): (N,) bool."""
-    d = np.linalg.norm(T_start[:, :3, 3] - T_goal[:, :3, 3], axis=1)
-    a = np.linalg.norm(se3.so3_log(np.transpose(T_start[:, :3, :3], (0, 2, 1)) @ T_goal[:, :3, :3]), axis=1)
+    d = se3.norms(T_start[:, :3, 3] - T_goal[:, :3, 3])
+    a = se3.norms(se3.so3_log(np.transpose(T_start[:, :3, :3], (0, 2, 1)) @ T_goal[:, :3, :3]))
     return (d < s.in_place_m) & (a < s.in_place_rad)
 
 
@@ -54,8 +54,8 @@ def effects_from_step_sums(T_start: np.ndarray, T_goal: np.ndarray, sums: np.nda
     Rt = np.transpose(R, (0, 2, 1))
     w, v = sums[:, :3], sums[:, 3:]
     # Ad(inv(T_start)) (w, v) = (R^T w, R^T (v - p x w))
-    xi = np.concatenate([np.einsum("nij,nj->ni", Rt, w), np.einsum("nij,nj->ni", Rt, v - np.cross(p, w))], axis=1)
-    rot = np.linalg.norm(xi[:, :3], axis=1)
+    xi = np.concatenate([np.einsum("nij,nj->ni", Rt, w), np.einsum("nij,nj->ni", Rt, v - se3.cross(p, w))], axis=1)
+    rot = se3.norms(xi[:, :3])
     rel = np.einsum("nij,nj->ni", Rt, T_goal[:, :3, 3] - p)
     d = np.sqrt(np.add.reduce(rel * rel, axis=1))
     turn = rot >= s.effect_rotation_min
@@ -75,9 +75,9 @@ def screw_distance_matrix(screws: list[np.ndarray], s: LearnSettings = DEFAULT) 
     the larger of the omega and v Euclidean distances, each over its threshold.
     """
     S = np.asarray(screws, dtype=float).reshape(-1, 6)
-    rot = np.linalg.norm(S[:, :3], axis=1) > 0.5
-    dw = np.linalg.norm(S[:, None, :3] - S[None, :, :3], axis=2)
-    dv = np.linalg.norm(S[:, None, 3:] - S[None, :, 3:], axis=2)
+    rot = se3.norms(S[:, :3]) > 0.5
+    dw = se3.norms(S[:, None, :3] - S[None, :, :3])
+    dv = se3.norms(S[:, None, 3:] - S[None, :, 3:])
     tv = np.where(rot[:, None] & rot[None, :], s.cluster_v_rotation, s.cluster_v_translation)
     D = np.maximum(dw / s.cluster_omega, dv / tv)
     D[rot[:, None] != rot[None, :]] = 1e6
