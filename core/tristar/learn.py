@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
+from itertools import chain
 from datetime import datetime, timezone
 
 import numpy as np
@@ -273,7 +274,7 @@ def learn_skill(
     # every pose of every demonstration converted in one call
     ds = demos.demonstrations
     poses = [p for d in ds for p in (d.manipulandum_start, d.manipulandum_goal, *d.tool_keyframes)]
-    pq = np.array([p.position + p.quaternion for p in poses], dtype=float).reshape(-1, 7)
+    pq = np.fromiter(chain.from_iterable(p.position + p.quaternion for p in poses), float, count=7 * len(poses)).reshape(-1, 7)
     T_all = se3.transforms_from_pq(pq[:, :3], pq[:, 3:])  # documents.pose_matrices, one list per pose
     sizes = np.array([2 + len(d.tool_keyframes) for d in ds])
     first = np.cumsum(sizes) - sizes
