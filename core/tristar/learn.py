@@ -137,62 +137,54 @@ def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based:
         kc = kind_c[mid]
         same_kind = np.where(rot1, kc == "rotation", kc == "translation")
         reach[mid] = same_kind & similar_rows(F1, C[mid], rot1, s)
-    starts = []
+    # per demonstration, as indices: its functional keyframes into E = [K; fs] (fs, then the
+    # keyframes after what the contact component covers) and its functional steps into [steps;
+    # first steps] (the first step fs -> next keyframe, then keyframe steps): one pass
+    n_K, n_all = len(K), len(th_all)
+    fidx, func_rows, has_next = [], [], np.zeros(len(idx), dtype=bool)
+    r = 0  # the first steps' row (fs -> next keyframe), counted over demonstrations that have one
     for n, i in enumerate(idx):
-        g = segs_all[i]
-        if len(g) <= 2:
-            starts.append(g[-1].start)  # fs and the functional end (dropped below when they coincide)
-            continue
-        first = g[1]
-        if reach[n]:
-            o = off[i]
-            starts.append(first.start + _contact_reach(th_all[o + first.start:o + first.end].tolist(), float(th_c[n])) + 1)
+        g, o = segs_all[i], int(off[i])
+        fe_idx = g[-1].start
+        if len(g) > 2:
+            first = g[1]
+            if reach[n]:
+                st = first.start + _contact_reach(th_all[o + first.start:o + first.end].tolist(), float(th_c[n])) + 1
+            else:
+                st = first.start + 1
+            fidx.append([n_K + n, *range(o + st, o + fe_idx + 1)])
+            rows = [n_all + r, *range(o + st, o + fe_idx)]
+        else:  # fs and the functional end, unless they coincide (se3.pose_distance's translation)
+            far = float(np.linalg.norm(fs[n][:3, 3] - K[o + fe_idx][:3, 3])) > 1e-9
+            fidx.append([n_K + n, o + fe_idx] if far else [n_K + n])
+            rows = [n_all + r]
+        if len(fidx[-1]) > 1:
+            has_next[n] = True
+            r += 1
+            func_rows.append(rows)
         else:
-            starts.append(first.start + 1)
-    fkeys = []
-    for n, i in enumerate(idx):
-        g, fe_idx = segs_all[i], segs_all[i][-1].start
-        if len(g) <= 2:
-            far = float(np.linalg.norm(fs[n][:3, 3] - keys[i][fe_idx][:3, 3])) > 1e-9  # se3.pose_distance's
-            fkeys.append(np.stack([fs[n], keys[i][fe_idx]]) if far else fs[n][None])
-        else:
-            fkeys.append(np.concatenate([fs[n][None], keys[i][starts[n]:fe_idx + 1]]))
-    # first functional step of each (fs -> next keyframe), body frame, in one batch
-    has_next = np.array([len(f) > 1 for f in fkeys])
-    nxt = np.stack([f[1] for f in fkeys if len(f) > 1]) if has_next.any() else np.zeros((0, 4, 4))
-    rel1 = se3.inv_many(fs[has_next]) @ nxt
+            func_rows.append([])
+    E = np.concatenate([K, fs])
+    # the first functional step of each, body frame, in one batch
+    rel1 = se3.inv_many(fs[has_next]) @ E[[f[1] for f in fidx if len(f) > 1]] if has_next.any() else np.zeros((0, 4, 4))
     xi1 = se3.log6_many(rel1)
     S1, th1, k1 = classify_steps(rel1, s, xis=xi1) if len(rel1) else (np.zeros((0, 6)), np.zeros(0), np.zeros(0, dtype="<U11"))
-    row = np.cumsum(has_next) - 1
     # effects: the spatial twists of every functional path's steps, summed; each is its body
-    # twist (xi1 for the first step, the keyframe steps' from xi_all) moved by Ad(T_a):
+    # twist (from xi1 or xi_all, by the same rows as the grouping's) moved by Ad(T_a):
     # log(T_b inv(T_a)) = Ad(T_a) log(inv(T_a) T_b)
-    body = [np.concatenate([xi1[row[n]:row[n] + 1], xi_all[off[i] + starts[n]:off[i] + segs_all[i][-1].start]])
-            if len(segs_all[i]) > 2 else xi1[row[n]:row[n] + 1] for n, i in enumerate(idx) if has_next[n]]
-    xis = _spatial(np.concatenate([f[:-1] for f in fkeys]), np.concatenate(body) if body else np.zeros((0, 6)))
+    flat_rows = np.fromiter(chain.from_iterable(func_rows), int)
+    xis = _spatial(E[np.fromiter(chain.from_iterable(f[:-1] for f in fidx), int)], np.concatenate([xi_all, xi1])[flat_rows])
     sums = np.zeros((len(idx), 6))
-    owner = np.repeat(np.arange(len(idx)), [len(f) - 1 for f in fkeys])
-    np.add.at(sums, owner, xis)
+    np.add.at(sums, np.repeat(np.arange(len(idx)), [len(f) for f in func_rows]), xis)
     effects = effects_from_step_sums(T_start, T_goal, sums, s)
-    # the functional steps of every demonstration, grouped in one batch: the first (fs -> next
-    # keyframe, from S1) and then the keyframe steps (from S_all), as rows into both
-    n_all = len(th_all)
+    # the functional steps of every demonstration, grouped in one batch
     S_cat, th_cat, k_cat = np.concatenate([S_all, S1]), np.concatenate([th_all, th1]), np.concatenate([kind_all, k1])
-    func_rows = []
-    for n, i in enumerate(idx):
-        g = segs_all[i]
-        if len(fkeys[n]) <= 1:
-            func_rows.append(np.zeros(0, dtype=int))
-        elif not g[1:-1]:  # fs -> functional end only
-            func_rows.append(np.array([n_all + row[n]]))
-        else:
-            o = off[i]
-            func_rows.append(np.concatenate([[n_all + row[n]], np.arange(o + starts[n], o + g[-1].start)]))
+    func_rows = [np.array(f, dtype=int) for f in func_rows]
     func_segs_all = group_steps_many(S_cat, th_cat, k_cat, func_rows, s)
     for n, i in enumerate(idx):
-        k, f = keys[i], fkeys[n]
+        k = keys[i]
         d = ParsedDemo(raw[i][1], raw[i][2], k[0], prep_end[n], fs[n], fe[n], k[-1], functional=func_segs_all[n],
-                       functional_keys=list(f))
+                       functional_keys=list(E[fidx[n]]))
         d.effect = effects[n]
         out[i] = d
     return out
