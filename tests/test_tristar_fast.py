@@ -14,7 +14,7 @@ from scipy.spatial.distance import squareform
 from tooluse.core import se3
 from tooluse.core.tristar import learn as learn_mod
 from tooluse.core.tristar.contact import ks_uniform_keeps, ks_uniform_pvalue
-from tooluse.core.tristar.grouping import group_steps, group_steps_many
+from tooluse.core.tristar.grouping import KIND_CODES, group_steps, group_steps_many
 from tooluse.core.tristar.taxonomy import cluster_count, cluster_screws, complete_linkage_count, screw_distance_matrix
 
 
@@ -158,6 +158,9 @@ def test_group_steps_many_is_the_scan(blocks):
     off = np.cumsum(lens) - lens
     rows = [np.arange(o, o + n) for o, n in zip(off, lens)]
     got = group_steps_many(S, th, kind, rows)
+    codes = np.array([KIND_CODES[k] for k in kind], dtype=np.int8)
+    got_codes = group_steps_many(S, th, codes, rows)
+    assert [[(g.start, g.end, g.theta) for g in x] for x in got] == [[(g.start, g.end, g.theta) for g in x] for x in got_codes]
     for r, segs in zip(rows, got):
         ref = group_steps(S[r], th[r], kind[r])
         assert [(g.start, g.end, g.theta) for g in segs] == [(g.start, g.end, g.theta) for g in ref]

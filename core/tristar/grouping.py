@@ -29,6 +29,12 @@ class Segment:
         return bool(np.linalg.norm(self.screw[:3]) > 0.5)
 
 
+#: kinds of steps as :func:`classify_steps` gives them with ``codes=True``
+KIND_CODES = {"pause": 0, "rotation": 1, "translation": 2}
+_CODE_ROT, _CODE_TR = KIND_CODES["rotation"], KIND_CODES["translation"]
+_KIND_NAMES = np.array(["pause", "rotation", "translation"])
+
+
 def step_screw(T_a: np.ndarray, T_b: np.ndarray, s: LearnSettings = DEFAULT) -> tuple[np.ndarray, float, str]:
     """Body screw from keyframe a to b, classified as ``rotation``, ``translation`` or ``pause``.
 
@@ -57,11 +63,12 @@ def similar(S1: np.ndarray, kind1: str, S2: np.ndarray, kind2: str, s: LearnSett
     return dw < s.merge_omega and dv < s.merge_v_rot
 
 
-def classify_steps(rel: np.ndarray, s: LearnSettings = DEFAULT,
-                   xis: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def classify_steps(rel: np.ndarray, s: LearnSettings = DEFAULT, xis: np.ndarray | None = None,
+                   codes: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`step_screw` for a stack of relative poses ``inv(T_a) @ T_b`` (M, 4, 4) in one batch:
-    normalised screws (M, 6), angles (M,) and kinds (M,) (``rotation``, ``translation``, ``pause``).
-    ``xis``: the poses' ``se3.log6_many``, when the caller computed it in a larger batch."""
+    normalised screws (M, 6), angles (M,) and kinds (M,) (``rotation``, ``translation``, ``pause``;
+    with ``codes``, as :data:`KIND_CODES`' integers). ``xis``: the poses' ``se3.log6_many``, when
+    the caller computed it in a larger batch."""
     rel = np.asarray(rel, dtype=float).reshape(-1, 4, 4)
     if xis is None:
         xis = se3.log6_many(rel)
@@ -75,6 +82,8 @@ def classify_steps(rel: np.ndarray, s: LearnSettings = DEFAULT,
     tr = ~is_rot & ~is_pause
     S[tr, 3:] = d[tr] / n[tr, None]
     th = np.where(is_rot, rot, np.where(is_pause, 0.0, n))
+    if codes:
+        return S, th, np.where(is_rot, _CODE_ROT, np.where(is_pause, 0, _CODE_TR)).astype(np.int8)
     kind = np.where(is_rot, "rotation", np.where(is_pause, "pause", "translation"))
     return S, th, kind
 
@@ -150,8 +159,6 @@ def group_keyframes(keys: list[np.ndarray] | np.ndarray, s: LearnSettings = DEFA
     return group_steps(*classify_steps(se3.inv_many(K[:-1]) @ K[1:], s), s)
 
 
-_CODE_ROT, _CODE_TR = 1, 2
-
 
 def similar_rows(A: np.ndarray, B: np.ndarray, rot: np.ndarray, s: LearnSettings) -> np.ndarray:
     """:func:`similar_lists` for rows of screws A, B (..., 6) of one kind each (``rot``: rotation),
@@ -174,7 +181,8 @@ def _normalise_rows(P: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndar
 def group_steps_many(S: np.ndarray, th: np.ndarray, kind: np.ndarray, rows: list[np.ndarray],
                      s: LearnSettings = DEFAULT) -> list[list[Segment]]:
     """:func:`group_steps` of many step sequences, bit for bit: ``rows[b]`` indexes the steps of
-    sequence b in the screws ``S`` (N, 6), angles ``th`` (N,) and kinds ``kind`` (N,).
+    sequence b in the screws ``S`` (N, 6), angles ``th`` (N,) and kinds ``kind`` (N,) (names, or
+    :data:`KIND_CODES`).
 
     Guess, then check, all sequences at once. Pauses never start a segment and add nothing, so
     only the moving steps matter. The guess: a segment starts wherever a step differs in kind
@@ -188,7 +196,10 @@ def group_steps_many(S: np.ndarray, th: np.ndarray, kind: np.ndarray, rows: list
     out: list[list[Segment] | None] = [None] * B
     lens = [len(r) for r in rows]
     kind = np.asarray(kind)
-    code_all = np.where(kind == "rotation", _CODE_ROT, np.where(kind == "translation", _CODE_TR, 0))
+    if kind.dtype.kind in "iu":  # codes (classify_steps(..., codes=True))
+        code_all, kind = kind, _KIND_NAMES[kind]
+    else:
+        code_all = np.where(kind == "rotation", _CODE_ROT, np.where(kind == "translation", _CODE_TR, 0))
     idx = np.concatenate(rows).astype(int) if sum(lens) else np.zeros(0, dtype=int)
     owner = np.repeat(np.arange(B), lens)
     local = np.arange(len(idx)) - np.repeat(np.cumsum(lens) - lens, lens)  # each step's index in its sequence

@@ -43,7 +43,7 @@ from ..errors import LearningError
 from .affordance import learn_affordances
 from .contact import learn_contact_class
 from .frames import goal_directed_frames
-from .grouping import Segment, classify_steps, group_keyframes, group_steps_many, similar_rows
+from .grouping import KIND_CODES, Segment, classify_steps, group_keyframes, group_steps_many, similar_rows
 from .settings import DEFAULT, LearnSettings
 from .taxonomy import cluster_count, effects_from_step_sums, in_place_many
 
@@ -65,10 +65,11 @@ class ParsedDemo:
 
 
 def _steps(A: np.ndarray, B: np.ndarray, s: LearnSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Body steps from poses A (M, 4, 4) to B (M, 4, 4), classified (see grouping.classify_steps)."""
+    """Body steps from poses A (M, 4, 4) to B (M, 4, 4), classified (see grouping.classify_steps;
+    kinds as KIND_CODES)."""
     if len(A) == 0:
-        return np.zeros((0, 6)), np.zeros(0), np.zeros(0, dtype="<U11")
-    return classify_steps(se3.inv_many(A) @ B, s)
+        return np.zeros((0, 6)), np.zeros(0), np.zeros(0, dtype=np.int8)
+    return classify_steps(se3.inv_many(A) @ B, s, codes=True)
 
 
 def _contact_reach(th: list[float], th_c: float) -> int:
@@ -106,7 +107,7 @@ def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based:
     off = np.cumsum(lens) - lens
     rel_all = se3.inv_many(K[:-1]) @ K[1:]  # pairs across demonstrations are never used
     xi_all = se3.log6_many(rel_all)  # body twists of every step (kept for the effects below)
-    S_all, th_all, kind_all = classify_steps(rel_all, s, xis=xi_all)
+    S_all, th_all, kind_all = classify_steps(rel_all, s, xis=xi_all, codes=True)
     segs_all = group_steps_many(S_all, th_all, kind_all,
                                 [np.arange(o, o + n - 1) if n > 1 else np.zeros(0, dtype=int) for o, n in zip(off, lens)], s)
     need = 2 if pose_based else 3
@@ -135,7 +136,7 @@ def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based:
         F1 = np.array([segs_all[idx[n]][1].screw for n in mid])
         rot1 = np.sqrt(np.add.reduce(F1[:, :3] * F1[:, :3], axis=1)) > 0.5  # Segment.rotational
         kc = kind_c[mid]
-        same_kind = np.where(rot1, kc == "rotation", kc == "translation")
+        same_kind = np.where(rot1, kc == KIND_CODES["rotation"], kc == KIND_CODES["translation"])
         reach[mid] = same_kind & similar_rows(F1, C[mid], rot1, s)
     # per demonstration, as indices: its functional keyframes into E = [K; fs] (fs, then the
     # keyframes after what the contact component covers) and its functional steps into [steps;
@@ -168,7 +169,7 @@ def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based:
     # the first functional step of each, body frame, in one batch
     rel1 = se3.inv_many(fs[has_next]) @ E[[f[1] for f in fidx if len(f) > 1]] if has_next.any() else np.zeros((0, 4, 4))
     xi1 = se3.log6_many(rel1)
-    S1, th1, k1 = classify_steps(rel1, s, xis=xi1) if len(rel1) else (np.zeros((0, 6)), np.zeros(0), np.zeros(0, dtype="<U11"))
+    S1, th1, k1 = classify_steps(rel1, s, xis=xi1, codes=True) if len(rel1) else (np.zeros((0, 6)), np.zeros(0), np.zeros(0, dtype=np.int8))
     # effects: the spatial twists of every functional path's steps, summed; each is its body
     # twist (from xi1 or xi_all, by the same rows as the grouping's) moved by Ad(T_a):
     # log(T_b inv(T_a)) = Ad(T_a) log(inv(T_a) T_b)
