@@ -65,9 +65,11 @@ HEAD = (f"{'case (20 demonstrations)':30s} {'CPU ms':>7s} {'(q1-q3)':>13s} {'min
 
 
 def line(label: str, m: dict) -> str:
-    a, b = m["new"], m["ref"]
-    return (f"{label:30s} {a['cpu']:7.2f} ({a['q1']:5.2f}-{a['q3']:5.2f}) {a['min']:6.2f} {a['wall']:7.2f} | "
-            f"{b['cpu']:8.2f} {b['wall']:8.2f} | {a['cpu'] / b['cpu']:9.3f} {a['wall'] / b['wall']:10.3f}")
+    a, b = m["new"], m.get("ref")
+    head = f"{label:30s} {a['cpu']:7.2f} ({a['q1']:5.2f}-{a['q3']:5.2f}) {a['min']:6.2f} {a['wall']:7.2f} | "
+    if b is None:
+        return head + f"{'-':>8s} {'-':>8s} | {'-':>9s} {'-':>10s}"
+    return head + f"{b['cpu']:8.2f} {b['wall']:8.2f} | {a['cpu'] / b['cpu']:9.3f} {a['wall'] / b['wall']:10.3f}"
 
 
 def dump(args: argparse.Namespace, case: str, m: dict) -> None:
@@ -82,6 +84,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tasks", default=",".join(PARAMS), help="comma-separated subset of " + ",".join(PARAMS))
     ap.add_argument("--json", metavar="PATH", help="also append each case's timings to PATH as one JSON line")
+    ap.add_argument("--no-reference", action="store_true",
+                    help="time the code alone (the reference's calls in between cost the code ~5-15%% here)")
     args = ap.parse_args()
     tasks = [t for t in args.tasks.split(",") if t]
     bad = sorted(set(tasks) - set(PARAMS))
@@ -92,21 +96,22 @@ def main() -> None:
         for task in tasks:
             prm = PARAMS[task]
             demos, _ = make_task(task, n=20, seed=args.seed)
-            m = timings_ms({"new": lambda: learn_skill(demos), "ref": lambda: ref_learn.learn_skill(demos)},
-                           args.repeat)
+            fns = {"new": lambda: learn_skill(demos), "ref": lambda: ref_learn.learn_skill(demos)}
+            m = timings_ms({"new": fns["new"]} if args.no_reference else fns, args.repeat)
             print(line("learn " + task, m), flush=True)
             dump(args, f"learn {task}", m)
             record(SCRIPT, f"learn {task} (20 demonstrations), CPU median", m["new"]["cpu"], "ms",
-                   "per-demonstration reference", m["ref"]["cpu"])
+                   "per-demonstration reference", m["ref"]["cpu"] if "ref" in m else None)
             skill, skill_ref = learn_skill(demos), ref_learn.learn_skill(demos)
             cfg = make_config(task, seed=args.seed + 1, **prm)
             n = len(apply_skill(skill, cfg).candidates)
-            m = timings_ms({"new": lambda: apply_skill(skill, cfg), "ref": lambda: ref_apply.apply_skill(skill_ref, cfg)},
-                           args.repeat)
+            fns = {"new": lambda: apply_skill(skill, cfg), "ref": lambda: ref_apply.apply_skill(skill_ref, cfg)}
+            m = timings_ms({"new": fns["new"]} if args.no_reference else fns, args.repeat)
             label = f"apply {task} ({n} candidate{'s' if n > 1 else ''})"
             print(line(label, m), flush=True)
             dump(args, f"apply {task}", m)
-            record(SCRIPT, f"{label}, CPU median", m["new"]["cpu"], "ms", "per-candidate reference", m["ref"]["cpu"])
+            record(SCRIPT, f"{label}, CPU median", m["new"]["cpu"], "ms", "per-candidate reference",
+                   m["ref"]["cpu"] if "ref" in m else None)
 
 
 if __name__ == "__main__":
