@@ -16,7 +16,7 @@ import numpy as np
 from .. import se3
 from ..documents import AffordanceAxis, PossibleAffordances
 from .settings import DEFAULT, LearnSettings
-from .taxonomy import cluster_count, cluster_screws
+from .taxonomy import complete_linkage_count, complete_linkage_labels, screw_distance_matrix
 
 
 def _axes(screws: list[np.ndarray], thetas: list[float], labels: np.ndarray) -> list[AffordanceAxis]:
@@ -52,15 +52,16 @@ def learn_affordances(
     Sw_all = _adjoint_many(T, Sm)
     world = list(se3.screws_from_twists(Sw_all)[0])
     # the counts decide the frame; only the kept frame's clusters are labelled
-    km, kw = cluster_count(man, s), cluster_count(world, s)
+    D_m, D_w = screw_distance_matrix(man, s), screw_distance_matrix(world, s)
+    km, kw = complete_linkage_count(D_m), complete_linkage_count(D_w)
     n = len(effects)
     limit = max(1, int(np.floor(n * s.finite_cluster_share)))
     fin_m, fin_w = km <= limit, kw <= limit
     base = dict(clusters_world=kw, clusters_manipulandum=km)
     if fin_m and (not fin_w or km <= kw):
-        return PossibleAffordances(frame="manipulandum", axes=_axes(man, th, cluster_screws(man, s)), **base)
+        return PossibleAffordances(frame="manipulandum", axes=_axes(man, th, complete_linkage_labels(D_m)), **base)
     if fin_w:
-        return PossibleAffordances(frame="world", axes=_axes(world, th, cluster_screws(world, s)), **base)
+        return PossibleAffordances(frame="world", axes=_axes(world, th, complete_linkage_labels(D_w)), **base)
     # both infinite: any pose; keep the span of the world twists seen
     X = Sw_all * np.asarray(th, dtype=float)[:, None]
     _, sv, Vt = np.linalg.svd(X, full_matrices=False)

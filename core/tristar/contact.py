@@ -91,7 +91,7 @@ def _majority_axis(contacts: list[np.ndarray], s: LearnSettings) -> tuple[np.nda
     return axis, share
 
 
-def learn_contact_class(contacts: list[np.ndarray], s: LearnSettings = DEFAULT) -> ContactClassResult:
+def learn_contact_class(contacts: list[np.ndarray] | np.ndarray, s: LearnSettings = DEFAULT) -> ContactClassResult:
     """The class of contact poses behind demonstrated ``T_tool_man`` poses.
 
     1. Pairwise relative poses give rotation axes; poses whose axes mostly disagree with the
@@ -106,10 +106,10 @@ def learn_contact_class(contacts: list[np.ndarray], s: LearnSettings = DEFAULT) 
     n = len(contacts)
     if n == 0:
         raise ValueError("contacts: expected at least one contact pose, got none")
-    axis, share = _majority_axis(contacts, s)
+    C_all = np.asarray(contacts, dtype=float)  # (n, 4, 4), converted once
+    axis, share = _majority_axis(C_all, s)
     if axis is None:
-        return ContactClassResult(se3.average_poses(np.array(contacts)), np.array([0, 0, 1.0, 0, 0, 0]), "unique", [0.0], n, 0)
-    C_all = np.asarray(contacts, dtype=float)
+        return ContactClassResult(se3.average_poses(C_all), np.array([0, 0, 1.0, 0, 0, 0]), "unique", [0.0], n, 0)
     keep = C_all[share >= s.contact_agree_share]
     dropped = n - len(keep)
     if len(keep) < 2:

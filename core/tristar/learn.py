@@ -295,10 +295,10 @@ def learn_skill(
     inv_fs = se3.inv_many(np.stack([p.fs for p in parsed]))
     T_starts = np.stack([p.T_start for p in parsed])
     if task_type == "infinite_effects":
-        contacts = list(inv_fs @ goal_directed_frames(T_starts, np.stack([p.T_goal for p in parsed])))
+        contacts = inv_fs @ goal_directed_frames(T_starts, np.stack([p.T_goal for p in parsed]))
         frame = "goal_directed"
     else:
-        contacts = list(inv_fs @ T_starts)
+        contacts = inv_fs @ T_starts
         frame = "manipulandum"
     cc = learn_contact_class(contacts, s)
     affordances = (
@@ -315,7 +315,7 @@ def learn_skill(
         manipulandum=demos.manipulandum,
         trajectory=tpl,
         contact=ContactClass(
-            origin=Pose.from_matrix(cc.origin), axis=cc.axis.tolist(), kind=cc.kind, angles=cc.angles,
+            origin=_poses(cc.origin[None])[0], axis=cc.axis.tolist(), kind=cc.kind, angles=cc.angles,
             frame=frame, used=cc.used, dropped=cc.dropped,
         ),
         effect=effect,

@@ -93,12 +93,15 @@ def cluster_screws(screws: list[np.ndarray], s: LearnSettings = DEFAULT) -> np.n
     cut and there is one cluster (labels all 0, as scipy's); otherwise scipy's ``linkage`` and
     ``fcluster`` number the clusters (in the order of their tree).
     """
-    n = len(screws)
-    if n <= 1:
-        return np.zeros(n, dtype=int)
-    D = screw_distance_matrix(screws, s)
-    if D.max() <= 1.0:
-        return np.zeros(n, dtype=int)
+    if len(screws) <= 1:
+        return np.zeros(len(screws), dtype=int)
+    return complete_linkage_labels(screw_distance_matrix(screws, s))
+
+
+def complete_linkage_labels(D: np.ndarray) -> np.ndarray:
+    """:func:`cluster_screws`' labels from the distance matrix (n, n)."""
+    if len(D) <= 1 or D.max() <= 1.0:
+        return np.zeros(len(D), dtype=int)
     return _scipy_labels(D)
 
 
