@@ -283,13 +283,16 @@ def learn_skill(
     if not pose_based:
         task_type = "non_pose_based"
     else:
-        screws = [p.effect[0] for p in parsed]
+        screws = np.array([p.effect[0] for p in parsed])
         effect_clusters = cluster_count(screws, s)
         task_type = "finite_effects" if effect_clusters == 1 else "infinite_effects"
         if task_type == "finite_effects":
-            S, total = se3.average_screws(screws, [p.effect[1] for p in parsed])
-            ths = [p.effect[1] * float(np.sign(p.effect[0] @ S) or 1.0) for p in parsed]
-            effect = Effect(screw=S.tolist(), theta_min=min(ths), theta_max=max(ths), theta_mean=float(np.mean(ths)))
+            th_e = np.array([p.effect[1] for p in parsed])
+            S, total = se3.average_screws(screws, th_e)
+            sign = np.sign(screws @ S)
+            ths = th_e * np.where(sign == 0, 1.0, sign)  # each angle along the mean axis
+            effect = Effect(screw=S.tolist(), theta_min=float(ths.min()), theta_max=float(ths.max()),
+                            theta_mean=float(np.mean(ths)))
 
     tpl, dropped = _template(parsed, keep_functional=task_type != "infinite_effects")
     inv_fs = se3.inv_many(np.stack([p.fs for p in parsed]))
