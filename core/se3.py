@@ -243,14 +243,14 @@ def _rotvec_many(R: Array) -> Array:
     near_pi = np.pi - th < 1e-2
     if near_pi.any():
         Rp = R[near_pi]
-        M = (0.5 * (Rp + np.transpose(Rp, (0, 2, 1))) - c[near_pi, None, None] * np.eye(3)) / (1.0 - c[near_pi, None, None])
+        cp = c[near_pi][:, None, None]
+        M = (0.5 * (Rp + np.transpose(Rp, (0, 2, 1))) - cp * np.eye(3)) / (1.0 - cp)
         k = np.argmax(np.diagonal(M, axis1=1, axis2=2), axis=1)
         idx = np.arange(len(Rp))
         a = M[idx, :, k] / np.sqrt(np.maximum(M[idx, k, k], 1e-300))[:, None]
-        a /= np.linalg.norm(a, axis=1, keepdims=True)
+        a /= norms(a, keepdims=True)
         flip = np.einsum("ni,ni->n", a, v[near_pi]) < 0
-        a[flip] = -a[flip]
-        out[near_pi] = a * th[near_pi, None]
+        out[near_pi] = np.where(flip[:, None], -a, a) * th[near_pi, None]
     return out
 
 
