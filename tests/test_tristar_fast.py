@@ -218,3 +218,18 @@ def test_norms_and_cross_are_numpys(seed, shape):
     assert np.array_equal(se3.norms(a, keepdims=True), np.linalg.norm(a, axis=-1, keepdims=True))
     assert np.array_equal(se3.cross(a, b), np.cross(a, b))
     assert np.array_equal(se3.cross(np.array([0.0, 0.0, -1.0]), b), np.cross(np.array([0.0, 0.0, -1.0]), b))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(1e-6, 1.0), st.integers(-40, 40), st.floats(-3.0, 3.0))
+def test_sqrt_below_is_the_sqrt_test(t, ulps, x):
+    """``x < _sqrt_below(t)`` is ``sqrt(max(0, x)) < t``: on floats a few ulps either side of the
+    crossing and on any x."""
+    from tooluse.core.tristar.contact import _sqrt_below
+
+    y = _sqrt_below(t)
+    z = y
+    for _ in range(abs(ulps)):
+        z = float(np.nextafter(z, np.inf if ulps > 0 else 0.0))
+    for v in (z, x):
+        assert (v < y) == bool(np.sqrt(max(0.0, v)) < t)

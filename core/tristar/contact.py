@@ -55,6 +55,18 @@ def _signed_angle(C0_inv_Ci: np.ndarray, axis: np.ndarray) -> float:
 
 
 @lru_cache(maxsize=64)
+def _sqrt_below(t: float) -> float:
+    """The smallest float y with ``sqrt(y) >= t`` (t > 0): ``sqrt(max(0, x)) < t`` exactly when
+    ``x < _sqrt_below(t)``, since numpy's sqrt is correctly rounded and so never decreases."""
+    y = float(t) * float(t)
+    while np.sqrt(y) >= t:  # step down to the last y below the crossing ...
+        y = float(np.nextafter(y, 0.0))
+    while np.sqrt(y) < t:  # ... then up to the first y at or past it
+        y = float(np.nextafter(y, np.inf))
+    return y
+
+
+@lru_cache(maxsize=64)
 def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     """``np.triu_indices(n, k=1)``, made once per n (read-only)."""
     ii, jj = np.triu_indices(n, k=1)
@@ -75,18 +87,18 @@ def _majority_axis(contacts: list[np.ndarray], s: LearnSettings) -> tuple[np.nda
         return None, np.ones(n)
     A = xis[sel] / th[sel, None]
     # lines: S and -S alike; the axis with most agreeing neighbours wins
+    # sqrt(max(0, 2 - 2|dot|)) < contact_axis_omega, as one comparison (see _sqrt_below)
+    below = _sqrt_below(s.contact_axis_omega)
     dots = np.abs(A[:, :3] @ A[:, :3].T)
-    agree = np.sqrt(np.maximum(0.0, 2.0 - 2.0 * dots)) < s.contact_axis_omega
+    agree = 2.0 - 2.0 * dots < below
     best = int(np.argmax(agree.sum(axis=1)))
     members = A[agree[best]]
     axis, _ = se3.average_screws(members)
-    ok = np.abs(A[:, :3] @ axis[:3])
-    ok = np.sqrt(np.maximum(0.0, 2.0 - 2.0 * ok)) < s.contact_axis_omega
-    votes, total = np.zeros(n), np.zeros(n)
+    ok = (2.0 - 2.0 * np.abs(A[:, :3] @ axis[:3]) < below).astype(float)
     oi, oj = ii[sel], jj[sel]
-    for o in (oi, oj):
-        np.add.at(total, o, 1.0)
-        np.add.at(votes, o, ok.astype(float))
+    # per pose: its pairs, and those agreeing (counts, so exact in any order)
+    total = np.bincount(oi, minlength=n) + np.bincount(oj, minlength=n)
+    votes = np.bincount(oi, weights=ok, minlength=n) + np.bincount(oj, weights=ok, minlength=n)
     share = np.where(total > 0, votes / np.maximum(total, 1), 1.0)
     return axis, share
 
