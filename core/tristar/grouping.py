@@ -196,8 +196,8 @@ def group_steps_many(S: np.ndarray, th: np.ndarray, kind: np.ndarray, rows: list
     out: list[list[Segment] | None] = [None] * B
     lens = [len(r) for r in rows]
     kind = np.asarray(kind)
-    if kind.dtype.kind in "iu":  # codes (classify_steps(..., codes=True))
-        code_all, kind = kind, _KIND_NAMES[kind]
+    if kind.dtype.kind in "iu":  # codes (classify_steps(..., codes=True)); names only for the scan
+        code_all = kind
     else:
         code_all = np.where(kind == "rotation", _CODE_ROT, np.where(kind == "translation", _CODE_TR, 0))
     idx = np.concatenate(rows).astype(int) if sum(lens) else np.zeros(0, dtype=int)
@@ -249,5 +249,6 @@ def group_steps_many(S: np.ndarray, th: np.ndarray, kind: np.ndarray, rows: list
                 segs[-1].end = starts[q]
             segs.append(Segment(0 if not segs else starts[q], lens[b], A_end[q], n_end[q]))
         for b in np.flatnonzero(bad).tolist():
-            out[b] = group_steps(S[rows[b]], th[rows[b]], kind[rows[b]], s)
+            kb = kind[rows[b]]
+            out[b] = group_steps(S[rows[b]], th[rows[b]], _KIND_NAMES[kb] if kb.dtype.kind in "iu" else kb, s)
     return out  # type: ignore[return-value]
