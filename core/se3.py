@@ -144,29 +144,47 @@ def pq_from_transform(T: ArrayLike) -> tuple[Array, Array]:
     return T[:3, 3].copy(), quaternions_from_matrices(T[None, :3, :3])[0]
 
 
+def norms(x: ArrayLike, axis: int = -1, keepdims: bool = False) -> Array:
+    """Euclidean norms along ``axis``: what ``np.linalg.norm(x, axis=axis)`` computes for real
+    input (``sqrt(add.reduce(x * x))``, the same floats), without its per-call overhead."""
+    x = np.asarray(x, dtype=float)
+    return np.sqrt(np.add.reduce(x * x, axis=axis, keepdims=keepdims))
+
+
+def cross(a: ArrayLike, b: ArrayLike) -> Array:
+    """``np.cross`` of 3-vectors along the last axis (broadcast), with the same products and
+    differences, without its axis handling (~15 us a call)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def quaternions_from_matrices(R: ArrayLike) -> Array:
     """Quaternions ``[x, y, z, w]`` (N, 4), w >= 0, of rotation matrices (N, 3, 3): Shepperd's method
     (from the largest of the trace and the diagonal, as scipy's ``Rotation.from_matrix`` does for a
     rotation matrix, without its per-call cost)."""
     R = np.asarray(R, dtype=float).reshape(-1, 3, 3)
-    d = np.stack([R[:, 0, 0], R[:, 1, 1], R[:, 2, 2], R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2]], axis=1)
+    N = len(R)
+    R00, R01, R02 = R[:, 0, 0], R[:, 0, 1], R[:, 0, 2]
+    R10, R11, R12 = R[:, 1, 0], R[:, 1, 1], R[:, 1, 2]
+    R20, R21, R22 = R[:, 2, 0], R[:, 2, 1], R[:, 2, 2]
+    d = np.empty((N, 4))
+    d[:, 0], d[:, 1], d[:, 2] = R00, R11, R22
+    tr = d[:, 3] = R00 + R11 + R22
     k = np.argmax(d, axis=1)
-    q = np.empty((len(R), 4))
-    for i in range(3):  # the largest entry is x, y or z
-        m = k == i
-        j, l = (i + 1) % 3, (i + 2) % 3
-        Rm = R[m]
-        q[m, i] = 1.0 - d[m, 3] + 2.0 * Rm[:, i, i]
-        q[m, j] = Rm[:, j, i] + Rm[:, i, j]
-        q[m, l] = Rm[:, l, i] + Rm[:, i, l]
-        q[m, 3] = Rm[:, l, j] - Rm[:, j, l]
-    m = k == 3
-    Rm = R[m]
-    q[m, 0] = Rm[:, 2, 1] - Rm[:, 1, 2]
-    q[m, 1] = Rm[:, 0, 2] - Rm[:, 2, 0]
-    q[m, 2] = Rm[:, 1, 0] - Rm[:, 0, 1]
-    q[m, 3] = 1.0 + d[m, 3]
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    # the four cases' quaternions for every matrix (largest of x, y, z or w first), then each
+    # matrix's own case picked: no masked copies
+    s01, s02, s12 = R10 + R01, R20 + R02, R21 + R12
+    d21, d02, d10 = R21 - R12, R02 - R20, R10 - R01
+    one_m = 1.0 - tr
+    Q = np.empty((4, N, 4))
+    Q[0, :, 0], Q[0, :, 1], Q[0, :, 2], Q[0, :, 3] = one_m + 2.0 * R00, s01, s02, d21
+    Q[1, :, 0], Q[1, :, 1], Q[1, :, 2], Q[1, :, 3] = s01, one_m + 2.0 * R11, s12, d02
+    Q[2, :, 0], Q[2, :, 1], Q[2, :, 2], Q[2, :, 3] = s02, s12, one_m + 2.0 * R22, d10
+    Q[3, :, 0], Q[3, :, 1], Q[3, :, 2], Q[3, :, 3] = d21, d02, d10, 1.0 + tr
+    q = Q[k, np.arange(N)]
+    q /= norms(q)[:, None]
     return np.where(q[:, 3:] < 0, -q, q)
 
 
@@ -215,23 +233,24 @@ def _rotvec_many(R: Array) -> Array:
     0 and near pi; scipy's ``Rotation.from_matrix`` gives the same to 1e-12 but costs about 100
     microseconds a call, which IK paid thousands of times per trajectory.
     """
-    v = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
+    v = np.empty((len(R), 3))
+    v[:, 0], v[:, 1], v[:, 2] = R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]
     c = np.clip((R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2] - 1.0) / 2.0, -1.0, 1.0)
-    sn = 0.5 * np.linalg.norm(v, axis=1)
+    sn = 0.5 * norms(v)
     th = np.arctan2(sn, c)
     factor = np.where(th < 1e-4, 0.5 * (1.0 + th**2 / 6.0), th / (2.0 * np.where(sn > 0, sn, 1.0)))
     out = v * factor[:, None]
     near_pi = np.pi - th < 1e-2
-    if np.any(near_pi):
+    if near_pi.any():
         Rp = R[near_pi]
-        M = (0.5 * (Rp + np.transpose(Rp, (0, 2, 1))) - c[near_pi, None, None] * np.eye(3)) / (1.0 - c[near_pi, None, None])
+        cp = c[near_pi][:, None, None]
+        M = (0.5 * (Rp + np.transpose(Rp, (0, 2, 1))) - cp * np.eye(3)) / (1.0 - cp)
         k = np.argmax(np.diagonal(M, axis1=1, axis2=2), axis=1)
         idx = np.arange(len(Rp))
         a = M[idx, :, k] / np.sqrt(np.maximum(M[idx, k, k], 1e-300))[:, None]
-        a /= np.linalg.norm(a, axis=1, keepdims=True)
+        a /= norms(a, keepdims=True)
         flip = np.einsum("ni,ni->n", a, v[near_pi]) < 0
-        a[flip] = -a[flip]
-        out[near_pi] = a * th[near_pi, None]
+        out[near_pi] = np.where(flip[:, None], -a, a) * th[near_pi, None]
     return out
 
 
@@ -401,6 +420,22 @@ def average_poses(Ts: ArrayLike, weights: ArrayLike | None = None) -> Array:
     return out
 
 
+def average_poses_many(Ts: ArrayLike) -> Array:
+    """:func:`average_poses` (unweighted) of K stacks at once: (K, 4, 4) means of Ts (K, N, 4, 4),
+    all rotations converted in one call and the K eigenproblems solved in one batch."""
+    Ts = np.asarray(Ts, dtype=float)
+    if Ts.ndim != 4 or Ts.shape[2:] != (4, 4) or Ts.shape[1] == 0:
+        raise ValueError(f"Ts: expected K non-empty stacks of 4x4 transforms, got shape {Ts.shape}")
+    K, N = Ts.shape[:2]
+    q = quaternions_from_matrices(Ts[:, :, :3, :3].reshape(-1, 3, 3)).reshape(K, N, 4)
+    _, vecs = np.linalg.eigh((q[:, :, :, None] * q[:, :, None, :]).sum(axis=1))
+    out = np.zeros((K, 4, 4))
+    out[:, :3, :3] = matrices_from_quaternions(vecs[:, :, -1])
+    out[:, :3, 3] = Ts[:, :, :3, 3].sum(axis=1) / float(N)
+    out[:, 3, 3] = 1.0
+    return out
+
+
 def average_screws(Ss: ArrayLike, thetas: ArrayLike | None = None) -> tuple[Array, float]:
     """Average of normalised screw axes, and the summed angle.
 
@@ -441,7 +476,7 @@ def exp6_many(xis: ArrayLike) -> Array:
     vectorised (Rodrigues for the rotation, the left Jacobian for the translation)."""
     xi = np.asarray(xis, dtype=float).reshape(-1, 6)
     w, v = xi[:, :3], xi[:, 3:]
-    th = np.linalg.norm(w, axis=1)
+    th = norms(w)
     small = th < 1e-6
     safe = np.where(small, 1.0, th)
     W = skew_many(w)
@@ -528,24 +563,29 @@ def log6_many(Ts: ArrayLike) -> Array:
     Ts = np.asarray(Ts, dtype=float).reshape(-1, 4, 4)
     if len(Ts) == 0:
         return np.zeros((0, 6))
-    w = _rotvec_many(Ts[:, :3, :3])
-    th = np.linalg.norm(w, axis=1)
-    W = skew_many(w)
-    W2 = W @ W
+    out = np.empty((len(Ts), 6))
+    w = out[:, :3]
+    w[...] = _rotvec_many(Ts[:, :3, :3])
+    th = norms(w)
     small = th < 1e-4
     safe = np.where(small, 1.0, th)
     half = safe / 2.0
     coef = np.where(small, 1.0 / 12.0 + th**2 / 720.0, (1.0 - half * np.cos(half) / np.sin(half)) / safe**2)
-    Ginv = np.eye(3)[None] - W / 2.0 + coef[:, None, None] * W2
-    v = np.einsum("nij,nj->ni", Ginv, Ts[:, :3, 3])
-    return np.concatenate([w, v], axis=1)
+    # v = G^-1 p = p - (w x p) / 2 + coef w x (w x p), component by component (no 3x3 products)
+    w0, w1, w2 = w[:, 0], w[:, 1], w[:, 2]
+    p0, p1, p2 = Ts[:, 0, 3], Ts[:, 1, 3], Ts[:, 2, 3]
+    c0, c1, c2 = w1 * p2 - w2 * p1, w2 * p0 - w0 * p2, w0 * p1 - w1 * p0
+    out[:, 3] = p0 - 0.5 * c0 + coef * (w1 * c2 - w2 * c1)
+    out[:, 4] = p1 - 0.5 * c1 + coef * (w2 * c0 - w0 * c2)
+    out[:, 5] = p2 - 0.5 * c2 + coef * (w0 * c1 - w1 * c0)
+    return out
 
 
 def matrices_from_quaternions(quaternions: ArrayLike) -> Array:
     """Rotation matrices (N, 3, 3) of quaternions ``[x, y, z, w]`` (N, 4), normalised first (as
     scipy's ``Rotation.from_quat``, which costs about 100 microseconds a call)."""
     q = np.asarray(quaternions, dtype=float).reshape(-1, 4)
-    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    q = q / norms(q, keepdims=True)
     x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
     R = np.empty((len(q), 3, 3))
     R[:, 0, 0] = 1 - 2 * (y * y + z * z)
@@ -563,8 +603,8 @@ def matrices_from_quaternions(quaternions: ArrayLike) -> Array:
 def screws_from_twists(xis: ArrayLike) -> tuple[Array, Array]:
     """:func:`screw_from_twist` for a stack of twists (N, 6): normalised screws (N, 6), angles (N,)."""
     xi = np.asarray(xis, dtype=float).reshape(-1, 6)
-    th = np.linalg.norm(xi[:, :3], axis=1)
-    d = np.linalg.norm(xi[:, 3:], axis=1)
+    th = norms(xi[:, :3])
+    d = norms(xi[:, 3:])
     rot = th > TOL.zero
     tr = ~rot & (d > TOL.zero)
     S = np.zeros_like(xi)

@@ -16,7 +16,7 @@ import numpy as np
 from .. import se3
 from ..documents import AffordanceAxis, PossibleAffordances
 from .settings import DEFAULT, LearnSettings
-from .taxonomy import cluster_screws
+from .taxonomy import complete_linkage_count, complete_linkage_labels, screw_distance_matrix
 
 
 def _axes(screws: list[np.ndarray], thetas: list[float], labels: np.ndarray) -> list[AffordanceAxis]:
@@ -33,7 +33,7 @@ def _adjoint_many(T: np.ndarray, S: np.ndarray) -> np.ndarray:
     """``Ad(T_n) @ S_n`` for stacks T (N, 4, 4), S (N, 6): ``(R w, p x R w + R v)``."""
     R, p = T[:, :3, :3], T[:, :3, 3]
     w = np.einsum("nij,nj->ni", R, S[:, :3])
-    return np.concatenate([w, np.cross(p, w) + np.einsum("nij,nj->ni", R, S[:, 3:])], axis=1)
+    return np.concatenate([w, se3.cross(p, w) + np.einsum("nij,nj->ni", R, S[:, 3:])], axis=1)
 
 
 def learn_affordances(
@@ -51,16 +51,17 @@ def learn_affordances(
     Sm = np.asarray(man, dtype=float)
     Sw_all = _adjoint_many(T, Sm)
     world = list(se3.screws_from_twists(Sw_all)[0])
-    lab_m, lab_w = cluster_screws(man, s), cluster_screws(world, s)
+    # the counts decide the frame; only the kept frame's clusters are labelled
+    D_m, D_w = screw_distance_matrix(man, s), screw_distance_matrix(world, s)
+    km, kw = complete_linkage_count(D_m), complete_linkage_count(D_w)
     n = len(effects)
-    km, kw = int(lab_m.max()) + 1, int(lab_w.max()) + 1
     limit = max(1, int(np.floor(n * s.finite_cluster_share)))
     fin_m, fin_w = km <= limit, kw <= limit
     base = dict(clusters_world=kw, clusters_manipulandum=km)
     if fin_m and (not fin_w or km <= kw):
-        return PossibleAffordances(frame="manipulandum", axes=_axes(man, th, lab_m), **base)
+        return PossibleAffordances(frame="manipulandum", axes=_axes(man, th, complete_linkage_labels(D_m)), **base)
     if fin_w:
-        return PossibleAffordances(frame="world", axes=_axes(world, th, lab_w), **base)
+        return PossibleAffordances(frame="world", axes=_axes(world, th, complete_linkage_labels(D_w)), **base)
     # both infinite: any pose; keep the span of the world twists seen
     X = Sw_all * np.asarray(th, dtype=float)[:, None]
     _, sv, Vt = np.linalg.svd(X, full_matrices=False)

@@ -8,6 +8,7 @@ by any of a set of angles: one angle (unique), a few (discrete) or a range.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import stats
@@ -53,35 +54,56 @@ def _signed_angle(C0_inv_Ci: np.ndarray, axis: np.ndarray) -> float:
     return float(w @ axis[:3])
 
 
+@lru_cache(maxsize=64)
+def _sqrt_below(t: float) -> float:
+    """The smallest float y with ``sqrt(y) >= t`` (t > 0): ``sqrt(max(0, x)) < t`` exactly when
+    ``x < _sqrt_below(t)``, since numpy's sqrt is correctly rounded and so never decreases."""
+    y = float(t) * float(t)
+    while np.sqrt(y) >= t:  # step down to the last y below the crossing ...
+        y = float(np.nextafter(y, 0.0))
+    while np.sqrt(y) < t:  # ... then up to the first y at or past it
+        y = float(np.nextafter(y, np.inf))
+    return y
+
+
+@lru_cache(maxsize=64)
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``np.triu_indices(n, k=1)``, made once per n (read-only)."""
+    ii, jj = np.triu_indices(n, k=1)
+    ii.flags.writeable = False
+    jj.flags.writeable = False
+    return ii, jj
+
+
 def _majority_axis(contacts: list[np.ndarray], s: LearnSettings) -> tuple[np.ndarray | None, np.ndarray]:
     """The axis most pairwise rotations share, and per pose the share of its pairs agreeing with it."""
     n = len(contacts)
     C = np.asarray(contacts, dtype=float)
-    ii, jj = np.triu_indices(n, k=1)
+    ii, jj = _pairs(n)
     xis = se3.log6_many(se3.inv_many(C)[ii] @ C[jj])
-    th = np.linalg.norm(xis[:, :3], axis=1)
+    th = se3.norms(xis[:, :3])
     sel = th >= s.contact_same_rad
     if not sel.any():
         return None, np.ones(n)
     A = xis[sel] / th[sel, None]
     # lines: S and -S alike; the axis with most agreeing neighbours wins
+    # sqrt(max(0, 2 - 2|dot|)) < contact_axis_omega, as one comparison (see _sqrt_below)
+    below = _sqrt_below(s.contact_axis_omega)
     dots = np.abs(A[:, :3] @ A[:, :3].T)
-    agree = np.sqrt(np.maximum(0.0, 2.0 - 2.0 * dots)) < s.contact_axis_omega
+    agree = 2.0 - 2.0 * dots < below
     best = int(np.argmax(agree.sum(axis=1)))
     members = A[agree[best]]
     axis, _ = se3.average_screws(members)
-    ok = np.abs(A[:, :3] @ axis[:3])
-    ok = np.sqrt(np.maximum(0.0, 2.0 - 2.0 * ok)) < s.contact_axis_omega
-    votes, total = np.zeros(n), np.zeros(n)
+    ok = (2.0 - 2.0 * np.abs(A[:, :3] @ axis[:3]) < below).astype(float)
     oi, oj = ii[sel], jj[sel]
-    for o in (oi, oj):
-        np.add.at(total, o, 1.0)
-        np.add.at(votes, o, ok.astype(float))
+    # per pose: its pairs, and those agreeing (counts, so exact in any order)
+    total = np.bincount(oi, minlength=n) + np.bincount(oj, minlength=n)
+    votes = np.bincount(oi, weights=ok, minlength=n) + np.bincount(oj, weights=ok, minlength=n)
     share = np.where(total > 0, votes / np.maximum(total, 1), 1.0)
     return axis, share
 
 
-def learn_contact_class(contacts: list[np.ndarray], s: LearnSettings = DEFAULT) -> ContactClassResult:
+def learn_contact_class(contacts: list[np.ndarray] | np.ndarray, s: LearnSettings = DEFAULT) -> ContactClassResult:
     """The class of contact poses behind demonstrated ``T_tool_man`` poses.
 
     1. Pairwise relative poses give rotation axes; poses whose axes mostly disagree with the
@@ -96,10 +118,10 @@ def learn_contact_class(contacts: list[np.ndarray], s: LearnSettings = DEFAULT) 
     n = len(contacts)
     if n == 0:
         raise ValueError("contacts: expected at least one contact pose, got none")
-    axis, share = _majority_axis(contacts, s)
+    C_all = np.asarray(contacts, dtype=float)  # (n, 4, 4), converted once
+    axis, share = _majority_axis(C_all, s)
     if axis is None:
-        return ContactClassResult(se3.average_poses(np.array(contacts)), np.array([0, 0, 1.0, 0, 0, 0]), "unique", [0.0], n, 0)
-    C_all = np.asarray(contacts, dtype=float)
+        return ContactClassResult(se3.average_poses(C_all), np.array([0, 0, 1.0, 0, 0, 0]), "unique", [0.0], n, 0)
     keep = C_all[share >= s.contact_agree_share]
     dropped = n - len(keep)
     if len(keep) < 2:
@@ -146,6 +168,21 @@ def ks_uniform_pvalue(x: np.ndarray, loc: float, scale: float) -> float:
     return float(np.clip(stats.kstwo.sf(D, n), 0.0, 1.0))
 
 
+def ks_uniform_keeps(x: np.ndarray, loc: float, scale: float, alpha: float) -> bool:
+    """``ks_uniform_pvalue(x, loc, scale) > alpha``, without the exact p-value where the
+    Dvoretzky-Kiefer-Wolfowitz inequality (Massart's constant) already rejects: for n points and
+    the statistic D, ``P(D_n >= D) <= 2 exp(-2 n D^2)``, so a bound below half of ``alpha`` puts
+    the p-value below ``alpha`` (e.g. two contact angles half a turn apart: D ~ 0.5, bound ~1e-4).
+    The exact p-value (scipy's ``kstwo``, ~0.3 ms) is computed only when the bound cannot decide."""
+    u = np.clip((np.sort(np.asarray(x, dtype=float)) - loc) / scale, 0.0, 1.0)
+    n = len(u)
+    i = np.arange(1, n + 1)
+    D = max(float(np.max(i / n - u)), float(np.max(u - (i - 1) / n)))
+    if 2.0 * np.exp(-2.0 * n * D * D) < 0.5 * alpha:
+        return False
+    return float(np.clip(stats.kstwo.sf(D, n), 0.0, 1.0)) > alpha
+
+
 def largest_gap_pvalue(g: float, n: int) -> float:
     """P(largest gap >= g) for n points uniform on a circle of circumference 1 (Fisher's gap test)."""
     from math import comb
@@ -167,7 +204,7 @@ def _classify_angles(line: np.ndarray, s: LearnSettings) -> tuple[str, list[floa
         gaps = np.diff(np.concatenate([line, [line[0] + TWO_PI]]))
         if kuiper_uniform_pvalue(np.mod(line, TWO_PI) / TWO_PI) > s.ks_alpha and largest_gap_pvalue(gaps.max() / TWO_PI, len(line)) > s.gap_alpha:
             return "range", [0.0, TWO_PI]
-        if ks_uniform_pvalue(line, float(line[0]), spread) > s.ks_alpha:
+        if ks_uniform_keeps(line, float(line[0]), spread, s.ks_alpha):
             return "range", [float(line[0]), float(line[-1])]
     labels = dbscan_sorted_1d(line, s.dbscan_eps, max(2, len(line) // 10))
     values = [_circular_mean(line[labels == k]) for k in sorted(set(labels) - {-1})]

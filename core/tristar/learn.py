@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
+from itertools import chain
 from datetime import datetime, timezone
 
 import numpy as np
@@ -37,15 +38,14 @@ from ..documents import (
     ScrewSegment,
     Skill,
     TrajectoryTemplate,
-    pose_matrices,
 )
 from ..errors import LearningError
 from .affordance import learn_affordances
 from .contact import learn_contact_class
 from .frames import goal_directed_frames
-from .grouping import Segment, classify_steps, group_keyframes, group_steps, similar
+from .grouping import KIND_CODES, Segment, classify_steps, group_keyframes, group_steps_many, similar_rows
 from .settings import DEFAULT, LearnSettings
-from .taxonomy import cluster_screws, effects_from_step_sums, in_place_many
+from .taxonomy import cluster_count, effects_from_step_sums, in_place_many
 
 
 @dataclass
@@ -65,10 +65,11 @@ class ParsedDemo:
 
 
 def _steps(A: np.ndarray, B: np.ndarray, s: LearnSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Body steps from poses A (M, 4, 4) to B (M, 4, 4), classified (see grouping.classify_steps)."""
+    """Body steps from poses A (M, 4, 4) to B (M, 4, 4), classified (see grouping.classify_steps;
+    kinds as KIND_CODES)."""
     if len(A) == 0:
-        return np.zeros((0, 6)), np.zeros(0), np.zeros(0, dtype="<U11")
-    return classify_steps(se3.inv_many(A) @ B, s)
+        return np.zeros((0, 6)), np.zeros(0), np.zeros(0, dtype=np.int8)
+    return classify_steps(se3.inv_many(A) @ B, s, codes=True)
 
 
 def _contact_reach(th: list[float], th_c: float) -> int:
@@ -81,6 +82,14 @@ def _contact_reach(th: list[float], th_c: float) -> int:
         travelled += t
         j += 1
     return j
+
+
+def _spatial(T_a: np.ndarray, xi_body: np.ndarray) -> np.ndarray:
+    """``Ad(T_a) xi``: body twists (N, 6) of steps from poses T_a (N, 4, 4) as spatial twists
+    ``(R w, p x R w + R v)``."""
+    R, p = T_a[:, :3, :3], T_a[:, :3, 3]
+    w = np.einsum("nij,nj->ni", R, xi_body[:, :3])
+    return np.concatenate([w, se3.cross(p, w) + np.einsum("nij,nj->ni", R, xi_body[:, 3:])], axis=1)
 
 
 def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based: bool,
@@ -96,17 +105,20 @@ def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based:
     lens = np.array([len(k) for k in keys])
     K = np.concatenate(keys)
     off = np.cumsum(lens) - lens
-    S_all, th_all, kind_all = _steps(K[:-1], K[1:], s)  # pairs across demonstrations are never used
-    segs_all = [group_steps(S_all[o:o + n - 1], th_all[o:o + n - 1], kind_all[o:o + n - 1], s) if n > 1 else []
-                for o, n in zip(off, lens)]
+    rel_all = se3.inv_many(K[:-1]) @ K[1:]  # pairs across demonstrations are never used
+    xi_all = se3.log6_many(rel_all)  # body twists of every step (kept for the effects below)
+    S_all, th_all, kind_all = classify_steps(rel_all, s, xis=xi_all, codes=True)
+    segs_all = group_steps_many(S_all, th_all, kind_all,
+                                [np.arange(o, o + n - 1) if n > 1 else np.zeros(0, dtype=int) for o, n in zip(off, lens)], s)
     need = 2 if pose_based else 3
     ok = [len(g) >= need for g in segs_all]
     out: list[ParsedDemo | None] = [None] * len(raw)
     idx = [i for i in range(len(raw)) if ok[i]]
     if not idx:
         return out
-    prep_end = np.stack([keys[i][segs_all[i][0].end] for i in idx])
-    fe = np.stack([keys[i][segs_all[i][-1].start] for i in idx])
+    o_idx = off[idx]
+    prep_end = K[o_idx + np.array([segs_all[i][0].end for i in idx])]
+    fe = K[o_idx + np.array([segs_all[i][-1].start for i in idx])]
     if not pose_based:
         for n, i in enumerate(idx):
             k, (_, Ts, Tg), g = keys[i], raw[i], segs_all[i]
@@ -117,58 +129,63 @@ def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based:
     fs = T_start @ se3.inv_many(T_goal) @ fe
     C, th_c, kind_c = _steps(prep_end, fs, s)
     # the functional keyframes: fs, then the keyframes after what the contact component covers
-    starts = []
+    # (when the contact step moves like the first middle segment: tested for all at once)
+    mid = [n for n, i in enumerate(idx) if len(segs_all[i]) > 2]
+    reach = np.zeros(len(idx), dtype=bool)
+    if mid:
+        F1 = np.array([segs_all[idx[n]][1].screw for n in mid])
+        rot1 = np.sqrt(np.add.reduce(F1[:, :3] * F1[:, :3], axis=1)) > 0.5  # Segment.rotational
+        kc = kind_c[mid]
+        same_kind = np.where(rot1, kc == KIND_CODES["rotation"], kc == KIND_CODES["translation"])
+        reach[mid] = same_kind & similar_rows(F1, C[mid], rot1, s)
+    # per demonstration, as indices: its functional keyframes into E = [K; fs] (fs, then the
+    # keyframes after what the contact component covers) and its functional steps into [steps;
+    # first steps] (the first step fs -> next keyframe, then keyframe steps): one pass
+    n_K, n_all = len(K), len(th_all)
+    fidx, func_rows, has_next = [], [], np.zeros(len(idx), dtype=bool)
+    r = 0  # the first steps' row (fs -> next keyframe), counted over demonstrations that have one
     for n, i in enumerate(idx):
-        g, o = segs_all[i], off[i]
-        middle, fe_idx = g[1:-1], g[-1].start
-        if not middle:
-            starts.append(fe_idx)  # fs and the functional end (dropped below when they coincide)
-            continue
-        first = middle[0]
-        start_idx = first.start + 1
-        first_kind = "rotation" if first.rotational else "translation"
-        if kind_c[n] != "pause" and similar(first.screw, first_kind, C[n], str(kind_c[n]), s):
-            j = first.start + _contact_reach(th_all[o + first.start:o + first.end].tolist(), float(th_c[n]))
-            start_idx = j + 1
-        starts.append(start_idx)
-    fkeys = []
-    for n, i in enumerate(idx):
-        g, fe_idx = segs_all[i], segs_all[i][-1].start
-        if not g[1:-1]:
-            far = se3.pose_distance(fs[n], keys[i][fe_idx])[0] > 1e-9
-            fkeys.append(np.stack([fs[n], keys[i][fe_idx]]) if far else fs[n][None])
-        else:
-            fkeys.append(np.concatenate([fs[n][None], keys[i][starts[n]:fe_idx + 1]]))
-    # first functional step of each (fs -> next keyframe) in one batch; the rest are keyframe steps
-    has_next = np.array([len(f) > 1 for f in fkeys])
-    S1, th1, k1 = _steps(fs[has_next], np.stack([f[1] for f in fkeys if len(f) > 1]) if has_next.any()
-                         else np.zeros((0, 4, 4)), s)
-    row = np.cumsum(has_next) - 1
-    # effects: the spatial steps of every functional path in one batch
-    F_a = np.concatenate([f[:-1] for f in fkeys])
-    F_b = np.concatenate([f[1:] for f in fkeys])
-    nsteps = np.array([len(f) - 1 for f in fkeys])
-    xis = se3.log6_many(F_b @ se3.inv_many(F_a)) if len(F_a) else np.zeros((0, 6))
-    sums = np.zeros((len(idx), 6))
-    owner = np.repeat(np.arange(len(idx)), nsteps)
-    np.add.at(sums, owner, xis)
-    effects = effects_from_step_sums(T_start, T_goal, sums, s)
-    for n, i in enumerate(idx):
-        k, g, f = keys[i], segs_all[i], fkeys[n]
-        func_segs: list[Segment] = []
-        if len(f) > 1:
-            o, a = off[i], starts[n] if g[1:-1] else None
-            r = row[n]
-            if a is None:  # fs -> functional end only
-                Sx, tx, kx = S1[r:r + 1], th1[r:r + 1], k1[r:r + 1]
+        g, o = segs_all[i], int(off[i])
+        fe_idx = g[-1].start
+        if len(g) > 2:
+            first = g[1]
+            if reach[n]:
+                st = first.start + _contact_reach(th_all[o + first.start:o + first.end].tolist(), float(th_c[n])) + 1
             else:
-                fe_idx = g[-1].start
-                Sx = np.concatenate([S1[r:r + 1], S_all[o + a:o + fe_idx]])
-                tx = np.concatenate([th1[r:r + 1], th_all[o + a:o + fe_idx]])
-                kx = np.concatenate([k1[r:r + 1], kind_all[o + a:o + fe_idx]])
-            func_segs = group_steps(Sx, tx, kx, s)
-        d = ParsedDemo(raw[i][1], raw[i][2], k[0], prep_end[n], fs[n], fe[n], k[-1], functional=func_segs,
-                       functional_keys=list(f))
+                st = first.start + 1
+            fidx.append([n_K + n, *range(o + st, o + fe_idx + 1)])
+            rows = [n_all + r, *range(o + st, o + fe_idx)]
+        else:  # fs and the functional end, unless they coincide (se3.pose_distance's translation)
+            far = float(np.linalg.norm(fs[n][:3, 3] - K[o + fe_idx][:3, 3])) > 1e-9
+            fidx.append([n_K + n, o + fe_idx] if far else [n_K + n])
+            rows = [n_all + r]
+        if len(fidx[-1]) > 1:
+            has_next[n] = True
+            r += 1
+            func_rows.append(rows)
+        else:
+            func_rows.append([])
+    E = np.concatenate([K, fs])
+    # the first functional step of each, body frame, in one batch
+    rel1 = se3.inv_many(fs[has_next]) @ E[[f[1] for f in fidx if len(f) > 1]] if has_next.any() else np.zeros((0, 4, 4))
+    xi1 = se3.log6_many(rel1)
+    S1, th1, k1 = classify_steps(rel1, s, xis=xi1, codes=True) if len(rel1) else (np.zeros((0, 6)), np.zeros(0), np.zeros(0, dtype=np.int8))
+    # effects: the spatial twists of every functional path's steps, summed; each is its body
+    # twist (from xi1 or xi_all, by the same rows as the grouping's) moved by Ad(T_a):
+    # log(T_b inv(T_a)) = Ad(T_a) log(inv(T_a) T_b)
+    flat_rows = np.fromiter(chain.from_iterable(func_rows), int)
+    xis = _spatial(E[np.fromiter(chain.from_iterable(f[:-1] for f in fidx), int)], np.concatenate([xi_all, xi1])[flat_rows])
+    sums = np.zeros((len(idx), 6))
+    np.add.at(sums, np.repeat(np.arange(len(idx)), [len(f) for f in func_rows]), xis)
+    effects = effects_from_step_sums(T_start, T_goal, sums, s)
+    # the functional steps of every demonstration, grouped in one batch
+    S_cat, th_cat, k_cat = np.concatenate([S_all, S1]), np.concatenate([th_all, th1]), np.concatenate([kind_all, k1])
+    func_rows = [np.array(f, dtype=int) for f in func_rows]
+    func_segs_all = group_steps_many(S_cat, th_cat, k_cat, func_rows, s)
+    for n, i in enumerate(idx):
+        k = keys[i]
+        d = ParsedDemo(raw[i][1], raw[i][2], k[0], prep_end[n], fs[n], fe[n], k[-1], functional=func_segs_all[n],
+                       functional_keys=list(E[fidx[n]]))
         d.effect = effects[n]
         out[i] = d
     return out
@@ -187,36 +204,58 @@ def parse_demo(demo_keys: list[np.ndarray], T_start: np.ndarray, T_goal: np.ndar
     return parsed
 
 
+def _poses(Ts: np.ndarray) -> list[Pose]:
+    """:meth:`Pose.from_matrix` of a stack of rigid transforms (N, 4, 4) built here (averages of
+    rotations, so rigid by construction), the quaternions converted in one call; each Pose is
+    still validated as a document."""
+    q = se3.quaternions_from_matrices(Ts[:, :3, :3]).tolist()
+    return [Pose(position=p, quaternion=qq) for p, qq in zip(Ts[:, :3, 3].tolist(), q)]
+
+
 def _template(parsed: list[ParsedDemo], keep_functional: bool) -> tuple[TrajectoryTemplate, int]:
     """Average the parametrised demonstrations; drop those whose functional segment count is not
-    the majority's. Returns the template and how many were dropped."""
+    the majority's. Returns the template and how many were dropped.
+
+    The functional segments' screws are averaged for all segments at once (``se3.average_screws``
+    in one batch), and the three pose averages in one call (``se3.average_poses_many``)."""
     used = parsed
     func: list[ScrewSegment] = []
+    twists = np.zeros((0, 6))
     if keep_functional:
         counts = Counter(len(p.functional) for p in parsed)
         majority = counts.most_common(1)[0][0]
         used = [p for p in parsed if len(p.functional) == majority]
-        for k in range(majority):
-            Ss = [p.functional[k].screw for p in used]
-            ths = [p.functional[k].theta for p in used]
-            S, total = se3.average_screws(Ss, ths)
-            func.append(ScrewSegment(screw=S.tolist(), theta=total / len(used)))
-    avg = lambda Ts: Pose.from_matrix(se3.average_poses(Ts))  # noqa: E731
-    inv_fs = se3.inv_many(np.stack([p.fs for p in used]))
-    inv_fe = se3.inv_many(np.stack([p.fe for p in used]))
-    tpl = TrajectoryTemplate(
-        T_fs_prep_start=avg(inv_fs @ np.stack([p.prep_start for p in used])),
-        T_fs_prep_end=avg(inv_fs @ np.stack([p.prep_end for p in used])),
-        functional=func,
-        T_fe_fin_end=avg(inv_fe @ np.stack([p.fin_end for p in used])),
-    )
+        if majority:
+            Ss = np.array([[seg.screw for seg in p.functional] for p in used])  # (U, K, 6)
+            ths = np.array([[seg.theta for seg in p.functional] for p in used])  # (U, K)
+            S, total = _average_screws_many(Ss, ths)
+            theta = total / len(used)
+            func = [ScrewSegment(screw=a, theta=t) for a, t in zip(S.tolist(), theta.tolist())]
+            twists = S * theta[:, None]
+    P = np.array([(p.fs, p.prep_start, p.prep_end, p.fe, p.fin_end) for p in used])  # (U, 5, 4, 4)
+    inv_fs, inv_fe = se3.inv_many(P[:, 0]), se3.inv_many(P[:, 3])
+    rel = np.stack([inv_fs @ P[:, 1], inv_fs @ P[:, 2], inv_fe @ P[:, 4]])
+    prep_start, prep_end, fin_end = _poses(se3.average_poses_many(rel))
+    tpl = TrajectoryTemplate(T_fs_prep_start=prep_start, T_fs_prep_end=prep_end, functional=func, T_fe_fin_end=fin_end)
     if func:
         T = np.eye(4)
-        for seg in func:
-            T = T @ se3.se3_exp(seg.screw, seg.theta)
+        for E in se3.exp6_many(twists):
+            T = T @ E
         d, a = se3.pose_distance(T, np.eye(4))
         tpl.periodic = bool(d < 0.005 and a < np.deg2rad(5.0))
     return tpl, len(parsed) - len(used)
+
+
+def _average_screws_many(Ss: np.ndarray, ths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``se3.average_screws(Ss[:, k], ths[:, k])`` for every k at once: screws (K, 6), sums (K,)."""
+    X = (Ss * ths[:, :, None]).sum(axis=0)
+    S, total = se3.screws_from_twists(X)
+    big = np.abs(ths).argmax(axis=0)
+    k = np.arange(ths.shape[1])
+    sign = np.sign(ths[big, k])
+    ref = Ss[big, k] * np.where(sign == 0, 1.0, sign)[:, None]
+    flip = np.einsum("ki,ki->k", S, ref) < 0
+    return np.where(flip[:, None], -S, S), np.where(flip, -total, total)
 
 
 def learn_skill(
@@ -228,10 +267,12 @@ def learn_skill(
     # every pose of every demonstration converted in one call
     ds = demos.demonstrations
     poses = [p for d in ds for p in (d.manipulandum_start, d.manipulandum_goal, *d.tool_keyframes)]
-    T_all = pose_matrices(poses)
+    pq = np.fromiter(chain.from_iterable(p.position + p.quaternion for p in poses), float, count=7 * len(poses)).reshape(-1, 7)
+    T_all = se3.transforms_from_pq(pq[:, :3], pq[:, 3:])  # documents.pose_matrices, one list per pose
     sizes = np.array([2 + len(d.tool_keyframes) for d in ds])
-    raw = [(T_all[o + 2:o + n], T_all[o], T_all[o + 1]) for o, n in zip(np.cumsum(sizes) - sizes, sizes)]
-    pose_based = not bool(np.all(in_place_many(np.stack([r[1] for r in raw]), np.stack([r[2] for r in raw]), s)))
+    first = np.cumsum(sizes) - sizes
+    raw = [(T_all[o + 2:o + n], T_all[o], T_all[o + 1]) for o, n in zip(first.tolist(), sizes.tolist())]
+    pose_based = not bool(np.all(in_place_many(T_all[first], T_all[first + 1], s)))
     parsed = [p for p in _parse_all(raw, pose_based, s) if p is not None]
     unparsed = len(raw) - len(parsed)
     if not parsed:
@@ -242,23 +283,25 @@ def learn_skill(
     if not pose_based:
         task_type = "non_pose_based"
     else:
-        screws = [p.effect[0] for p in parsed]
-        labels = cluster_screws(screws, s)
-        effect_clusters = int(labels.max()) + 1
+        screws = np.array([p.effect[0] for p in parsed])
+        effect_clusters = cluster_count(screws, s)
         task_type = "finite_effects" if effect_clusters == 1 else "infinite_effects"
         if task_type == "finite_effects":
-            S, total = se3.average_screws(screws, [p.effect[1] for p in parsed])
-            ths = [p.effect[1] * float(np.sign(p.effect[0] @ S) or 1.0) for p in parsed]
-            effect = Effect(screw=S.tolist(), theta_min=min(ths), theta_max=max(ths), theta_mean=float(np.mean(ths)))
+            th_e = np.array([p.effect[1] for p in parsed])
+            S, total = se3.average_screws(screws, th_e)
+            sign = np.sign(screws @ S)
+            ths = th_e * np.where(sign == 0, 1.0, sign)  # each angle along the mean axis
+            effect = Effect(screw=S.tolist(), theta_min=float(ths.min()), theta_max=float(ths.max()),
+                            theta_mean=float(np.mean(ths)))
 
     tpl, dropped = _template(parsed, keep_functional=task_type != "infinite_effects")
     inv_fs = se3.inv_many(np.stack([p.fs for p in parsed]))
     T_starts = np.stack([p.T_start for p in parsed])
     if task_type == "infinite_effects":
-        contacts = list(inv_fs @ goal_directed_frames(T_starts, np.stack([p.T_goal for p in parsed])))
+        contacts = inv_fs @ goal_directed_frames(T_starts, np.stack([p.T_goal for p in parsed]))
         frame = "goal_directed"
     else:
-        contacts = list(inv_fs @ T_starts)
+        contacts = inv_fs @ T_starts
         frame = "manipulandum"
     cc = learn_contact_class(contacts, s)
     affordances = (
@@ -275,7 +318,7 @@ def learn_skill(
         manipulandum=demos.manipulandum,
         trajectory=tpl,
         contact=ContactClass(
-            origin=Pose.from_matrix(cc.origin), axis=cc.axis.tolist(), kind=cc.kind, angles=cc.angles,
+            origin=_poses(cc.origin[None])[0], axis=cc.axis.tolist(), kind=cc.kind, angles=cc.angles,
             frame=frame, used=cc.used, dropped=cc.dropped,
         ),
         effect=effect,

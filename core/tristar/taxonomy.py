@@ -41,8 +41,8 @@ def effect_from_path(
 
 def in_place_many(T_start: np.ndarray, T_goal: np.ndarray, s: LearnSettings = DEFAULT) -> np.ndarray:
     """:func:`in_place` for stacks (N, 4, 4): (N,) bool."""
-    d = np.linalg.norm(T_start[:, :3, 3] - T_goal[:, :3, 3], axis=1)
-    a = np.linalg.norm(se3.so3_log(np.transpose(T_start[:, :3, :3], (0, 2, 1)) @ T_goal[:, :3, :3]), axis=1)
+    d = se3.norms(T_start[:, :3, 3] - T_goal[:, :3, 3])
+    a = se3.norms(se3.so3_log(np.transpose(T_start[:, :3, :3], (0, 2, 1)) @ T_goal[:, :3, :3]))
     return (d < s.in_place_m) & (a < s.in_place_rad)
 
 
@@ -54,17 +54,18 @@ def effects_from_step_sums(T_start: np.ndarray, T_goal: np.ndarray, sums: np.nda
     Rt = np.transpose(R, (0, 2, 1))
     w, v = sums[:, :3], sums[:, 3:]
     # Ad(inv(T_start)) (w, v) = (R^T w, R^T (v - p x w))
-    xi = np.concatenate([np.einsum("nij,nj->ni", Rt, w), np.einsum("nij,nj->ni", Rt, v - np.cross(p, w))], axis=1)
-    rot = np.linalg.norm(xi[:, :3], axis=1)
+    xi = np.concatenate([np.einsum("nij,nj->ni", Rt, w), np.einsum("nij,nj->ni", Rt, v - se3.cross(p, w))], axis=1)
+    rot = se3.norms(xi[:, :3])
     rel = np.einsum("nij,nj->ni", Rt, T_goal[:, :3, 3] - p)
-    out = []
-    for n in range(len(xi)):
-        if rot[n] >= s.effect_rotation_min:
-            out.append((xi[n] / rot[n], float(rot[n])))
-            continue
-        d = float(np.linalg.norm(rel[n]))
-        out.append((np.zeros(6), 0.0) if d < 1e-9 else (np.concatenate([np.zeros(3), rel[n] / d]), d))
-    return out
+    d = np.sqrt(np.add.reduce(rel * rel, axis=1))
+    turn = rot >= s.effect_rotation_min
+    moved = d >= 1e-9
+    S = np.zeros((len(xi), 6))
+    S[turn] = xi[turn] / rot[turn, None]
+    tr = ~turn & moved
+    S[tr, 3:] = rel[tr] / d[tr, None]
+    th = np.where(turn, rot, np.where(moved, d, 0.0)).tolist()
+    return list(zip(S, th))
 
 
 def screw_distance_matrix(screws: list[np.ndarray], s: LearnSettings = DEFAULT) -> np.ndarray:
@@ -74,9 +75,9 @@ def screw_distance_matrix(screws: list[np.ndarray], s: LearnSettings = DEFAULT) 
     the larger of the omega and v Euclidean distances, each over its threshold.
     """
     S = np.asarray(screws, dtype=float).reshape(-1, 6)
-    rot = np.linalg.norm(S[:, :3], axis=1) > 0.5
-    dw = np.linalg.norm(S[:, None, :3] - S[None, :, :3], axis=2)
-    dv = np.linalg.norm(S[:, None, 3:] - S[None, :, 3:], axis=2)
+    rot = se3.norms(S[:, :3]) > 0.5
+    dw = se3.norms(S[:, None, :3] - S[None, :, :3])
+    dv = se3.norms(S[:, None, 3:] - S[None, :, 3:])
     tv = np.where(rot[:, None] & rot[None, :], s.cluster_v_rotation, s.cluster_v_translation)
     D = np.maximum(dw / s.cluster_omega, dv / tv)
     D[rot[:, None] != rot[None, :]] = 1e6
@@ -88,13 +89,63 @@ def cluster_screws(screws: list[np.ndarray], s: LearnSettings = DEFAULT) -> np.n
     """Cluster labels (0-based) of normalised screw axes: complete linkage, cut at distance 1.
 
     Complete linkage bounds each cluster's diameter, so effects spread evenly over many directions
-    do not chain into one cluster.
+    do not chain into one cluster. When no pair is farther apart than 1, every merge is within the
+    cut and there is one cluster (labels all 0, as scipy's); otherwise scipy's ``linkage`` and
+    ``fcluster`` number the clusters (in the order of their tree).
     """
-    n = len(screws)
-    if n == 0:
-        return np.zeros(0, dtype=int)
-    if n == 1:
-        return np.zeros(1, dtype=int)
-    D = screw_distance_matrix(screws, s)
+    if len(screws) <= 1:
+        return np.zeros(len(screws), dtype=int)
+    return complete_linkage_labels(screw_distance_matrix(screws, s))
+
+
+def complete_linkage_labels(D: np.ndarray) -> np.ndarray:
+    """:func:`cluster_screws`' labels from the distance matrix (n, n)."""
+    if len(D) <= 1 or D.max() <= 1.0:
+        return np.zeros(len(D), dtype=int)
+    return _scipy_labels(D)
+
+
+def _scipy_labels(D: np.ndarray) -> np.ndarray:
     Z = linkage(squareform(D, checks=False), method="complete")
     return fcluster(Z, t=1.0, criterion="distance") - 1
+
+
+def cluster_count(screws: list[np.ndarray], s: LearnSettings = DEFAULT) -> int:
+    """How many clusters :func:`cluster_screws` finds, without building the whole tree.
+
+    Complete linkage merges, step by step, the two clusters whose farthest members are closest;
+    the heights only grow, so the clusters at the cut are those left when the closest pair is
+    farther apart than 1. That greedy loop (only the merges below the cut, on the distance
+    matrix, max-updated) gives scipy's tree whenever each step's closest pair is unique; a tie
+    (several pairs at the same distance) goes to scipy, whose tie-breaking decides it.
+    """
+    n = len(screws)
+    if n <= 1:
+        return n
+    return complete_linkage_count(screw_distance_matrix(screws, s))
+
+
+def complete_linkage_count(D: np.ndarray) -> int:
+    """Clusters of complete linkage cut at 1 on a distance matrix (n, n) (see :func:`cluster_count`)."""
+    n = len(D)
+    if n <= 1:
+        return n
+    if D.max() <= 1.0:
+        return 1
+    E = np.array(D, dtype=float)
+    np.fill_diagonal(E, np.inf)
+    k = n
+    while k > 1:
+        f = int(E.argmin())
+        v = E.flat[f]
+        if v > 1.0:
+            break
+        if np.count_nonzero(E == v) > 2:  # the closest pair is not unique (E is symmetric)
+            return int(_scipy_labels(D).max()) + 1
+        i, j = divmod(f, n)
+        row = np.maximum(E[i], E[j])
+        E[i], E[:, i] = row, row
+        E[i, i] = np.inf
+        E[j], E[:, j] = np.inf, np.inf
+        k -= 1
+    return k
