@@ -128,10 +128,35 @@ def learn(task_obj, args):
     return learn_skill(teach(demos, realism_profile(args.realism), args.seed))
 
 
-def one_generated(task: str, i: int, tool0, man, skill, args, robot=None) -> dict:
-    """One generated substitute pair of :func:`generated`: its ``--seeds`` alignments (each in another
-    random frame), their physics trials and the baseline's; the row of figures. ``robot``: the UR5e to
-    run on (None: one made in this process, as on a Ray node)."""
+def manipulandum_frame(task: str, st, sm_mesh, man, args, robot) -> tuple[np.ndarray, dict]:
+    """The method's estimate of the substitute manipulandum's frame (``T_conv_obj``, never read from
+    ``man``): its mesh aligned to the source manipulandum (:func:`~tooluse.core.substitution.frame.estimate_frame`)
+    with the up direction it is seen resting in (trial 0's configuration, perceived at ``--realism``:
+    the body's true pose at ideal). ``--man-frame raw`` takes the mesh's own frame for the convention's
+    (the identity: the bug random-frame manipulanda expose). ``--convention-manipulanda``: the frame is
+    the convention's and known (None: planning as before issue 14's stop 17, the reference). The record
+    holds the estimate's error against the truth, for the report only."""
+    from tooluse.core.evaluation import trial_rng
+    from tooluse.core.substitution.frame import estimate_frame, up_as_seen
+
+    if args.convention_manipulanda:
+        return None, {"up_error_deg": 0.0, "origin_error_mm": 0.0}
+    if args.man_frame == "raw":
+        T_est, rec = np.eye(4), {}
+    else:
+        cfg = st.sample_config(trial_rng(args.seed, st.name, 0), robot.workspace)
+        up = up_as_seen(st, cfg, perception_for(args.realism))
+        T_est, rec = estimate_frame(sm_mesh, man.mesh(), up)
+    D = T_est @ se3.inv(man.T_conv_obj)  # the truth, for the report
+    rec.update({"up_error_deg": float(np.degrees(np.arccos(np.clip(D[2, 2], -1.0, 1.0)))),
+                "origin_error_mm": float(np.linalg.norm(D[:3, 3]) * 1000.0)})
+    return T_est, rec
+
+
+def one_generated(task: str, i: int, tool0, man0, skill, args, robot=None) -> dict:
+    """One generated substitute pair of :func:`generated`: its ``--seeds`` alignments (each with the
+    tool and the manipulandum in another random frame), their physics trials and the baseline's; the row
+    of figures. ``robot``: the UR5e to run on (None: one made in this process, as on a Ray node)."""
     from tooluse.plugins.tasks.substitutes.generate import build
 
     if robot is None:
@@ -141,27 +166,35 @@ def one_generated(task: str, i: int, tool0, man, skill, args, robot=None) -> dic
             _ROBOT.append(ur5e.create())
         robot = _ROBOT[0]
     st_mesh, sm_mesh = source_meshes(task)
-    placements, times, runs, res = [], [], [], None
+    placements, times, runs, res, frames = [], [], [], None, []
+    random_man = not np.allclose(man0.T_conv_obj, np.eye(4))
     for k in range(args.seeds):
         tool = tool0 if k == 0 else build(task, "tool", tool0.family, tool0.params, tool0.name,
                                           int(np.random.default_rng([args.seed, i, k, 99]).integers(2**31)))
+        man = man0 if k == 0 or not random_man else build(task, "manipulandum", man0.family, man0.params, man0.name,
+                                                          int(np.random.default_rng([args.seed, i, k, 98]).integers(2**31)), True)
+        st = make_task(task, tool, man)
+        T_est, frame_rec = manipulandum_frame(task, st, sm_mesh, man, args, robot)
+        frames.append(frame_rec)
         held = held_points(task, tool) if args.grasp_cue else None  # where each is held
-        res = substitute_skill(skill, st_mesh, tool.mesh(), sm_mesh, man.mesh(), tool.name, man.name, seed=k, held=held)
+        sub_man = man.mesh() if T_est is None else man.mesh().copy().apply_transform(T_est)  # in the frame estimated
+        res = substitute_skill(skill, st_mesh, tool.mesh(), sm_mesh, sub_man, tool.name, man.name, seed=k, held=held)
         times.append(res.tool.time_s + (res.manipulandum.time_s if res.manipulandum is not None else 0.0))
         placements.append(res.T_srctool_subtool @ se3.inv(tool.T_conv_obj))  # conv frame -> source frame
         if not args.skip_eval:
-            runs.append(evaluate_substitute(make_task(task, tool, man), robot, res.skill, args.trials, args.seed, "method",
-                                            perception=perception_for(args.realism)))
+            runs.append(evaluate_substitute(st, robot, res.skill, args.trials, args.seed, "method",
+                                            perception=perception_for(args.realism), T_conv_man_est=T_est))
     pts = trimesh.sample.sample_surface(tool0.mesh().copy().apply_transform(tool0.T_conv_obj), 600, seed=0)[0]
     right = [right_answer(task, tool0, Pk) for Pk in placements]
-    row = {"task": task, "tool": tool0.name, "family": tool0.family, "tags": list(tool0.tags), "manipulandum": man.name,
-           "manipulandum_family": man.family,
+    row = {"task": task, "tool": tool0.name, "family": tool0.family, "tags": list(tool0.tags), "manipulandum": man0.name,
+           "manipulandum_family": man0.family, "manipulandum_frames": frames,
            "same_on_all": same_answer(np.asarray(pts), placements, se3.inv(tool0.grasps[0] @ se3.inv(tool0.T_conv_obj))[:3, 3]),
            "align_s": times,
            "right": right, "right_on_all": None if right[0] is None else all(right)}
     if runs:
-        base = evaluate_substitute(make_task(task, tool0, man), robot, res.skill, args.trials, args.seed, "baseline",
-                                   baseline=lambda rng, r=res: baseline_skill(r, rng), perception=perception_for(args.realism))
+        base = evaluate_substitute(st, robot, res.skill, args.trials, args.seed, "baseline",  # the last alignment's frames
+                                   baseline=lambda rng, r=res: baseline_skill(r, rng), perception=perception_for(args.realism),
+                                   T_conv_man_est=T_est)
         ok = [t.result.success for r in runs for t in r.trials]
         vals = [t.result.value for r in runs for t in r.trials if t.result.reachable]
         row.update({"success_rate": float(np.mean(ok)),
@@ -200,7 +233,7 @@ def generated(args, robot) -> list[dict]:
 
     rows, calls = [], []
     for task in args.tasks.split(","):
-        pairs = generate(task, args.generated, 10_000 + args.seed)
+        pairs = generate(task, args.generated, 10_000 + args.seed, random_manipulanda=not args.convention_manipulanda)
         skill = learn(make_task(task, *pairs[0]).task, args)
         calls += [(task, i, tool0, man, skill, args) for i, (tool0, man) in enumerate(pairs)]
     if args.ray:  # one substitute a task on the cluster, rows printed as they arrive, kept in order
@@ -212,7 +245,9 @@ def generated(args, robot) -> list[dict]:
             rows.append(one_generated(*c, robot=robot))
             _print_row(rows[-1])
     print(f"\ngenerated substitutes: N = {args.generated} per task (seed {10_000 + args.seed}), K = {args.seeds} alignments each "
-          f"(seeds 0..{args.seeds - 1}, each in another random frame), {args.trials} trials per alignment, realism {args.realism}")
+          f"(seeds 0..{args.seeds - 1}, each in another random frame), {args.trials} trials per alignment, realism {args.realism}, "
+          f"manipulanda in {'the convention frame' if args.convention_manipulanda else 'random frames'}, "
+          f"their frame {'taken raw (identity)' if args.man_frame == 'raw' else 'estimated'}")
     print(f"{'task':6s} {'success over subs':>17s} {'mean metric':>12s} {'same on all K':>13s} {'right on all K':>14s} "
           f"{'baseline succ.':>14s} {'baseline metric':>15s} {'align median s':>14s}")
     for task in args.tasks.split(","):
@@ -221,12 +256,16 @@ def generated(args, robot) -> list[dict]:
         rights = [r["right_on_all"] for r in R if r["right_on_all"] is not None]
         right = f"{np.mean(rights):14.2f}" if rights else f"{'-':>14s}"
         t_med = statistics.median([t for r in R for t in r["align_s"]])
+        up_err = max(f["up_error_deg"] for r in R for f in r["manipulandum_frames"])
+        print(f"{task:6s} manipulandum frame estimate vs the truth: up error max {up_err:.2f} deg")
         if "success_rate" in R[0]:
             succ = np.mean([r["success_rate"] > 0.5 for r in R])
             metric = np.nanmean([r["mean_metric"] if r["mean_metric"] is not None else np.nan for r in R])
             b_succ = np.mean([r["baseline_success_rate"] for r in R])
             b_metric = np.nanmean([r["baseline_metric"] for r in R])
             print(f"{task:6s} {succ:17.2f} {metric:12.3g} {same:13.2f} {right} {b_succ:14.2f} {b_metric:15.3g} {t_med:14.2f}")
+            per_k = np.array([r["per_alignment_success"] for r in R]).mean(axis=0)  # per alignment k, over substitutes
+            print(f"{task:6s} trial success per alignment k: {', '.join(f'{v:.2f}' for v in per_k)} (SD {per_k.std():.2f})")
         else:
             print(f"{task:6s} {'-':>17s} {'-':>12s} {same:13.2f} {right} {'-':>14s} {'-':>15s} {t_med:14.2f}")
     return rows
@@ -245,6 +284,11 @@ def main() -> None:
     ap.add_argument("--realism", default="ideal", choices=("ideal", "paper"),
                     help="paper: the skill taught with the rgbd cameras' noise, every trial (method and baseline) "
                          "planned with the substitutes' poses the rgbd cameras perceive")
+    ap.add_argument("--convention-manipulanda", action="store_true",
+                    help="with --generated: the manipulanda in the task's convention frame (before issue 14's stop 17)")
+    ap.add_argument("--man-frame", default="estimated", choices=("estimated", "raw"),
+                    help="with --generated: the manipulandum's frame as the method estimates it (aligned to the source, "
+                         "up as seen on the table), or its mesh's raw frame taken as the convention's (the bug; a check)")
     ap.add_argument("--out", type=Path, default=Path("star2-bench"))
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)

@@ -6,7 +6,8 @@
 * :mod:`.skill` -- a learned skill turned into the substitute's skill (``tooluse substitute``);
 * :mod:`.partial` -- one simulated depth view of an object, for alignment from a partial cloud;
 * :mod:`.model` -- the ``Skill.substitution`` record;
-* :mod:`.evaluate` -- trials with substitutes in physics, and the random-contact baseline.
+* :mod:`.evaluate` -- trials with substitutes in physics, and the random-contact baseline;
+* :mod:`.frame` -- the convention frame of a substitute manipulandum that arrives in an arbitrary frame.
 
 Names are loaded on first use, so ``tooluse.core.documents`` can import :mod:`.model` cheaply.
 """
@@ -22,6 +23,7 @@ _EXPORTS = {
     "Alignment": ".align", "Cloud": ".align", "align": ".align",
     "SubstituteResult": ".skill", "substitute_skill": ".skill", "source_contact": ".skill",
     "depth_view": ".partial",
+    "estimate_frame": ".frame",
     "Substitution": ".model", "ObjectAlignment": ".model",
 }
 

@@ -24,7 +24,7 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from .. import se3
-from ..documents import Skill, TaskConfig
+from ..documents import Pose, Skill, TaskConfig
 from ..errors import TaskFailed
 from ..evaluation import RunResult, Trial, run_trajectory, trial_rng
 from ..evaluation.trials import save_trial_recording, trial_recorder
@@ -86,14 +86,20 @@ class SubstituteTask:
     source object); ``man_body`` names the manipulandum's body in the task's scene (default: the
     scene dict's first value naming a body); ``man_mass`` its mass (``None``: the replaced
     body's). The optional callables take the wrapped task's arguments plus this object last.
+    ``T_conv_man``: the substitute manipulandum's own frame (that of ``man_parts``) in the task's
+    convention frame, the frame the configurations give its start and goal of (default: the identity).
+    It is the truth, for physics and the evaluators only: the scene puts the body at
+    ``start @ T_conv_man``; the method never reads it (it plans in the frame it estimates, see
+    :func:`evaluate_substitute`).
     """
 
     def __init__(self, task: Any, tool_parts: list[trimesh.Trimesh] | None = None, grasps: list[np.ndarray] | None = None,
                  man_parts: list[trimesh.Trimesh] | None = None, man_body: str | None = None, man_mass: float | None = None,
                  tool_mass: float = 0.2, build_scene: Callable | None = None, monitor: Callable | None = None,
                  evaluate: Callable | None = None, add_tool: Callable | None = None, info: dict | None = None,
-                 label: str = "") -> None:
+                 label: str = "", T_conv_man: np.ndarray | None = None) -> None:
         self.task, self.tool_parts, self.man_parts = task, tool_parts, man_parts
+        self.T_conv_man = np.eye(4) if T_conv_man is None else se3.check_transform(np.asarray(T_conv_man, dtype=float))
         self._grasps, self.man_body, self.man_mass, self.tool_mass = grasps, man_body, man_mass, tool_mass
         self._build, self._monitor, self._evaluate, self._add_tool = build_scene, monitor, evaluate, add_tool
         self.info = info or {}
@@ -133,8 +139,13 @@ class SubstituteTask:
             c = world.client
             mass = c.getDynamicsInfo(world.body(name), -1)[0] if self.man_mass is None else self.man_mass
             world.remove(name)
-            add_compound(world, name, self.man_parts, config.manipulandum_start.matrix(), mass, (0.3, 0.7, 0.4, 1.0), 0.8)
+            add_compound(world, name, self.man_parts, self.body_pose(config), mass, (0.3, 0.7, 0.4, 1.0), 0.8)
         return scene
+
+    def body_pose(self, config: TaskConfig) -> np.ndarray:
+        """``T_world_man`` of the substitute manipulandum's body (its own frame) at ``config``'s start:
+        ``start @ T_conv_man`` (physics; what a ground-truth perception of the body reports)."""
+        return config.manipulandum_start.matrix() @ self.T_conv_man
 
     def add_tool(self, world: Any, T_world_tool: np.ndarray, name: str = "tool") -> None:
         """The substitute tool (or the task's) at ``T_world_tool``; a task plugin's ``tool_dynamics(world,
@@ -201,10 +212,40 @@ def baseline_skill(sub: SubstituteResult, rng: np.random.Generator) -> Skill:
     return transform_skill(sub.source, A, M, sub.functional_scale, c_tool)
 
 
+def plan_config(cfg: TaskConfig, T_world_body: np.ndarray, T_conv_man_est: np.ndarray | None) -> TaskConfig:
+    """The configuration the method plans with, from the manipulandum's body as seen (``T_world_body``,
+    its own frame) and the frame the method estimates for it, ``T_conv_man_est`` (its mesh frame in the
+    task's convention frame).
+
+    * start: ``T_world_body @ inv(T_conv_man_est)``; a task that does not move the object gets it as
+      its goal too;
+    * goal of a task that moves the object: the task's goal position (given for the convention frame),
+      turned as the task asks (the goal's rotation relative to the start's, applied to the start as
+      estimated). A substitute's turn about the vertical is often not told by its shape against the
+      source's (a block against a cube): the goal's absolute orientation would then ask for a turn
+      nobody wanted.
+
+    ``T_conv_man_est=None`` (before issue 14: the body's frame is the convention's): the start as seen,
+    the task's goal unchanged (the start's for a task that does not move the object)."""
+    start = cfg.manipulandum_start.matrix()
+    goal = cfg.manipulandum_goal.matrix() if cfg.manipulandum_goal is not None else None
+    stationary = goal is None or np.allclose(goal, start, atol=1e-9)
+    T = np.asarray(T_world_body, dtype=float)
+    if T_conv_man_est is not None:
+        T = T @ se3.inv(np.asarray(T_conv_man_est, dtype=float))
+    update: dict[str, Any] = {"manipulandum_start": Pose.from_matrix(T)}
+    if goal is not None and stationary:
+        update["manipulandum_goal"] = Pose.from_matrix(T)
+    elif goal is not None and T_conv_man_est is not None:
+        update["manipulandum_goal"] = Pose.from_matrix(se3.transform_from(goal[:3, :3] @ start[:3, :3].T @ T[:3, :3], goal[:3, 3]))
+    return cfg.model_copy(update=update)
+
+
 def evaluate_substitute(task: SubstituteTask, robot: Robot, skill: Skill | None, trials: int = 10, seed: int = 0,
                         condition: str = "method", baseline: Callable[[np.random.Generator], Skill] | None = None,
                         image_dir: str | Path | None = None, record: Callable[[int], str | Path] | None = None,
-                        record_rate_hz: float | None = 30.0, perception: Any = None) -> RunResult:
+                        record_rate_hz: float | None = 30.0, perception: Any = None,
+                        T_conv_man_est: np.ndarray | None = None) -> RunResult:
     """``trials`` trials of a substitute pair: ``method`` applies ``skill`` (the substitute skill);
     ``baseline`` draws a skill per trial from ``baseline(rng)``. Configurations and grasps are
     those of :func:`tooluse.core.evaluation.evaluate_task` for the same seed. ``record``: trial
@@ -213,7 +254,13 @@ def evaluate_substitute(task: SubstituteTask, robot: Robot, skill: Skill | None,
     back-end, e.g. the ``rgbd`` plugin of ``--realism paper``): both conditions plan with the
     substitute manipulandum's pose and the substitute tool's grasp it perceives (their own meshes as
     models; the baseline's trajectories are generated as the method's), physics runs the true ones;
-    a trial it cannot perceive fails with the reason ("not perceived: ...")."""
+    a trial it cannot perceive fails with the reason ("not perceived: ...").
+
+    The manipulandum is planned for as seen (perceived, or its body's true pose without ``perception``:
+    ideal perception) in the frame the method estimated for it, ``T_conv_man_est`` (its mesh frame in
+    the task's convention frame, e.g. :func:`~.frame.estimate_frame`; the skill must have been made
+    with the substitute's mesh in that frame): :func:`plan_config`. ``None`` takes the body's own frame
+    for the convention's, right only when ``task.T_conv_man`` is the identity."""
     from ..evaluation.perception import PERCEPTION_DETAILS
     from ..evaluation.trials import NOT_PERCEIVED, _perceived
 
@@ -234,13 +281,15 @@ def evaluate_substitute(task: SubstituteTask, robot: Robot, skill: Skill | None,
         rec = trial_recorder(record, f"{task.name} on {robot.name} with a substitute ({condition}), seed {seed}, trial {i}",
                              record_rate_hz)
         try:
-            plan_cfg, plan_grasp = cfg, grasps[g]
+            T_body, plan_grasp = task.body_pose(cfg), grasps[g]
             if perception is not None:  # as evaluate_task's trials: reseeded per trial, a failure recorded
                 got, _ = _perceived({}, i, task, robot, cfg, grasps[g], perception, seed)
                 if isinstance(got, dict):
                     trial.perception = got
                     raise TaskFailed(f"{NOT_PERCEIVED}{got['error']}")
-                plan_cfg, plan_grasp, trial.perception = got
+                seen, plan_grasp, trial.perception = got
+                T_body = seen.manipulandum_start.matrix()
+            plan_cfg = plan_config(cfg, T_body, T_conv_man_est)
             sk = skill if condition == "method" else baseline(np.random.default_rng([seed, i, 7]))
             res = apply_skill(sk, plan_cfg)
             choice = choose_candidate(robot, [(c.poses, c.components) for c in res.candidates], plan_grasp)
@@ -263,5 +312,5 @@ def evaluate_substitute(task: SubstituteTask, robot: Robot, skill: Skill | None,
     return out
 
 
-__all__ = ["SubstituteTask", "add_compound", "baseline_skill", "evaluate_substitute", "random_alignment",
+__all__ = ["SubstituteTask", "add_compound", "baseline_skill", "evaluate_substitute", "plan_config", "random_alignment",
            "write_compound_obj"]

@@ -3,8 +3,10 @@
 Tools are built in the frame convention of the task's source tool (see each task module), then
 stored in a fixed random frame (``T_conv_obj``), as a scanned model would arrive: the alignment
 must not profit from a shared convention. Grasps are given in the convention frame and carried
-over (``T_flange_obj = T_flange_conv @ T_conv_obj``). Manipulanda stay in the task's convention
-(their frame is where the task puts them: on the table at the configuration's start pose).
+over (``T_flange_obj = T_flange_conv @ T_conv_obj``). The catalogue's manipulanda stay in the task's
+convention (their frame is where the task puts them: on the table at the configuration's start pose);
+generated ones (``random_frame=True``) are stored in a random frame too, and the task puts their
+convention frame at the start (the body at ``start @ T_conv_obj``).
 
 Real meshes come from ``pybullet_data``: the mug (``objects/mug.obj`` with its convex
 decomposition ``mug_col.obj``), the duck (``duck_vhacd.obj``), the toy cube (``toys/``) and
@@ -105,7 +107,7 @@ class SubObject:
     #: the seed of a tool's random stored frame (default: from its name, the catalogue's)
     frame_seed: int | None = None
     #: store the object in a random frame (default: tools only; a manipulandum with it arrives as a
-    #: scanned model would, e.g. for perception, but the task adapters assume the convention frame)
+    #: scanned model would: the adapters place and judge it through ``T_conv_obj``, the method estimates it)
     random_frame: bool | None = None
 
     def __post_init__(self) -> None:

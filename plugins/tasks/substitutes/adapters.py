@@ -5,6 +5,12 @@ radius); with a substitute the same criterion is applied to the substitute's gro
 :mod:`.catalog` (its striking region, its tip, its cup, its edge). :func:`make_task` returns a
 :class:`tooluse.core.substitution.evaluate.SubstituteTask`; :func:`source_meshes` the source
 tool and manipulandum meshes, in the frames the skills are learned in.
+
+A substitute manipulandum is stored in its own frame (``SubObject.T_conv_obj`` in the task's convention
+frame: random for generated ones, as a scan arrives). Everything here is physics and judging: the body
+is put at ``start @ T_conv_obj`` and measured in the convention frame (the truth: the cut's line and
+material, the bowl's inside, the knock target's top, the push goal, the toy's lift). The method never
+reads ``T_conv_obj``: it plans in the frame it estimates (``tooluse.core.substitution.frame``).
 """
 
 from __future__ import annotations
@@ -54,6 +60,35 @@ def _to_conv(obj: SubObject, P: np.ndarray) -> np.ndarray:
     return np.atleast_2d(P) @ T[:3, :3].T + T[:3, 3]
 
 
+def conv_parts(man: SubObject) -> list[trimesh.Trimesh]:
+    """The manipulandum's convex parts in the task's convention frame (the truth; physics and judging)."""
+    return [m.copy().apply_transform(man.T_conv_obj) for m in man.parts]
+
+
+def conv_mesh(man: SubObject) -> trimesh.Trimesh:
+    """The manipulandum's surface in the task's convention frame (the truth; physics and judging)."""
+    return man.mesh().copy().apply_transform(man.T_conv_obj)
+
+
+def conv_pose(world: Any, name: str, man: SubObject) -> np.ndarray:
+    """``T_world_conv`` of the manipulandum's body ``name`` (its own frame) now: its convention frame."""
+    return world.pose(name) @ se3.inv(man.T_conv_obj)
+
+
+class _ConvPoses:
+    """``world`` with the manipulandum's body's pose given for its convention frame (the truth), so a
+    source task's evaluator judges the substitute in the frame the configuration is given for."""
+
+    def __init__(self, world: Any, name: str, man: SubObject) -> None:
+        self._world, self._name, self._man = world, name, man
+
+    def pose(self, name: str) -> np.ndarray:
+        return conv_pose(self._world, name, self._man) if name == self._name else self._world.pose(name)
+
+    def __getattr__(self, attr: str) -> Any:
+        return getattr(self._world, attr)
+
+
 def _in(region: dict | list, P: np.ndarray) -> np.ndarray:
     """Points (K, 3) inside a region (``lo``/``hi`` box) or inside any of a list of them."""
     if isinstance(region, list):
@@ -80,7 +115,7 @@ def _knock_monitor(world: Any, log: dict, st: SubstituteTask) -> None:
     face = other = 0.0
     if pts:
         T_tool_world = se3.inv(T_world_tool)
-        top = world.pose("bell")[2, 3] + st.info["man"].truth["top"]
+        top = conv_pose(world, "bell", st.info["man"])[2, 3] + st.info["man"].truth["top"]
         for pt in pts:
             a = _to_conv(tool, (T_tool_world @ np.append(pt[5], 1.0))[:3])
             if _in(tool.truth["strike"], a)[0] and pt[6][2] > top - 0.006 and pt[7][2] >= np.cos(np.deg2rad(knock.FACE_NORMAL_DEG)):
@@ -130,7 +165,7 @@ def _stir_scene(world: Any, config: Any, st: SubstituteTask) -> dict:
     world.add_table()
     man = st.info["man"]
     T = config.manipulandum_start.matrix()
-    add_compound(world, "bowl", man.parts, T, 0.0, (0.3, 0.6, 0.8, 1.0), 0.6, man.mesh())
+    add_compound(world, "bowl", man.parts, T @ man.T_conv_obj, 0.0, (0.3, 0.6, 0.8, 1.0), 0.6, man.mesh())
     c = world.client
     r_tr = 0.006
     col = c.createCollisionShape(p.GEOM_SPHERE, radius=r_tr)
@@ -176,7 +211,8 @@ def _scoop_scene(world: Any, config: Any, st: SubstituteTask) -> dict:
     scene = st.task.build_scene(world, config) or {}
     world.remove("toy")
     man = st.info["man"]
-    add_compound(world, "toy", man.parts, config.manipulandum_start.matrix(), man.mass, (1.0, 0.85, 0.1, 1.0), 0.5, man.mesh())
+    add_compound(world, "toy", man.parts, config.manipulandum_start.matrix() @ man.T_conv_obj, man.mass, (1.0, 0.85, 0.1, 1.0),
+                 0.5, man.mesh())
     for _ in range(60):
         world.step()
     return scene
@@ -187,7 +223,7 @@ def _scoop_evaluate(world: Any, config: Any, log: dict, st: SubstituteTask) -> T
 
     T_tool = world.pose("tool")
     start_z = float(config.manipulandum_start.position[2])
-    toy = world.pose("toy")[:3, 3]
+    toy = conv_pose(world, "toy", st.info["man"])[:3, 3]
     tool = st.info["tool"]
     inside = lambda P: tool.truth["inside"](_to_conv(tool, (se3.inv(T_tool) @ np.c_[P, np.ones(len(P))].T).T[:, :3]))  # noqa: E731
     lifted = T_tool[2, 3] - scoop.lift_start(config.manipulandum_start.matrix())[2, 3] > 0.03
@@ -210,7 +246,7 @@ def cut_line(man: SubObject, axis: int = 1, step: float = 0.001) -> tuple[np.nda
         return _LINES[(man.name, axis)]
     from tooluse.core.substitution.segment import cast_rays
 
-    m = man.mesh()
+    m = conv_mesh(man)
     lo, hi = m.bounds
     u = np.arange(lo[axis] + step / 2, hi[axis], step)
     xy = np.zeros((len(u), 2))
@@ -224,7 +260,7 @@ def cut_line(man: SubObject, axis: int = 1, step: float = 0.001) -> tuple[np.nda
 
 def cut_axes(man: SubObject) -> tuple[int, ...]:
     """The lines that cut the substitute in half: across its longer side; both on a square footprint."""
-    ext = man.mesh().extents
+    ext = conv_mesh(man).extents
     if abs(ext[0] - ext[1]) <= 0.05 * max(ext[0], ext[1]):
         return (1, 0)
     return (1,) if ext[0] >= ext[1] else (0,)
@@ -270,17 +306,17 @@ def _putty_of(man: SubObject) -> tuple[Any, tuple[Any, Any], np.ndarray, tuple[f
     """The substitute manipulandum as the cut's material (:mod:`tooluse.plugins.tasks._putty`): the cells
     of its cross-section across the line x = 0 (the source's intended cut, along y), two convex end pieces
     of its own shape beyond the band. Returns the layout, the end pieces and the bounding box's centre
-    and size (the layout's frame is the box centre, in the object frame)."""
+    and size (the layout's frame is the box centre, in the convention frame: the truth)."""
     from tooluse.plugins.tasks import _putty
 
     if 1 not in cut_axes(man):
         raise ValueError(f"{man.name}: the material's band runs across x; this object is longer along y")
-    m = man.mesh()
+    m = conv_mesh(man)
     lo, hi = m.bounds
     cb = (lo + hi) / 2
-    cb[0] = 0.0  # the band is centred on the line x = 0 (the object frame's), the box on it
+    cb[0] = 0.0  # the band is centred on the line x = 0 (the convention frame's), the box on it
     size = (2.0 * float(max(-lo[0], hi[0])), float(hi[1] - lo[1]), float(hi[2] - lo[2]))
-    parts = man.parts
+    parts = conv_parts(man)
 
     def inside(yz: np.ndarray) -> np.ndarray:
         P = np.c_[np.zeros(len(yz)), yz] + cb
@@ -314,8 +350,10 @@ def _cut_scene(world: Any, config: Any, st: SubstituteTask) -> dict:
         st.info["putty_material"] = _putty_of(man)
     lay, ends, cb, size = st.info["putty_material"]
     T = config.manipulandum_start.matrix()
+    # the body's frame is the manipulandum's own (what perception estimates with its mesh), the layout
+    # in the convention frame's box centre
     lay = _putty.build_putty(world, "putty", size, T @ se3.transform_from(p=cb), man.mass, friction=cut.PUTTY_FRICTION,
-                             layout=lay, ends=ends, T_block_frame=se3.transform_from(p=-cb))
+                             layout=lay, ends=ends, T_block_frame=se3.transform_from(p=-cb) @ man.T_conv_obj)
     return {"putty": "putty", "putty_layout": lay}
 
 
@@ -337,7 +375,7 @@ def _cut_monitor(world: Any, log: dict, st: SubstituteTask) -> None:
         state = log["cut_state"] = {"done": np.zeros(len(cut_line(man, 1)[0]), bool), "edge": np.vstack(edge),
                                     "depth": 0.0, "material": _putty.CutState(np.zeros(len(lay.centres), bool))}
     _putty.cut_step_edges(world, "putty", "tool", lay, state["material"], st.info["edges"])
-    T = se3.inv(world.pose("putty")) @ world.pose("tool")
+    T = se3.inv(conv_pose(world, "putty", man)) @ world.pose("tool")
     E = state["edge"] @ T[:3, :3].T + T[:3, 3]
     us, tops = cut_line(man, 1)
     P = E[np.abs(E[:, 0]) <= 0.0015]  # edge points on the line's plane
@@ -365,7 +403,7 @@ def _cut_evaluate(world: Any, config: Any, log: dict, st: SubstituteTask) -> Tri
     cut = state["done"] & _putty.parted_under(lay, state["material"].separated, pts)
     pct = 100.0 * float(np.mean(cut)) if len(cut) else 0.0
     two, details = _putty.material_details(lay, state["material"])
-    moved = float(np.linalg.norm(world.pose("putty")[:3, 3] - config.manipulandum_start.position)) * 1000.0
+    moved = float(np.linalg.norm(conv_pose(world, "putty", man)[:3, 3] - config.manipulandum_start.position)) * 1000.0
     return TrialResult(pct, bool(two and pct >= CUT_SUCCESS_PCT and moved < 5.0), True,
                        {**details, "max_depth_mm": state["depth"] * 1000.0, "putty_moved_mm": moved})
 
@@ -373,7 +411,8 @@ def _cut_evaluate(world: Any, config: Any, log: dict, st: SubstituteTask) -> Tri
 ADAPTERS: dict[str, dict] = {
     "knock": {"monitor": _knock_monitor, "evaluate": _knock_evaluate, "man_body": "bell"},
     "stir": {"build_scene": _stir_scene, "monitor": _stir_monitor, "evaluate": _stir_evaluate},
-    "push": {"man_body": "block"},
+    "push": {"man_body": "block", "evaluate": lambda world, config, log, st: st.task.evaluate(
+        _ConvPoses(world, "block", st.info["man"]), config, log)},
     "scoop": {"build_scene": _scoop_scene, "evaluate": _scoop_evaluate},
     "cut": {"build_scene": _cut_scene, "monitor": _cut_monitor, "evaluate": _cut_evaluate, "man_body": "putty"},
 }
@@ -393,7 +432,8 @@ def make_task(task: str, tool: SubObject, man: SubObject) -> SubstituteTask:
     kw = ADAPTERS[task]
     return SubstituteTask(_task(task), tool.parts, tool.grasps, man.parts, kw.get("man_body"), None, tool.mass,
                           kw.get("build_scene"), kw.get("monitor"), kw.get("evaluate"), kw.get("add_tool"),
-                          {"tool": tool, "man": man}, f"{task}: {tool.name} + {man.name}")
+                          {"tool": tool, "man": man}, f"{task}: {tool.name} + {man.name}", man.T_conv_obj)
 
 
-__all__ = ["ADAPTERS", "CUT_SUCCESS_PCT", "cut_axes", "cut_line", "held_points", "make_task", "source_meshes"]
+__all__ = ["ADAPTERS", "CUT_SUCCESS_PCT", "conv_mesh", "conv_parts", "conv_pose", "cut_axes", "cut_line", "held_points",
+           "make_task", "source_meshes"]

@@ -3,9 +3,12 @@
 Each family is a parametric shape built in the frame convention of its task's source tool (the
 same conventions as :mod:`.catalog`, whose grasps are reused), with its ground truth (the striking
 region, the tip, the cup, the edge: what the evaluators in :mod:`.adapters` measure, never seen by
-the alignment). Tools are stored in a random frame drawn from the generator's seed (an arbitrary
-origin within 5 cm and any orientation, as a scanned mesh would arrive); manipulanda stay in the
-task's convention (the task puts them on the table at the configuration's start pose, upright).
+the alignment). Tools and manipulanda are stored in a random frame drawn from the generator's seed (an
+arbitrary origin within 5 cm and any orientation, as a scanned mesh would arrive; ``T_conv_obj`` in the
+manifest is the truth, for tests and evaluators). The task still puts a manipulandum's convention frame
+at the configuration's start (upright on the table); the method has to estimate that frame from the
+mesh (``tooluse.core.substitution.frame``). ``generate(..., random_manipulanda=False)`` keeps them in the
+convention frame (the comparison of ``bench_star2.py --convention-manipulanda``).
 
 Every object is a union of convex solids (each one watertight: boxes, cylinders, ellipsoids and
 convex hulls), so it is *decomposed* by construction and physics simulates exactly those parts.
@@ -491,9 +494,10 @@ def make(task: str, role: str, family: str, seed: int, random_frame: bool | None
                  random_frame)
 
 
-def generate(task: str, n: int, seed: int = 0) -> list[tuple[SubObject, SubObject]]:
+def generate(task: str, n: int, seed: int = 0, random_manipulanda: bool = True) -> list[tuple[SubObject, SubObject]]:
     """``n`` (tool, manipulandum) pairs of ``task``: object ``i`` of each role takes family ``i mod``
-    the family count (so every family appears), parameters and frame from ``default_rng([seed, i, role])``."""
+    the family count (so every family appears), parameters and frame from ``default_rng([seed, i, role])``;
+    both in a random frame (the manipulandum in the task's convention frame with ``random_manipulanda=False``)."""
     if task not in FAMILIES:
         raise KeyError(f"no substitute families for task {task!r} (have: {', '.join(FAMILIES)})")
     out = []
@@ -505,7 +509,7 @@ def generate(task: str, n: int, seed: int = 0) -> list[tuple[SubObject, SubObjec
             rng = np.random.default_rng([seed, i, r])
             params = FAMILIES[task][role][family][0](rng)
             pair.append(build(task, role, family, params, f"gen-{task}-s{seed}-{i:03d}-{family.replace(' ', '-')}",
-                              int(rng.integers(2**31))))
+                              int(rng.integers(2**31)), True if role == "tool" else random_manipulanda))
         out.append((pair[0], pair[1]))
     return out
 
@@ -566,7 +570,8 @@ def _entry(obj: SubObject, out: Path) -> GeneratedObject:
 
 
 def write_set(task: str, n: int, seed: int, out: str | Path) -> GeneratedSet:
-    """Generate ``n`` pairs of ``task`` from ``seed`` and write meshes, parts and ``manifest.json`` under ``out``."""
+    """Generate ``n`` pairs of ``task`` from ``seed`` and write meshes, parts and ``manifest.json`` under ``out``
+    (every object in its random frame)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     pairs = generate(task, n, seed)
@@ -579,7 +584,8 @@ def write_set(task: str, n: int, seed: int, out: str | Path) -> GeneratedSet:
 def load_set(manifest: str | Path) -> list[tuple[SubObject, SubObject]]:
     """The objects of a written set, rebuilt from the manifest's families and parameters."""
     doc = GeneratedSet.model_validate(json.loads(Path(manifest).read_text()))
-    return [tuple(build(doc.task, o.role, o.family, o.params, o.name, o.frame_seed) for o in (p.tool, p.manipulandum))  # type: ignore[misc]
+    return [tuple(build(doc.task, o.role, o.family, o.params, o.name, o.frame_seed,  # type: ignore[misc]
+                        not np.allclose(o.T_conv_obj, np.eye(4))) for o in (p.tool, p.manipulandum))
             for p in doc.pairs]
 
 
