@@ -247,7 +247,7 @@ def generated(args, robot) -> list[dict]:
     print(f"\ngenerated substitutes: N = {args.generated} per task (seed {10_000 + args.seed}), K = {args.seeds} alignments each "
           f"(seeds 0..{args.seeds - 1}, each in another random frame), {args.trials} trials per alignment, realism {args.realism}, "
           f"manipulanda in {'the convention frame' if args.convention_manipulanda else 'random frames'}, "
-          f"their frame {'taken raw (identity)' if args.man_frame == 'raw' else 'estimated'}")
+          f"their frame {'known' if args.convention_manipulanda else 'taken raw (identity)' if args.man_frame == 'raw' else 'estimated'}")
     print(f"{'task':6s} {'success over subs':>17s} {'mean metric':>12s} {'same on all K':>13s} {'right on all K':>14s} "
           f"{'baseline succ.':>14s} {'baseline metric':>15s} {'align median s':>14s}")
     for task in args.tasks.split(","):
