@@ -125,3 +125,20 @@ def test_the_same_block_in_two_random_frames_is_pushed_alike_and_its_raw_frame_m
     assert abs(a.value - b.value) < 0.3, (a.value, b.value)
     raw = _push_trial(push_case, man, "raw")
     assert not raw.success and raw.value > 1.0, raw
+
+
+def test_the_cut_material_and_line_are_the_same_whatever_frame_the_putty_is_stored_in():
+    from tooluse.plugins.tasks.substitutes import adapters
+
+    for family in ("putty block", "putty roll", "putty hex"):
+        conv = make("cut", "manipulandum", family, 3)
+        rand = make("cut", "manipulandum", family, 3, random_frame=True)
+        assert not np.allclose(rand.T_conv_obj, np.eye(4))
+        (la, _, cba, sa), (lb, _, cbb, sb) = adapters._putty_of(conv), adapters._putty_of(rand)
+        assert np.allclose(cba, cbb, atol=1e-6) and np.allclose(sa, sb, atol=1e-6)
+        assert np.allclose(la.centres, lb.centres, atol=1e-6)
+        adapters._LINES.clear()
+        ua, ta = adapters.cut_line(conv)
+        adapters._LINES.clear()
+        ub, tb = adapters.cut_line(rand)
+        assert len(ua) == len(ub) and np.allclose(ta, tb, atol=2e-4), family
