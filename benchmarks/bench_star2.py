@@ -133,13 +133,14 @@ def manipulandum_frame(task: str, st, sm_mesh, man, args, robot) -> tuple[np.nda
     ``man``): its mesh aligned to the source manipulandum (:func:`~tooluse.core.substitution.frame.estimate_frame`)
     with the up direction it is seen resting in (trial 0's configuration, perceived at ``--realism``:
     the body's true pose at ideal). ``--man-frame raw`` takes the mesh's own frame for the convention's
-    (the identity: the bug random-frame manipulanda expose). ``--convention-manipulanda``: the frame is
-    the convention's and known (None: planning as before issue 14's stop 17, the reference). The record
-    holds the estimate's error against the truth, for the report only."""
+    (the identity: the bug random-frame manipulanda expose). ``--man-frame known`` (the default with
+    ``--convention-manipulanda``, refused without): the frame is the convention's and known (None:
+    planning as before issue 14's stop 17, the reference). The record holds the estimate's error against
+    the truth, for the report only."""
     from tooluse.core.evaluation import trial_rng
     from tooluse.core.substitution.frame import estimate_frame, up_as_seen
 
-    if args.convention_manipulanda:
+    if args.man_frame == "known":
         return None, {"up_error_deg": 0.0, "origin_error_mm": 0.0}
     if args.man_frame == "raw":
         T_est, rec = np.eye(4), {}
@@ -247,7 +248,7 @@ def generated(args, robot) -> list[dict]:
     print(f"\ngenerated substitutes: N = {args.generated} per task (seed {10_000 + args.seed}), K = {args.seeds} alignments each "
           f"(seeds 0..{args.seeds - 1}, each in another random frame), {args.trials} trials per alignment, realism {args.realism}, "
           f"manipulanda in {'the convention frame' if args.convention_manipulanda else 'random frames'}, "
-          f"their frame {'known' if args.convention_manipulanda else 'taken raw (identity)' if args.man_frame == 'raw' else 'estimated'}")
+          f"their frame {'taken raw (identity)' if args.man_frame == 'raw' else args.man_frame}")
     print(f"{'task':6s} {'success over subs':>17s} {'mean metric':>12s} {'same on all K':>13s} {'right on all K':>14s} "
           f"{'baseline succ.':>14s} {'baseline metric':>15s} {'align median s':>14s}")
     for task in args.tasks.split(","):
@@ -286,11 +287,16 @@ def main() -> None:
                          "planned with the substitutes' poses the rgbd cameras perceive")
     ap.add_argument("--convention-manipulanda", action="store_true",
                     help="with --generated: the manipulanda in the task's convention frame (before issue 14's stop 17)")
-    ap.add_argument("--man-frame", default="estimated", choices=("estimated", "raw"),
+    ap.add_argument("--man-frame", default=None, choices=("estimated", "raw", "known"),
                     help="with --generated: the manipulandum's frame as the method estimates it (aligned to the source, "
-                         "up as seen on the table), or its mesh's raw frame taken as the convention's (the bug; a check)")
+                         "up as seen on the table; the default), its mesh's raw frame taken as the convention's (the bug; "
+                         "a check), or known (only with --convention-manipulanda, its default: the reference)")
     ap.add_argument("--out", type=Path, default=Path("star2-bench"))
     args = ap.parse_args()
+    if args.man_frame is None:
+        args.man_frame = "known" if args.convention_manipulanda else "estimated"
+    if args.man_frame == "known" and not args.convention_manipulanda:
+        ap.error("--man-frame known needs --convention-manipulanda (a random frame is never known to the method)")
     args.out.mkdir(parents=True, exist_ok=True)
     if args.generated:
         from tooluse.plugins.robots import ur5e
