@@ -95,3 +95,53 @@ def test_a_glancing_touch_is_not_a_knock():
         r = _through(robot, cfg, keys, g, gripper=None)
         assert r.details["landed"] == 1.0 and r.details["face_touches"] >= 1.0, r  # it did touch
         assert not r.success and r.details["strikes"] == 0.0, r
+
+
+def _on_its_side():
+    """A bell lying on its side in the air in front of the UR5e (its axis, and so its top's normal,
+    towards the robot: target z = world -x) and its configuration."""
+    import numpy as np
+
+    from tooluse.core import se3
+    from tooluse.plugins.tasks import knock as K
+
+    T = K.Tr(0.5, 0.1, 0.25) @ se3.transform_from(se3.so3_exp([0.0, -np.pi / 2, 0.0]))
+    return T, TaskConfig(manipulandum_start=Pose.from_matrix(T), manipulandum_goal=Pose.from_matrix(T))
+
+
+def test_a_target_on_its_side_struck_on_its_top_is_a_knock():
+    """The top is judged in the target's own frame: the taught strike carried rigidly with a bell
+    turned onto its side (the face moving horizontally onto the top) is a knock. Judged by the top
+    in world z (the rule before), every contact is 4-6 cm below the bell's "top" and none counts."""
+    import numpy as np
+
+    from tooluse.plugins.tasks import knock as K
+
+    T, cfg = _on_its_side()
+    keys = [T @ k for k in TASK.keyframes(np.eye(4), np.pi)]   # the strike in the bell's frame
+    r = _through(ur5e.create(), cfg, keys, TASK.grasps()[0])
+    assert r.success and r.details["strikes"] >= 1.0, r
+    assert r.details["approach_speed_m_s"] >= K.STRIKE_SPEED_M_S and r.details["other_impulse_Ns"] < 0.01, r
+
+
+def test_a_target_on_its_side_struck_on_another_face_is_not_a_knock():
+    """The same bell on its side, struck as briskly but on its curved side from above (the taught
+    strike for an upright bell whose top would be that side's highest line), or on its bottom (the
+    bell turned the other way): the hammer's face runs into it square (the impulse is there, as
+    'other'), but not on the face the skill strikes: no knock."""
+    import numpy as np
+
+    from tooluse.core import se3
+    from tooluse.plugins.tasks import knock as K
+
+    robot, g = ur5e.create(), TASK.grasps()[0]
+    T, cfg = _on_its_side()
+    j_min = TASK.tool_model.mass * K.STRIKE_SPEED_M_S
+    T_up = K.Tr(T[0, 3] - K.TARGET_H / 2, T[1, 3], T[2, 3] + K.TARGET_R - K.TARGET_H)
+    side = _through(robot, cfg, TASK.keyframes(T_up, np.pi), g)
+    T_back = K.Tr(T[0, 3] - K.TARGET_H, T[1, 3], T[2, 3]) @ se3.transform_from(se3.so3_exp([0.0, np.pi / 2, 0.0]))
+    cfg_back = TaskConfig(manipulandum_start=Pose.from_matrix(T_back), manipulandum_goal=Pose.from_matrix(T_back))
+    bottom = _through(robot, cfg_back, [T @ k for k in TASK.keyframes(np.eye(4), np.pi)], g)
+    for r in (side, bottom):
+        assert r.details["other_impulse_Ns"] >= j_min, r      # it was struck, hard
+        assert not r.success and r.details["strikes"] == 0.0 and r.details["landed"] == 0.0, r

@@ -7,7 +7,9 @@ contact class is a range about its axis and the robot may strike from whichever 
 
 Metric: the peak contact impulse (N s, one physics step) of the striking face on the target.
 Success needs a *strike*: a contact of the striking face (points on the face, the target's normal
-within 30 degrees of the face's) on the target's top that the face ran into at
+within 30 degrees of the face's) on the target's top (the face the skill strikes, judged in the
+target's own frame: within 4 mm of the plane ``z = TARGET_H`` of the bell's frame, so a target standing
+on its side is struck on its top as an upright one is) that the face ran into at
 :data:`STRIKE_SPEED_M_S` or faster along its normal (measured the step before the contact), so
 the hammer brought at least ``mass * STRIKE_SPEED_M_S`` (0.06 N s) of momentum, and that gave the
 target at least that impulse within :data:`STRIKE_WINDOW_S`. A glancing touch (the face sliding
@@ -126,6 +128,13 @@ class Knock(TaskBase):
         plane, 2 mm of its sides)."""
         return bool(a_tool[2] > self.face[2] - 0.004 and np.all(np.abs(a_tool[:2] - self.face[:2]) <= self.face_half_m + 0.002))
 
+    def on_target_top(self, b_target: np.ndarray) -> bool:
+        """Whether a contact point (3,) in the target's own frame (the bell's, its axis z) is on the
+        face the skill strikes: within 4 mm of the top's plane ``z = TARGET_H``. Judged in the target's
+        frame, not the world's, so the rule holds for a target in any pose (the handover's upright
+        xylophone lays it on its side)."""
+        return bool(b_target[2] > TARGET_H - 0.004)
+
     def monitor(self, world: Any, log: dict[str, Any]) -> None:
         """Per physics step: the impulse of contacts on the striking face, other tool contacts, and
         strikes (see the module docstring)."""
@@ -136,12 +145,13 @@ class Knock(TaskBase):
         face = other = 0.0
         if pts:
             T_tool_world = se3.inv(T_world_tool)
-            top = world.pose("bell")[2, 3] + TARGET_H
+            T_target_world = se3.inv(world.pose("bell"))
             cos_min = np.cos(np.deg2rad(FACE_NORMAL_DEG))
             for pt in pts:
                 a = (T_tool_world @ np.append(pt[5], 1.0))[:3]
                 n_tool = T_tool_world[:3, :3] @ np.asarray(pt[7])  # on the bell, towards the hammer
-                if self.on_face(a) and pt[6][2] > top - 0.004 and -n_tool[2] >= cos_min:
+                b = (T_target_world @ np.append(pt[6], 1.0))[:3]
+                if self.on_face(a) and self.on_target_top(b) and -n_tool[2] >= cos_min:
                     face += pt[9]
                 else:
                     other += pt[9]
