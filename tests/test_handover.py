@@ -416,6 +416,28 @@ def test_the_screwdrivers_blade_is_turned_onto_the_sources() -> None:
     assert "roll refined" in ali.method
 
 
+def test_the_screwdrivers_blade_ends_where_the_sources_tip_does() -> None:
+    """Star 2 matches the contact areas and leaves the screwdriver's blade 0.83 mm longer than the
+    source driver's, which the receiver's arm then drives into the slot's bottom (its grip slips, the
+    blade walks out of the slot: seed 8). Seated, the blade ends at the source's tip along the axis
+    (within 0.05 mm); a contact area that is no tip (pushing and knocking with the side, the cut's
+    edge) is left where Star 2 put it."""
+    from tooluse.plugins.tasks.handover.run import tool_alignment
+    from tooluse.plugins.tasks.handover.source import source_skill
+
+    src, tool = source_skill("screw"), tl.load_tool("screwdriver")
+    ali = tool_alignment(src, tool)
+    A = ali.T_srctool_subtool
+    end = lambda T: float(((np.asarray(tool.mesh.vertices) @ T[:3, :3].T + T[:3, 3]) @ [0.0, 0.0, 1.0]).max())  # noqa: E731
+    src_end = float(np.asarray(src.tool_mesh.vertices)[:, 2].max())
+    assert end(A) == pytest.approx(src_end, abs=5e-5) and "tip seated" in ali.method, (end(A), src_end, ali.method)
+    raw = al.lay_flat(al.refine_roll(al.star2_alignment(src.skill, src.tool_mesh, src.man_mesh, tool.mesh), src.tool_mesh,
+                                     src.contact_points, tool.mesh), src.tool_mesh, src.contact_points, tool.mesh)
+    assert end(raw.T_srctool_subtool) - src_end > 5e-4   # Star 2's own: the blade 0.83 mm too long
+    for task, name in (("push", "screwdriver"), ("knock", "screwdriver"), ("cut", "spoon")):
+        assert "tip seated" not in tool_alignment(source_skill(task), tl.load_tool(name)).method, task
+
+
 def test_a_contact_area_over_the_whole_handle_moves_the_hand_to_the_shaft() -> None:
     """Pushing with the screwdriver's handle side, Star 2's contact area spans the handle (box frame
     s = 0.029-0.102 m of a 0.105 m handle): no point of the handle keeps the fist off it, and a fist

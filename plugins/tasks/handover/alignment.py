@@ -30,7 +30,7 @@ from tooluse.core import se3
 from tooluse.core.documents import Skill
 
 __all__ = ["ToolAlignment", "align_tool", "principal_axis_alignment", "star2_alignment", "oriented_box", "STAND_IN",
-           "STAR2", "METHODS", "refine_roll", "lay_flat"]
+           "STAR2", "METHODS", "refine_roll", "lay_flat", "seat_tip"]
 
 STAND_IN = "stand-in: principal axes"
 STAR2 = "star2: three-step"
@@ -259,6 +259,42 @@ def lay_flat(al: ToolAlignment, source_mesh: trimesh.Trimesh, source_contact: np
                          f"{al.method}, laid flat {np.degrees(a):+.1f} deg, {1000 * float(shift @ n):+.1f} mm")
 
 
+#: a source contact area is the tool's tip when it ends within :data:`TIP_END_TOL_M` of the source tool's
+#: far end along the substitute's primary axis and spans at most :data:`TIP_LENGTH_M` along it (a
+#: screwdriver's blade 7.5 mm, a spatula's end 6 mm; a spoon pushing with its side 44 mm, a hammer's face
+#: seen along a screwdriver's axis 25 mm, a knife's edge ends 55 mm short of its point)
+TIP_LENGTH_M = 0.01
+TIP_END_TOL_M = 0.001
+
+
+def seat_tip(al: ToolAlignment, source_mesh: trimesh.Trimesh, source_contact: np.ndarray,
+             tool_mesh: trimesh.Trimesh) -> ToolAlignment:
+    """Shift the aligned tool along its primary axis so that its tip (its furthest surface point along
+    the axis, towards the contact area) lies where the source tool's does, where the source's contact
+    area is its tip (:data:`TIP_LENGTH_M`, :data:`TIP_END_TOL_M`): the skill's contact pose puts the
+    source's tip on the manipulandum (the screwdriver's at the slot's bottom), and Star 2's contact
+    match leaves the substitute's 0.83 mm longer, which the arm then drives into the slot's bottom
+    (measured on the receiver: 380 N at the 90th percentile, the hand's grip slips 1.6 mm and 2.5
+    degrees and the blade walks out of the slot). Otherwise ``al`` is returned."""
+    from .configure import primary_axis
+
+    A = al.T_srctool_subtool
+    axis = A[:3, :3] @ primary_axis(tool_mesh)[0][:3, 0]
+    c_sub = al.contact_points @ A[:3, :3].T + A[:3, 3]
+    sub = np.asarray(tool_mesh.vertices) @ A[:3, :3].T + A[:3, 3]
+    if (c_sub.mean(axis=0) - sub.mean(axis=0)) @ axis < 0:
+        axis = -axis
+    c_src = np.asarray(source_contact, dtype=float) @ axis
+    end_src = float((np.asarray(source_mesh.vertices) @ axis).max())
+    if len(c_src) == 0 or end_src - c_src.max() > TIP_END_TOL_M or np.ptp(c_src) > TIP_LENGTH_M:
+        return al
+    d = end_src - float((sub @ axis).max())
+    if abs(d) < 1e-6:
+        return al
+    return ToolAlignment(se3.transform_from(p=d * axis) @ A, al.contact_points, al.score,
+                         f"{al.method}, tip seated {1000 * d:+.2f} mm")
+
+
 METHODS = ("star2", "stand-in")
 
 
@@ -267,11 +303,12 @@ def align_tool(skill: Skill, source_mesh: trimesh.Trimesh, source_contact: np.nd
     """``T_srctool_subtool`` and the contact area of ``tool_mesh`` for ``skill``, learned with
     ``source_mesh`` on ``man_mesh`` (``source_contact`` (K, 3): the source's contact area, used by
     the stand-in). ``method`` is ``"star2"`` (default) or ``"stand-in"`` (see the module docstring);
-    either is followed by :func:`refine_roll` and :func:`lay_flat`."""
+    either is followed by :func:`refine_roll`, :func:`lay_flat` and :func:`seat_tip`."""
     if method == "star2":
         al = star2_alignment(skill, source_mesh, man_mesh, tool_mesh, seed)
     elif method == "stand-in":
         al = principal_axis_alignment(source_mesh, source_contact, tool_mesh, seed)
     else:
         raise ValueError(f"alignment method: expected one of {', '.join(METHODS)}, got {method!r}")
-    return lay_flat(refine_roll(al, source_mesh, source_contact, tool_mesh), source_mesh, source_contact, tool_mesh)
+    al = lay_flat(refine_roll(al, source_mesh, source_contact, tool_mesh), source_mesh, source_contact, tool_mesh)
+    return seat_tip(al, source_mesh, source_contact, tool_mesh)
