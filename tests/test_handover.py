@@ -526,3 +526,32 @@ def test_the_receivers_cut_is_judged_by_the_spoons_edge_where_it_meets_the_putty
     lo, hi = (c @ d).min() - 0.005, (c @ d).max() + 0.005
     assert all(lo - 1e-9 <= float(np.asarray(e) @ d) <= hi + 1e-9 for e in t.edge), (t.edge, lo, hi)
     assert t.edge_thickness_m > 0
+
+
+def test_the_receiver_keeps_the_tool_out_of_the_table(knock_upright) -> None:
+    """Knocking the upright xylophone's bar, some of the skill's candidates strike with the
+    screwdriver hanging down through the table (the typical handover's grip chose one 11-15 cm deep,
+    and the tool jammed in the table, never touching the bell); the receiver is offered only those
+    that keep the tool out of the table's box, and all of them when none does."""
+    from tooluse.core.tristar import apply_skill
+
+    plan = knock_upright
+    cands = apply_skill(plan.source.skill, plan.config).candidates
+    A = plan.alignment.T_srctool_subtool
+    pts = np.asarray(plan.tool.mesh.vertices) @ A[:3, :3].T + A[:3, 3]
+    box = nt.table_box(plan.source.task, plan.config)
+    assert box is not None and box[1][2] == pytest.approx(0.0, abs=1e-6)
+
+    def deepest(c) -> float:   # how far (m) the tool comes below the table's top over its footprint
+        T = np.asarray(c.poses)
+        w = (np.einsum("nij,pj->npi", T[:, :3, :3], pts) + T[:, None, :3, 3]).reshape(-1, 3)
+        over = np.all((w[:, :2] >= box[0][:2]) & (w[:, :2] <= box[1][:2]), axis=1)
+        return float(box[1][2] - w[over, 2].min()) if over.any() else -np.inf
+
+    dips = np.array([deepest(c) for c in cands])
+    keep = nt.out_of_table(cands, pts, box)
+    assert (dips > 0.05).any() and 0 < len(keep) < len(cands), (dips.round(3), keep)
+    assert np.all(dips[keep] <= nt.TABLE_DIP_M) and np.all(np.delete(dips, keep) > nt.TABLE_DIP_M)
+    through = [c for c, d in zip(cands, dips) if d > nt.TABLE_DIP_M]
+    assert nt.out_of_table(through, pts, box) == list(range(len(through)))   # none keeps out: all offered
+    assert nt.out_of_table(cands, pts, None) == list(range(len(cands)))

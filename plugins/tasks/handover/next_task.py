@@ -16,7 +16,8 @@
    holds the trunk and shoulder girdle there (within :data:`.human.LEAN_PLAY_DEG`), working with the
    arm: left free, the IK bows the trunk to strike or to turn a screw, a lever of a metre that the
    physics cannot follow at a strike's speed (35 mm behind at the knock, so it never lands). The skill (learned with the task plugin's source tool, carried to this tool
-   by the alignment) is applied to the task's configuration and the candidate the receiver's arm can
+   by the alignment) is applied to the task's configuration and, of its candidates that keep the
+   held tool out of the table (:func:`out_of_table`), the one the receiver's arm can
    execute with that grip, with the least joint motion from the taking posture, is chosen by the
    core (:func:`tooluse.core.robot.choose_candidate`); the
    trajectory runs in the task plugin's physics with the arm, and the plugin's own evaluator judges it
@@ -45,7 +46,7 @@ from .human import FIST_BREADTH_M, HANDLE_WIDTH_M, POWER_GRIP, Handle, Rula, fin
 from .receiver import HAND_CLEARANCE_M, HAND_M
 
 __all__ = ["ReceiverResult", "receive", "wrist_rotation_deg", "use_position", "grip_options", "take_position", "flipped",
-           "LOOKAHEAD_CANDIDATES", "measured_as_substitute"]
+           "LOOKAHEAD_CANDIDATES", "measured_as_substitute", "out_of_table", "table_box"]
 
 ROLLS_DEG = np.arange(0.0, 360.0, 45.0)
 #: how obliquely the handle may lie across the palm (degrees about the palm's normal): a power grip
@@ -214,11 +215,46 @@ def _take(arm, T_world_tool: np.ndarray, mesh, s_take: float, A: np.ndarray | No
 
 #: at most this many of the skill's candidates are offered to the receiver's arm (evenly spaced)
 MAX_USE_CANDIDATES = 72
+#: the receiver keeps the held tool out of the table: a candidate whose tool dips more than this (m)
+#: into the table's box anywhere along it is not offered (the typical handover's grip on the upright
+#: xylophone chose one with the screwdriver 11-15 cm through the table all the way, measured)
+TABLE_DIP_M = 0.01
 
 
-def _plan_use(plan: Any, arm: Any, cfg: Any, T_grip_src: np.ndarray, q_take: np.ndarray) -> tuple:
+def table_box(task: Any, cfg: Any) -> np.ndarray | None:
+    """The task scene's table as its axis-aligned box ((2, 3): lower and upper corner, world, m), from
+    the task plugin's own scene built in a kinematic world; None if the scene has no ``table``."""
+    from tooluse.core.sim import World
+
+    with World(kinematic=True) as world:
+        task.build_scene(world, cfg)
+        if "table" not in world.bodies:
+            return None
+        return np.array(world.client.getAABB(world.body("table")), dtype=float)
+
+
+def out_of_table(cands: list, tool_points: np.ndarray, box: np.ndarray | None) -> list[int]:
+    """Indices of the candidates (each with ``poses`` (N, 4, 4), ``T_world_srctool``) along which the
+    tool's ``tool_points`` (P, 3, source tool frame) never come :data:`TABLE_DIP_M` into the table's
+    ``box`` (:func:`table_box`); all of them when none does, or without a table."""
+    if box is None:
+        return list(range(len(cands)))
+    lo, hi = box[0] + [0.0, 0.0, -1.0], box[1] - [0.0, 0.0, TABLE_DIP_M]
+    keep = []
+    for i, c in enumerate(cands):
+        T = np.asarray(c.poses)
+        w = np.einsum("nij,pj->npi", T[:, :3, :3], tool_points) + T[:, None, :3, 3]
+        if not np.all((w >= lo) & (w <= hi), axis=-1).any():
+            keep.append(i)
+    return keep or list(range(len(cands)))
+
+
+def _plan_use(plan: Any, arm: Any, cfg: Any, T_grip_src: np.ndarray, q_take: np.ndarray,
+              tool_points: np.ndarray | None = None, box: np.ndarray | None = None) -> tuple:
     """The skill's candidate the receiver's arm executes with the grip, with the least joint motion from
-    the posture in which they took the tool (the core's candidate choice, started there)."""
+    the posture in which they took the tool (the core's candidate choice, started there); with
+    ``tool_points`` (P, 3, source tool frame) only candidates that keep the tool out of the table's
+    ``box`` (:func:`out_of_table`)."""
     from tooluse.core.robot import choose_candidate
     from tooluse.core.tristar import apply_skill
 
@@ -226,6 +262,8 @@ def _plan_use(plan: Any, arm: Any, cfg: Any, T_grip_src: np.ndarray, q_take: np.
     if len(cands) > MAX_USE_CANDIDATES:
         idx = np.unique(np.linspace(0, len(cands), MAX_USE_CANDIDATES, endpoint=False).astype(int))
         cands = [cands[int(k)] for k in idx]
+    if tool_points is not None:
+        cands = [cands[k] for k in out_of_table(cands, tool_points, box)]
     choice = choose_candidate(arm, [(c.poses, c.components) for c in cands], T_grip_src, q_start=q_take)
     cand = cands[choice.index]
     mask = choice.report.executed
@@ -376,9 +414,12 @@ def receive(plan: Any, T_world_tool: np.ndarray, s_gripper_m: float, run_task: b
         chosen = choose_lean(plan, cfg, A @ T_tool_grip, q_take)
         if chosen is not None:
             arms.insert(0, chosen)
+    tool_points = np.asarray(mesh.vertices) @ A[:3, :3].T + A[:3, 3]   # the held tool, source tool frame
+    box = table_box(plan.source.task, cfg)
     for k, arm in enumerate(arms):
         try:
-            joints, labels, commanded, rep = _plan_use(plan, arm, cfg, T_grip_src, np.clip(q_take, arm.lower, arm.upper))
+            joints, labels, commanded, rep = _plan_use(plan, arm, cfg, T_grip_src, np.clip(q_take, arm.lower, arm.upper),
+                                                       tool_points, box)
         except TaskFailed as exc:
             if k + 1 < len(arms):
                 continue
