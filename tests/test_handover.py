@@ -555,3 +555,21 @@ def test_the_receiver_keeps_the_tool_out_of_the_table(knock_upright) -> None:
     through = [c for c, d in zip(cands, dips) if d > nt.TABLE_DIP_M]
     assert nt.out_of_table(through, pts, box) == list(range(len(through)))   # none keeps out: all offered
     assert nt.out_of_table(cands, pts, None) == list(range(len(cands)))
+
+
+def test_the_xylophones_trials_differ_by_their_seed() -> None:
+    """Each trial's seed moves the xylophone (within 2 cm, turned within 15 degrees about the vertical)
+    as it moves the other tasks' manipulanda: before, the three trials of a level-III case were one
+    configuration run three times. The bar still faces the receiver (+x) standing, and up lying flat."""
+    from tooluse.plugins.tasks.handover import cases as cs
+    from tooluse.plugins.tasks.handover.source import source_skill
+
+    src, xy = source_skill("knock"), cs.receiver_task_xy(cs.SETUPS["ur5e"])
+    for orientation, face in (("upright", [1.0, 0.0, 0.0]), ("flat", [0.0, 0.0, 1.0])):
+        T0 = cs.xylophone_config(src, orientation, xy)[1]
+        Ts = [cs.xylophone_config(src, orientation, xy, seed)[1] for seed in (7, 8, 9)]
+        for T in Ts:
+            assert np.all(np.abs(T[:2, 3] - T0[:2, 3]) <= cs.XYLO_SHIFT_M + 1e-9) and T[2, 3] == pytest.approx(T0[2, 3])
+            assert np.degrees(np.arccos(np.clip(T[:3, 2] @ face, -1, 1))) <= np.degrees(cs.XYLO_YAW_RAD) + 1e-6
+        assert min(np.linalg.norm(a[:3, 3] - b[:3, 3]) for i, a in enumerate(Ts) for b in Ts[i + 1:]) > 1e-3
+        assert np.array_equal(cs.xylophone_config(src, orientation, xy, 8)[1], Ts[1])   # seeded: the same again

@@ -98,14 +98,31 @@ def receiver_config(source: SourceSkill, setup: Setup, seed: int = CONFIG_SEED) 
     return case_config(source, T_move @ T, seed)
 
 
-def xylophone_config(source: SourceSkill, orientation: str, xy: tuple[float, float] | None = None) -> tuple[TaskConfig, np.ndarray]:
+#: how far a trial's seed moves the xylophone from its place (m, each of x and y) and turns it about the
+#: vertical (rad): without it every trial of a level-III case was the same configuration
+XYLO_SHIFT_M = 0.02
+XYLO_YAW_RAD = np.deg2rad(15.0)
+
+
+def xylophone_config(source: SourceSkill, orientation: str, xy: tuple[float, float] | None = None,
+                     seed: int | None = None) -> tuple[TaskConfig, np.ndarray]:
     """The knock configuration for the xylophone's struck bar, and ``T_world_xylophone``.
 
     The xylophone stands in for the source manipulandum: the bar's top face takes the place of the
     source manipulandum's top (its highest point along its own z), so the manipulandum frame the
-    skill expects is ``T_world_xylophone @ T_XYLO_BAR @ Tr(0, 0, -top)``."""
+    skill expects is ``T_world_xylophone @ T_XYLO_BAR @ Tr(0, 0, -top)``. With ``seed`` the xylophone
+    is moved up to :data:`XYLO_SHIFT_M` in x and y and turned up to :data:`XYLO_YAW_RAD` about the
+    vertical through its frame (uniform, seeded), as the plugin's seed moves the other tasks'
+    manipulanda."""
     top = float(np.asarray(source.man_mesh.vertices)[:, 2].max())
     T_world_xylo = xylophone_pose(orientation) if xy is None else xylophone_pose(orientation, xy)
+    if seed is not None:
+        rng = np.random.default_rng(seed)
+        d = rng.uniform(-XYLO_SHIFT_M, XYLO_SHIFT_M, 2)
+        yaw = rng.uniform(-XYLO_YAW_RAD, XYLO_YAW_RAD)
+        p = T_world_xylo[:3, 3]
+        T_world_xylo = (se3.transform_from(se3.so3_exp([0.0, 0.0, yaw]), p + [d[0], d[1], 0.0])
+                        @ se3.transform_from(p=-p) @ T_world_xylo)
     T_world_man = T_world_xylo @ T_XYLO_BAR @ se3.transform_from(p=[0.0, 0.0, -top])
     pose = Pose.from_matrix(T_world_man)
     return TaskConfig(manipulandum_start=pose, manipulandum_goal=pose), T_world_xylo

@@ -109,7 +109,7 @@ def plan_handover(task: str, tool: HandoverTool | str, robot: Robot | str, T_wor
     al = tool_alignment(src, tool, method)
     T_xylo = None
     if xylophone is not None:
-        config, T_xylo = xylophone_config(src, xylophone, receiver_task_xy(setup))
+        config, T_xylo = xylophone_config(src, xylophone, receiver_task_xy(setup), seed)
     elif T_world_man is None:
         config = receiver_config(src, setup, seed)
     else:
