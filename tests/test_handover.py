@@ -573,3 +573,31 @@ def test_the_xylophones_trials_differ_by_their_seed() -> None:
             assert np.degrees(np.arccos(np.clip(T[:3, 2] @ face, -1, 1))) <= np.degrees(cs.XYLO_YAW_RAD) + 1e-6
         assert min(np.linalg.norm(a[:3, 3] - b[:3, 3]) for i, a in enumerate(Ts) for b in Ts[i + 1:]) > 1e-3
         assert np.array_equal(cs.xylophone_config(src, orientation, xy, 8)[1], Ts[1])   # seeded: the same again
+
+
+def test_the_receivers_tool_is_raised_onto_the_table_not_into_it() -> None:
+    """Pushing, the skill keeps the source's rake 3.7 mm over the table, but Star 2's alignment leaves
+    the screwdriver's handle 6.4 mm below the table's top (the hand slipped 6.3 mm and the tool dragged
+    on the table, measured); raised by :func:`table_lift`, its lowest point over the table is the
+    rake's. The screw's driver, well above the table, is not moved."""
+    from tooluse.core.tristar import apply_skill
+    from tooluse.plugins.tasks.handover.cases import SETUPS, receiver_config
+    from tooluse.plugins.tasks.handover.run import tool_alignment
+    from tooluse.plugins.tasks.handover.source import source_skill
+
+    for task, expect_lift in (("push", True), ("screw", False)):
+        src, tool = source_skill(task), tl.load_tool("screwdriver")
+        A = tool_alignment(src, tool).T_srctool_subtool
+        pts = np.asarray(tool.mesh.vertices) @ A[:3, :3].T + A[:3, 3]
+        cfg = receiver_config(src, SETUPS["ur5e"], 9)
+        box = nt.table_box(src.task, cfg)
+        P = np.asarray(apply_skill(src.skill, cfg).candidates[0].poses)
+        low = lambda Q, v: float(min((v @ T[:3, :3].T + T[:3, 3])[:, 2].min() for T in Q))  # noqa: E731
+        dz = nt.table_lift(P, pts, np.asarray(src.tool_mesh.vertices), box)
+        if not expect_lift:
+            assert dz == 0.0 and low(P, pts) > 0.02
+            continue
+        assert low(P, pts) < -0.004 and dz > 0.008, (low(P, pts), dz)
+        P2 = P.copy()
+        P2[:, 2, 3] += dz
+        assert low(P2, pts) == pytest.approx(low(P, np.asarray(src.tool_mesh.vertices)), abs=2e-4) and low(P2, pts) > 0.003

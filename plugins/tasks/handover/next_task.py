@@ -46,7 +46,7 @@ from .human import FIST_BREADTH_M, HANDLE_WIDTH_M, POWER_GRIP, Handle, Rula, fin
 from .receiver import HAND_CLEARANCE_M, HAND_M
 
 __all__ = ["ReceiverResult", "receive", "wrist_rotation_deg", "use_position", "grip_options", "take_position", "flipped",
-           "LOOKAHEAD_CANDIDATES", "measured_as_substitute", "out_of_table", "table_box"]
+           "LOOKAHEAD_CANDIDATES", "measured_as_substitute", "out_of_table", "table_box", "table_lift"]
 
 ROLLS_DEG = np.arange(0.0, 360.0, 45.0)
 #: how obliquely the handle may lie across the palm (degrees about the palm's normal): a power grip
@@ -249,12 +249,34 @@ def out_of_table(cands: list, tool_points: np.ndarray, box: np.ndarray | None) -
     return keep or list(range(len(cands)))
 
 
+def table_lift(poses: np.ndarray, tool_points: np.ndarray, source_points: np.ndarray, box: np.ndarray | None) -> float:
+    """How far (m) to raise a candidate's poses (N, 4, 4, ``T_world_srctool``) so that the held tool
+    (``tool_points`` (P, 3), source tool frame) is nowhere lower over the table's ``box`` than the source
+    tool (``source_points`` (Q, 3)) is at the pose where the held tool is lowest, when the held tool
+    would go below the table's top (else 0): the skill keeps the source's rake 3.7 mm over the table,
+    and Star 2's alignment, which matches the tools where they meet the block, leaves the spoon's and
+    the screwdriver's bodies 4.5 and 6.4 mm below its top (the hand slipped 6.3 mm, the tool dragged on
+    the table at 155 N and the block turned 21.6 degrees, measured)."""
+    if box is None:
+        return 0.0
+    T = np.asarray(poses, dtype=float)
+    w = np.einsum("nij,pj->npi", T[:, :3, :3], tool_points) + T[:, None, :3, 3]
+    over = np.all((w[..., :2] >= box[0][:2]) & (w[..., :2] <= box[1][:2]), axis=-1)
+    z = np.where(over, w[..., 2], np.inf).min(axis=1)
+    k = int(np.argmin(z))
+    if not np.isfinite(z[k]) or z[k] >= box[1][2]:
+        return 0.0
+    z_src = float((source_points @ T[k, :3, :3].T + T[k, :3, 3])[:, 2].min())
+    return float(max(z_src, box[1][2]) - z[k])
+
+
 def _plan_use(plan: Any, arm: Any, cfg: Any, T_grip_src: np.ndarray, q_take: np.ndarray,
               tool_points: np.ndarray | None = None, box: np.ndarray | None = None) -> tuple:
     """The skill's candidate the receiver's arm executes with the grip, with the least joint motion from
     the posture in which they took the tool (the core's candidate choice, started there); with
     ``tool_points`` (P, 3, source tool frame) only candidates that keep the tool out of the table's
-    ``box`` (:func:`out_of_table`)."""
+    ``box`` (:func:`out_of_table`), each raised where the held tool would dip below the table's top
+    (:func:`table_lift`)."""
     from tooluse.core.robot import choose_candidate
     from tooluse.core.tristar import apply_skill
 
@@ -262,13 +284,25 @@ def _plan_use(plan: Any, arm: Any, cfg: Any, T_grip_src: np.ndarray, q_take: np.
     if len(cands) > MAX_USE_CANDIDATES:
         idx = np.unique(np.linspace(0, len(cands), MAX_USE_CANDIDATES, endpoint=False).astype(int))
         cands = [cands[int(k)] for k in idx]
+    poses = [np.asarray(c.poses, dtype=float) for c in cands]
     if tool_points is not None:
-        cands = [cands[k] for k in out_of_table(cands, tool_points, box)]
-    choice = choose_candidate(arm, [(c.poses, c.components) for c in cands], T_grip_src, q_start=q_take)
+        keep = out_of_table(cands, tool_points, box)
+        cands = [cands[k] for k in keep]
+        src_pts = np.asarray(plan.source.tool_mesh.vertices, dtype=float)
+        poses = [poses[k] for k in keep]
+        poses = [P + _lift(table_lift(P, tool_points, src_pts, box)) for P in poses]
+    choice = choose_candidate(arm, [(P, c.components) for P, c in zip(poses, cands)], T_grip_src, q_start=q_take)
     cand = cands[choice.index]
     mask = choice.report.executed
     labels = [lb for lb, e in zip(cand.components, mask) if e]
-    return choice.joints, labels, np.asarray(cand.poses)[mask], choice.report
+    return choice.joints, labels, poses[choice.index][mask], choice.report
+
+
+def _lift(dz: float) -> np.ndarray:
+    """What to add to poses (4, 4) to raise them by ``dz`` (m) along world z."""
+    out = np.zeros((4, 4))
+    out[2, 3] = dz
+    return out
 
 
 def wrist_rotation_deg(mesh, T_tool_grip: np.ndarray, T_world_grip_take: np.ndarray,  # noqa: ANN001
