@@ -17,7 +17,8 @@
    arm: left free, the IK bows the trunk to strike or to turn a screw, a lever of a metre that the
    physics cannot follow at a strike's speed (35 mm behind at the knock, so it never lands). The skill (learned with the task plugin's source tool, carried to this tool
    by the alignment) is applied to the task's configuration and, of its candidates that keep the
-   held tool out of the table (:func:`out_of_table`), the one the receiver's arm can
+   held tool out of the table (:func:`out_of_table`; raised onto it where the tool would dip below its
+   top, :func:`table_lift`), the one the receiver's arm can
    execute with that grip, with the least joint motion from the taking posture, is chosen by the
    core (:func:`tooluse.core.robot.choose_candidate`); the
    trajectory runs in the task plugin's physics with the arm, and the plugin's own evaluator judges it
