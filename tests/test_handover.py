@@ -416,6 +416,28 @@ def test_the_screwdrivers_blade_is_turned_onto_the_sources() -> None:
     assert "roll refined" in ali.method
 
 
+def test_the_screwdrivers_blade_ends_where_the_sources_tip_does() -> None:
+    """Star 2 matches the contact areas and leaves the screwdriver's blade 0.83 mm longer than the
+    source driver's, which the receiver's arm then drives into the slot's bottom (its grip slips, the
+    blade walks out of the slot: seed 8). Seated, the blade ends at the source's tip along the axis
+    (within 0.05 mm); a contact area that is no tip (pushing and knocking with the side, the cut's
+    edge) is left where Star 2 put it."""
+    from tooluse.plugins.tasks.handover.run import tool_alignment
+    from tooluse.plugins.tasks.handover.source import source_skill
+
+    src, tool = source_skill("screw"), tl.load_tool("screwdriver")
+    ali = tool_alignment(src, tool)
+    A = ali.T_srctool_subtool
+    end = lambda T: float(((np.asarray(tool.mesh.vertices) @ T[:3, :3].T + T[:3, 3]) @ [0.0, 0.0, 1.0]).max())  # noqa: E731
+    src_end = float(np.asarray(src.tool_mesh.vertices)[:, 2].max())
+    assert end(A) == pytest.approx(src_end, abs=5e-5) and "tip seated" in ali.method, (end(A), src_end, ali.method)
+    raw = al.lay_flat(al.refine_roll(al.star2_alignment(src.skill, src.tool_mesh, src.man_mesh, tool.mesh), src.tool_mesh,
+                                     src.contact_points, tool.mesh), src.tool_mesh, src.contact_points, tool.mesh)
+    assert end(raw.T_srctool_subtool) - src_end > 5e-4   # Star 2's own: the blade 0.83 mm too long
+    for task, name in (("push", "screwdriver"), ("knock", "screwdriver"), ("cut", "spoon")):
+        assert "tip seated" not in tool_alignment(source_skill(task), tl.load_tool(name)).method, task
+
+
 def test_a_contact_area_over_the_whole_handle_moves_the_hand_to_the_shaft() -> None:
     """Pushing with the screwdriver's handle side, Star 2's contact area spans the handle (box frame
     s = 0.029-0.102 m of a 0.105 m handle): no point of the handle keeps the fist off it, and a fist
@@ -504,3 +526,78 @@ def test_the_receivers_cut_is_judged_by_the_spoons_edge_where_it_meets_the_putty
     lo, hi = (c @ d).min() - 0.005, (c @ d).max() + 0.005
     assert all(lo - 1e-9 <= float(np.asarray(e) @ d) <= hi + 1e-9 for e in t.edge), (t.edge, lo, hi)
     assert t.edge_thickness_m > 0
+
+
+def test_the_receiver_keeps_the_tool_out_of_the_table(knock_upright) -> None:
+    """Knocking the upright xylophone's bar, some of the skill's candidates strike with the
+    screwdriver hanging down through the table (the typical handover's grip chose one 11-15 cm deep,
+    and the tool jammed in the table, never touching the bell); the receiver is offered only those
+    that keep the tool out of the table's box, and all of them when none does."""
+    from tooluse.core.tristar import apply_skill
+
+    plan = knock_upright
+    cands = apply_skill(plan.source.skill, plan.config).candidates
+    A = plan.alignment.T_srctool_subtool
+    pts = np.asarray(plan.tool.mesh.vertices) @ A[:3, :3].T + A[:3, 3]
+    box = nt.table_box(plan.source.task, plan.config)
+    assert box is not None and box[1][2] == pytest.approx(0.0, abs=1e-6)
+
+    def deepest(c) -> float:   # how far (m) the tool comes below the table's top over its footprint
+        T = np.asarray(c.poses)
+        w = (np.einsum("nij,pj->npi", T[:, :3, :3], pts) + T[:, None, :3, 3]).reshape(-1, 3)
+        over = np.all((w[:, :2] >= box[0][:2]) & (w[:, :2] <= box[1][:2]), axis=1)
+        return float(box[1][2] - w[over, 2].min()) if over.any() else -np.inf
+
+    dips = np.array([deepest(c) for c in cands])
+    keep = nt.out_of_table(cands, pts, box)
+    assert (dips > 0.05).any() and 0 < len(keep) < len(cands), (dips.round(3), keep)
+    assert np.all(dips[keep] <= nt.TABLE_DIP_M) and np.all(np.delete(dips, keep) > nt.TABLE_DIP_M)
+    through = [c for c, d in zip(cands, dips) if d > nt.TABLE_DIP_M]
+    assert nt.out_of_table(through, pts, box) == list(range(len(through)))   # none keeps out: all offered
+    assert nt.out_of_table(cands, pts, None) == list(range(len(cands)))
+
+
+def test_the_xylophones_trials_differ_by_their_seed() -> None:
+    """Each trial's seed moves the xylophone (within 2 cm, turned within 15 degrees about the vertical)
+    as it moves the other tasks' manipulanda: before, the three trials of a level-III case were one
+    configuration run three times. The bar still faces the receiver (+x) standing, and up lying flat."""
+    from tooluse.plugins.tasks.handover import cases as cs
+    from tooluse.plugins.tasks.handover.source import source_skill
+
+    src, xy = source_skill("knock"), cs.receiver_task_xy(cs.SETUPS["ur5e"])
+    for orientation, face in (("upright", [1.0, 0.0, 0.0]), ("flat", [0.0, 0.0, 1.0])):
+        T0 = cs.xylophone_config(src, orientation, xy)[1]
+        Ts = [cs.xylophone_config(src, orientation, xy, seed)[1] for seed in (7, 8, 9)]
+        for T in Ts:
+            assert np.all(np.abs(T[:2, 3] - T0[:2, 3]) <= cs.XYLO_SHIFT_M + 1e-9) and T[2, 3] == pytest.approx(T0[2, 3])
+            assert np.degrees(np.arccos(np.clip(T[:3, 2] @ face, -1, 1))) <= np.degrees(cs.XYLO_YAW_RAD) + 1e-6
+        assert min(np.linalg.norm(a[:3, 3] - b[:3, 3]) for i, a in enumerate(Ts) for b in Ts[i + 1:]) > 1e-3
+        assert np.array_equal(cs.xylophone_config(src, orientation, xy, 8)[1], Ts[1])   # seeded: the same again
+
+
+def test_the_receivers_tool_is_raised_onto_the_table_not_into_it() -> None:
+    """Pushing, the skill keeps the source's rake 3.7 mm over the table, but Star 2's alignment leaves
+    the screwdriver's handle 6.4 mm below the table's top (the hand slipped 6.3 mm and the tool dragged
+    on the table, measured); raised by :func:`table_lift`, its lowest point over the table is the
+    rake's. The screw's driver, well above the table, is not moved."""
+    from tooluse.core.tristar import apply_skill
+    from tooluse.plugins.tasks.handover.cases import SETUPS, receiver_config
+    from tooluse.plugins.tasks.handover.run import tool_alignment
+    from tooluse.plugins.tasks.handover.source import source_skill
+
+    for task, expect_lift in (("push", True), ("screw", False)):
+        src, tool = source_skill(task), tl.load_tool("screwdriver")
+        A = tool_alignment(src, tool).T_srctool_subtool
+        pts = np.asarray(tool.mesh.vertices) @ A[:3, :3].T + A[:3, 3]
+        cfg = receiver_config(src, SETUPS["ur5e"], 9)
+        box = nt.table_box(src.task, cfg)
+        P = np.asarray(apply_skill(src.skill, cfg).candidates[0].poses)
+        low = lambda Q, v: float(min((v @ T[:3, :3].T + T[:3, 3])[:, 2].min() for T in Q))  # noqa: E731
+        dz = nt.table_lift(P, pts, np.asarray(src.tool_mesh.vertices), box)
+        if not expect_lift:
+            assert dz == 0.0 and low(P, pts) > 0.02
+            continue
+        assert low(P, pts) < -0.004 and dz > 0.008, (low(P, pts), dz)
+        P2 = P.copy()
+        P2[:, 2, 3] += dz
+        assert low(P2, pts) == pytest.approx(low(P, np.asarray(src.tool_mesh.vertices)), abs=2e-4) and low(P2, pts) > 0.003
