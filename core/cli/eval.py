@@ -484,6 +484,10 @@ def register(app: typer.Typer) -> None:
         skill: Optional[Path] = typer.Option(None, "--skill", help="use this skill (tooluse.skill/1) instead of learning"),
         tool: Optional[Path] = typer.Option(None, "--tool", help="substitute tool mesh (Star 2; one task and robot)"),
         manipulandum: Optional[Path] = typer.Option(None, "--manipulandum", help="substitute manipulandum mesh (Star 2)"),
+        manipulandum_frame: str = typer.Option(
+            "own", "--manipulandum-frame",
+            help="own: the --manipulandum mesh is in any frame (a scan): set down resting, its frame estimated; "
+                 "convention: already in the task's frame"),
         perception: Optional[str] = typer.Option(
             None, "--perception", help="perception plugin the method plans with (ground_truth, rgbd); default: true poses"),
         force: bool = typer.Option(False, "--force", help="run a --skill learned with another tool or manipulandum"),
@@ -506,7 +510,8 @@ def register(app: typer.Typer) -> None:
                 if resolve_baseline(baseline) not in ((), BASELINES["paper"]) or seeds != 1:
                     raise DocumentError("--tool/--manipulandum support --baseline paper only and one seed")
                 runs, summary = run_substitute_eval(task, robot, trials, seed, baseline is not None, out, skill, tool,
-                                                    manipulandum, record, record_rate or None, realism, perception)
+                                                    manipulandum, record, record_rate or None, realism, perception,
+                                                    manipulandum_frame)
             else:
                 runs, summary = run_eval(task, robot, trials, seed, baseline, out, skill, perception=perception,
                                          seeds=seeds, realism=realism, force=force, record=record,
@@ -555,12 +560,16 @@ from .substitute_eval import convex_parts  # noqa: E402
 def run_substitute_eval(task: str, robot: str, trials: int, seed: int, baseline: bool, out: Path,
                         skill_path: Optional[Path], tool: Optional[Path], manipulandum: Optional[Path],
                         record: Optional[Path] = None, record_rate_hz: Optional[float] = 30.0,
-                        realism: str = "ideal", perception: Optional[str] = None) -> tuple[list, dict]:
+                        realism: str = "ideal", perception: Optional[str] = None,
+                        manipulandum_frame: str = "own") -> tuple[list, dict]:
     """``tooluse eval --task T --tool MESH [--manipulandum MESH] [--baseline]``: trials of the task with
     the substitutes in its scene (:func:`.substitute_eval.substitute_runs`), written like ``run_eval``'s
     (``record``: as :func:`run_eval`'s, FILE for a single trial, else FILE-task-robot-condition-NN).
     ``realism`` / ``perception`` as :func:`run_eval`'s: at ``paper`` the skill is taught with the
-    rgbd cameras' noise and every trial plans with the substitutes' poses they perceive."""
+    rgbd cameras' noise and every trial plans with the substitutes' poses they perceive.
+    ``manipulandum_frame``: ``own`` (a mesh in any frame, set down resting and its frame estimated) or
+    ``convention`` (:func:`.substitute_eval.substitute_runs`'s ``man_frame``); the summary's
+    ``manipulandum_frame`` records the estimate."""
     from ..evaluation.realism import realism_profile
     from ..documents import dump_document
     from ..substitution.plot import plot_alignment
@@ -579,9 +588,11 @@ def run_substitute_eval(task: str, robot: str, trials: int, seed: int, baseline:
     prof = realism_profile(realism)
     per_name = perception if perception is not None else prof.perception
     runs, res, skill = substitute_runs(tasks[task], robots[0], trials, seed, baseline, out, given, tool, manipulandum,
-                                       to, record_rate_hz, prof, resolve_perception(per_name))
+                                       to, record_rate_hz, prof, resolve_perception(per_name), manipulandum_frame)
     summary = write_outputs(runs, out, time.perf_counter() - t0)
     summary["realism"] = prof.name
+    if manipulandum is not None:
+        summary["manipulandum_frame"] = {"given": manipulandum_frame, "estimate": res.manipulandum_frame}
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     plot_alignment(res, out / task / "alignment.png", f"{task}: {res.skill.tool.name} for {skill.tool.name}")
     dump_document(res.skill, out / task / "substitute-skill.json")

@@ -10,7 +10,11 @@
 The source tool's and manipulandum's shapes come from ``--source-tool`` / ``--source-manipulandum``,
 else from the skill's mesh paths, else from the task plugin named by the skill (its optional
 ``tool_mesh()`` / ``manipulandum_body()`` models, else a scan by simulated depth views of its bodies). ``--partial-view`` aligns the substitute tool from one simulated
-depth view instead of its full model. ``--held X,Y,Z`` tells the alignment where the robot will hold
+depth view instead of its full model. A ``--manipulandum`` mesh is taken in a frame of its own (a
+scan's) unless ``--manipulandum-frame convention``: its frame in the source's convention frame is
+estimated (the up of its most probable stable pose and the two meshes,
+:func:`~tooluse.core.substitution.frame.estimate_frame`) and ``substitute`` writes it in that frame beside
+the skill (``SKILL2.manipulandum.obj``, the skill's manipulandum mesh). ``--held X,Y,Z`` tells the alignment where the robot will hold
 the substitute (the grasp cue: orientations that put the held point away from where the source is held,
 ``--source-held`` or the task plugin's first grasp, are not considered). Exit 0 ok, 2 bad input (one
 line on stderr, nothing written).
@@ -125,20 +129,35 @@ def source_held_point(skill: Skill) -> Any:
 
 def run_substitute(skill_path: Path, tool: Path, manipulandum: Optional[Path], source_tool: Optional[Path] = None,
                    source_man: Optional[Path] = None, partial: bool = False, seed: int = 0,
-                   held: Any = None, source_held: Any = None) -> Any:
+                   held: Any = None, source_held: Any = None, man_frame: str = "convention",
+                   man_out: Optional[Path] = None) -> Any:
     """Load everything and align: the :class:`~tooluse.core.substitution.skill.SubstituteResult`.
     ``held`` (3,): where the robot will hold the substitute tool (its mesh frame, m), the alignment's
-    grasp cue, with ``source_held`` where the source is held (default: the task plugin's first grasp)."""
+    grasp cue, with ``source_held`` where the source is held (default: the task plugin's first grasp).
+    ``man_frame``: ``"own"``, the manipulandum mesh is in a frame of its own (a scan): the up it will
+    stand in is its most probable stable pose's (:func:`~tooluse.core.substitution.frame.resting_rotation`;
+    no scene to look at here), its frame is estimated from that and the two meshes (``estimate_frame``)
+    and it is aligned in the estimate; ``man_out``: where to write it in that frame (the skill's
+    manipulandum mesh then, the frame its poses are for); the record is ``res.manipulandum_frame``.
+    ``"convention"``: the mesh is in the task's convention frame, aligned as given."""
     from ..documents import ObjectRef
     from ..substitution._geometry import load_mesh
     from ..substitution.align import Cloud
     from ..substitution.partial import depth_view
     from ..substitution.skill import substitute_skill
 
+    from .substitute_eval import MAN_FRAMES
+
+    if man_frame not in MAN_FRAMES:
+        raise DocumentError(f"--manipulandum-frame: expected one of {', '.join(MAN_FRAMES)}, got {man_frame!r}")
     sk = _skill(skill_path)
     sub_tool = load_mesh(tool, "--tool")
     sub_man = load_mesh(manipulandum, "--manipulandum") if manipulandum is not None else None
     src_tool, src_man = source_objects(sk, source_tool, source_man)
+    frame_rec = None
+    if sub_man is not None and man_frame == "own":
+        sub_man, frame_rec = _in_estimated_frame(src_man, sub_man)
+        manipulandum = Path(man_out) if man_out is not None else manipulandum
     if partial:
         pts, eye = depth_view(sub_tool, seed=seed)
         sub_tool = Cloud.from_points(pts, viewpoint=eye)
@@ -149,7 +168,25 @@ def run_substitute(skill_path: Path, tool: Path, manipulandum: Optional[Path], s
         cue = (source_held if source_held is not None else source_held_point(sk), held)
     elif source_held is not None:
         raise DocumentError("--source-held needs --held (where the substitute is held)")
-    return substitute_skill(sk, src_tool, sub_tool, src_man, sub_man, tool_ref, man_ref, seed=seed, held=cue)
+    res = substitute_skill(sk, src_tool, sub_tool, src_man, sub_man, tool_ref, man_ref, seed=seed, held=cue)
+    res.manipulandum_frame = frame_rec
+    if frame_rec is not None and man_out is not None:
+        sub_man.export(str(man_out))
+    return res
+
+
+def _in_estimated_frame(src_man: Any, sub_man: Any) -> tuple[Any, dict]:
+    """A manipulandum mesh in a frame of its own, moved into the frame estimated for it (the source's
+    convention frame) from the up of its most probable stable pose; and the estimate's record."""
+    import numpy as np
+
+    from ..substitution.frame import estimate_frame, resting_rotation
+    from .substitute_eval import convex_parts
+
+    R, prob = resting_rotation(convex_parts(sub_man))
+    T, rec = estimate_frame(src_man, sub_man, R.T @ np.array([0.0, 0.0, 1.0]))
+    rec.update(stable_probability=round(prob, 3), T_conv_mesh=np.round(T, 6).tolist())
+    return sub_man.copy().apply_transform(T), rec
 
 
 def record_alignment(res: Any, path: Path, title: str = "") -> Path:
@@ -194,6 +231,9 @@ def register(app: typer.Typer) -> None:
         skill: Path = typer.Argument(..., metavar="SKILL", help="learned skill (tooluse.skill/1)"),
         tool: Path = typer.Option(..., "--tool", help="substitute tool mesh (OBJ, STL, PLY ...)"),
         manipulandum: Optional[Path] = typer.Option(None, "--manipulandum", help="substitute manipulandum mesh"),
+        manipulandum_frame: str = typer.Option(
+            "own", "--manipulandum-frame",
+            help="own: the --manipulandum mesh is in any frame (a scan), its frame estimated; convention: the task's"),
         output: Path = typer.Option(..., "-o", "--output", help="where to write the substitute skill"),
         source_tool: Optional[Path] = typer.Option(None, "--source-tool", help="source tool mesh (default: the skill's)"),
         source_man: Optional[Path] = typer.Option(None, "--source-manipulandum", help="source manipulandum mesh"),
@@ -208,9 +248,14 @@ def register(app: typer.Typer) -> None:
         """Adapt a learned skill to a substitute tool (and manipulandum) by aligning them to the source's."""
         from ..documents import dump_document
 
+        man_out = output.with_name(output.stem + ".manipulandum.obj") if manipulandum is not None else None
         res = run_substitute(skill, tool, manipulandum, source_tool, source_man, partial_view, seed,
-                             parse_point(held, "--held"), parse_point(source_held, "--source-held"))
+                             parse_point(held, "--held"), parse_point(source_held, "--source-held"),
+                             manipulandum_frame, man_out)
         dump_document(res.skill, output)
+        if res.manipulandum_frame is not None:
+            typer.echo(f"manipulandum: its frame estimated (up from its most probable stable pose, yaw "
+                       f"{res.manipulandum_frame['yaw_deg']:.1f} deg); the mesh in that frame -> {man_out}")
         if record is not None:
             record_alignment(res, record)
         s = res.skill.substitution
@@ -224,6 +269,9 @@ def register(app: typer.Typer) -> None:
         skill: Path = typer.Argument(..., metavar="SKILL", help="learned skill (tooluse.skill/1)"),
         tool: Path = typer.Option(..., "--tool", help="substitute tool mesh"),
         manipulandum: Optional[Path] = typer.Option(None, "--manipulandum", help="substitute manipulandum mesh"),
+        manipulandum_frame: str = typer.Option(
+            "own", "--manipulandum-frame",
+            help="own: the --manipulandum mesh is in any frame (a scan), its frame estimated; convention: the task's"),
         output: Path = typer.Option(..., "-o", "--output", help="PNG to write"),
         source_tool: Optional[Path] = typer.Option(None, "--source-tool", help="source tool mesh (default: the skill's)"),
         source_man: Optional[Path] = typer.Option(None, "--source-manipulandum", help="source manipulandum mesh"),
@@ -235,7 +283,8 @@ def register(app: typer.Typer) -> None:
 
         if output.suffix.lower() != ".png":
             raise DocumentError(f"-o: expected a .png file, got {output.name!r}")
-        res = run_substitute(skill, tool, manipulandum, source_tool, source_man, partial_view, seed)
+        res = run_substitute(skill, tool, manipulandum, source_tool, source_man, partial_view, seed,
+                             man_frame=manipulandum_frame)
         plot_alignment(res, output, f"{res.skill.task}: {res.skill.tool.name} for {res.source.tool.name}")
         typer.echo(f"alignment picture -> {output}")
 

@@ -156,16 +156,54 @@ class _SubstituteMeasure:
         return None
 
 
+#: the frames ``tooluse eval --manipulandum-frame`` takes a manipulandum mesh in (the first: the default)
+MAN_FRAMES = ("own", "convention")
+
+
+def own_frame(tk: Any, robot: Any, src_man: Any, sub_man: Any, man_parts: list, seed: int,
+              perception: Any = None) -> tuple[Any, Any, dict]:
+    """A manipulandum mesh in a frame of its own: ``(T_true, T_est, record)``. ``T_true``, the truth
+    physics and the evaluators use: the body set down in its most probable stable pose at each start
+    (:func:`~tooluse.core.substitution.frame.resting_frame`). ``T_est``, the method's: the up direction
+    it sees the body resting in at trial 0's configuration (``perception``; without one, the body's
+    pose in the simulator, ideal perception) and the two meshes
+    (:func:`~tooluse.core.substitution.frame.estimate_frame`). ``record``: the estimate's yaw and
+    scores, the stable pose's probability, and the estimate's error against the truth (for the report)."""
+    import numpy as np
+
+    from .. import se3
+    from ..evaluation import trial_rng
+    from ..substitution.evaluate import SubstituteTask
+    from ..substitution.frame import estimate_frame, resting_frame, up_as_seen
+
+    T_true, rec = resting_frame(src_man, man_parts)
+    look = SubstituteTask(tk, man_parts=man_parts, T_conv_man=T_true)
+    cfg = look.sample_config(trial_rng(seed, tk.name, 0), robot.workspace)
+    T_est, est = estimate_frame(src_man, sub_man, up_as_seen(look, cfg, perception))
+    D = T_est @ se3.inv(T_true)
+    rec.update(est, up_error_deg=float(np.degrees(np.arccos(np.clip(D[2, 2], -1.0, 1.0)))),
+               origin_error_mm=float(np.linalg.norm(D[:3, 3]) * 1000.0))
+    return T_true, T_est, rec
+
+
 def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: bool, out: Path, given: Any,
                     tool: Path, manipulandum: Optional[Path], record: Any = None,
                     record_rate_hz: Optional[float] = 30.0, realism: Any = None,
-                    perception: Any = None) -> tuple[list, Any, Any]:
+                    perception: Any = None, man_frame: str = "own") -> tuple[list, Any, Any]:
     """The runs of ``tooluse eval --task T --tool MESH`` on one task plugin ``tk`` and robot: the
     method (the substitute skill) and, with ``baseline``, section 3.3.2's baseline (a random contact
     area and pose on the substitutes); returns the runs, the substitute result and the source skill.
     ``record(condition)``: trial index -> recording file for that condition (None: no recording).
     ``realism`` (a :class:`~tooluse.core.evaluation.realism.Realism`): the demonstrations taught with its
-    noise; ``perception``: the back-end both conditions plan with (None: the true poses)."""
+    noise; ``perception``: the back-end both conditions plan with (None: the true poses).
+
+    ``man_frame``: the frame ``manipulandum``'s mesh is in. ``"own"`` (the default: a scan's, any
+    origin and orientation): physics sets the body down at each start in its most probable stable pose
+    (:func:`~tooluse.core.substitution.frame.resting_frame`: the truth the evaluator judges by), the
+    method looks at it resting in trial 0's configuration (``up_as_seen``, with ``perception``), estimates
+    its frame from that and the two meshes (``estimate_frame``), aligns and plans in the estimate; the
+    record of both is ``res.manipulandum_frame``. ``"convention"``: the mesh is already in the task's
+    convention frame (the source manipulandum's): placed and planned as given (before issue 14's stop 17)."""
     import numpy as np
 
     from .. import se3
@@ -179,14 +217,24 @@ def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: 
 
     if tool is None:
         raise DocumentError("--manipulandum needs --tool (the substitute tool)")
+    if man_frame not in MAN_FRAMES:
+        raise DocumentError(f"--manipulandum-frame: expected one of {', '.join(MAN_FRAMES)}, got {man_frame!r}")
     sub_tool = load_mesh(tool, "--tool")
     sub_man = load_mesh(manipulandum, "--manipulandum") if manipulandum is not None else None
     from ..evaluation.realism import IDEAL, teach
 
     skill = given if given is not None else learn_skill(teach(tk.demonstrate(20, seed), realism or IDEAL, seed))
     src_tool, src_man = source_objects(skill, None, None)
-    res = substitute_skill(skill, src_tool, sub_tool, src_man, sub_man, ObjectRef(name=_name(tool), mesh=str(tool)),
+    rb = get_plugin_manager().objects("robots")[robot_name].create()
+    man_parts = convex_parts(sub_man) if sub_man is not None else None
+    T_true, T_est, frame_rec = np.eye(4), None, None
+    if sub_man is not None and man_frame == "own":
+        T_true, T_est, frame_rec = own_frame(tk, rb, src_man, sub_man, man_parts, seed, perception)
+    res = substitute_skill(skill, src_tool, sub_tool, src_man,
+                           sub_man if T_est is None else sub_man.copy().apply_transform(T_est),
+                           ObjectRef(name=_name(tool), mesh=str(tool)),
                            ObjectRef(name=_name(manipulandum), mesh=str(manipulandum)) if manipulandum else None, seed=seed)
+    res.manipulandum_frame = frame_rec
     # the substitute's body is given the frame the alignment puts it in (the source tool's), so the
     # task's grasps apply there; its features are measured on its own geometry (_SubstituteMeasure)
     A = res.T_srctool_subtool
@@ -197,8 +245,8 @@ def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: 
     pts = trimesh.util.concatenate(parts).sample(4000) if len(parts) else np.zeros((0, 3))
     sub_contact = res.clouds["sub_tool"].points[res.tool.sub_contact] @ A[:3, :3].T + A[:3, 3]
     meas = _SubstituteMeasure(tk, np.vstack([pts] + [m.vertices for m in parts]), sub_contact, mass)
-    wrapped = SubstituteTask(meas.task, parts, tk.grasps(), convex_parts(sub_man) if sub_man is not None else None,
-                             tool_mass=mass, monitor=meas.monitor if meas.tip is not None else None)
+    wrapped = SubstituteTask(meas.task, parts, tk.grasps(), man_parts, tool_mass=mass,
+                             monitor=meas.monitor if meas.tip is not None else None, T_conv_man=T_true)
     c_tool = res.clouds["src_tool"].points[res.src_tool_contact].mean(axis=0)
     method = transform_skill(skill, np.eye(4), res.T_srcman_subman, res.functional_scale, c_tool)
     method = res.skill.model_copy(update={"trajectory": method.trajectory, "contact": method.contact})
@@ -207,17 +255,17 @@ def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: 
         sk = baseline_skill(res, rng)  # in the substitute's frame: bring it to the body's
         return transform_skill(sk, se3.inv(A), np.eye(4))
 
-    rb = get_plugin_manager().objects("robots")[robot_name].create()
     task = tk.name
     rec = (lambda cond: None) if record is None else record
     runs = [evaluate_substitute(wrapped, rb, method, trials, seed, "method", image_dir=out / task / robot_name / "method",
-                                record=rec("method"), record_rate_hz=record_rate_hz, perception=perception)]
+                                record=rec("method"), record_rate_hz=record_rate_hz, perception=perception,
+                                T_conv_man_est=T_est)]
     if baseline:
         runs.append(evaluate_substitute(wrapped, rb, method, trials, seed, "baseline", base,
                                         image_dir=out / task / robot_name / "baseline", record=rec("baseline"),
-                                        record_rate_hz=record_rate_hz, perception=perception))
+                                        record_rate_hz=record_rate_hz, perception=perception, T_conv_man_est=T_est))
     return runs, res, skill
 
 
-__all__ = ["TOOL_DENSITY_KG_M3", "convex_parts", "measured_task", "parts_volume", "substitute_edge", "substitute_face", "substitute_runs",
+__all__ = ["MAN_FRAMES", "TOOL_DENSITY_KG_M3", "convex_parts", "own_frame", "measured_task", "parts_volume", "substitute_edge", "substitute_face", "substitute_runs",
            "substitute_thickness", "substitute_tip"]

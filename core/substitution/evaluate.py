@@ -31,6 +31,7 @@ from ..evaluation.trials import save_trial_recording, trial_recorder
 from ..interfaces import TrialResult
 from ..robot import Robot, choose_candidate
 from ..tristar import apply_skill
+from .frame import parts_centre_of_mass
 from .skill import SubstituteResult, transform_skill
 
 
@@ -47,13 +48,38 @@ def write_compound_obj(parts: list[trimesh.Trimesh], path: str | Path) -> Path:
     return out
 
 
+def parts_inertia(parts: list[trimesh.Trimesh], mass: float) -> tuple[np.ndarray, np.ndarray]:
+    """The principal moments (3,) and axes (3x3, columns, det +1) of a body of convex ``parts`` of one
+    density and total ``mass`` (kg), about its centre of mass (:func:`~.frame.parts_centre_of_mass`):
+    each part's tensor moved there (parallel axes), summed, scaled to the mass."""
+    com = parts_centre_of_mass(parts)
+    J, vol = np.zeros((3, 3)), 0.0
+    for m in parts:
+        v = abs(m.volume) if m.is_volume else 0.0
+        if v <= 0:
+            continue
+        d = np.asarray(m.center_mass) - com
+        J += np.abs(m.volume) / m.volume * np.asarray(m.moment_inertia) + v * (d @ d * np.eye(3) - np.outer(d, d))
+        vol += v
+    if vol <= 0:
+        raise ValueError("the parts have no volume")
+    w, R = np.linalg.eigh(J * mass / vol)
+    if np.linalg.det(R) < 0:
+        R[:, 2] *= -1
+    return np.maximum(w, 1e-12), R
+
+
 def add_compound(world: Any, name: str, parts: list[trimesh.Trimesh], T_world_body: np.ndarray, mass: float,
                  rgba: tuple[float, ...] = (0.2, 0.6, 0.9, 1.0), friction: float = 0.6,
-                 visual: trimesh.Trimesh | None = None) -> int:
+                 visual: trimesh.Trimesh | None = None, exact_inertia: bool = False) -> int:
     """A body of convex ``parts`` (collision) and ``visual`` (default: the parts) in ``world``,
     its frame the parts' frame; the centre of mass is the parts' (volume-weighted centroids; it was
     the frame's origin before issue 14, which for a tool stored in a random frame is anywhere within
-    5 cm, so the same tool in two frames swung differently); ``mass=0`` makes it static."""
+    5 cm, so the same tool in two frames swung differently); ``mass=0`` makes it static.
+    ``exact_inertia``: the inertia tensor is the parts' own (uniform density, :func:`parts_inertia`,
+    on its principal axes) instead of pybullet's, which takes a mesh's inertia from its bounding box in
+    the body frame: a block written in a turned frame then had up to twice the inertia of the same block
+    written square (and pushed differently)."""
     import pybullet as p
 
     c = world.client
@@ -63,13 +89,17 @@ def add_compound(world: Any, name: str, parts: list[trimesh.Trimesh], T_world_bo
     vis = c.createVisualShape(p.GEOM_MESH, vertices=np.asarray(vm.vertices).tolist(),
                               indices=np.asarray(vm.faces).reshape(-1).tolist(), rgbaColor=list(rgba))
     pos, quat = se3.pq_from_transform(se3.check_transform(T_world_body))
-    vols = np.array([abs(m.volume) if m.is_volume else 0.0 for m in parts])
-    com = (np.array([m.center_mass if v > 0 else m.centroid for m, v in zip(parts, vols)]).T @ vols / vols.sum()
-           if vols.sum() > 0 else np.zeros(3))
+    com = parts_centre_of_mass(parts)
     if name in world.bodies:
         raise ValueError(f"a body named {name!r} already exists")
-    body = c.createMultiBody(mass, col, vis, pos.tolist(), quat.tolist(), baseInertialFramePosition=com.tolist())
-    c.changeDynamics(body, -1, lateralFriction=friction)
+    if exact_inertia and mass > 0:
+        diag, R_p = parts_inertia(parts, mass)
+        body = c.createMultiBody(mass, col, vis, pos.tolist(), quat.tolist(), baseInertialFramePosition=com.tolist(),
+                                 baseInertialFrameOrientation=se3.pq_from_transform(se3.transform_from(R_p))[1].tolist())
+        c.changeDynamics(body, -1, lateralFriction=friction, localInertiaDiagonal=diag.tolist())
+    else:
+        body = c.createMultiBody(mass, col, vis, pos.tolist(), quat.tolist(), baseInertialFramePosition=com.tolist())
+        c.changeDynamics(body, -1, lateralFriction=friction)
     # pybullet keeps the base at the centre of mass: the world remembers the offset (as add_mesh does)
     # so world.pose(name) stays T_world_body and the gripper holds the body frame where asked
     info = c.getDynamicsInfo(body, -1)
@@ -77,6 +107,22 @@ def add_compound(world: Any, name: str, parts: list[trimesh.Trimesh], T_world_bo
     world._set_frame(body, se3.check_transform(T_world_body))
     world.bodies[name] = body
     return body
+
+
+class ConventionPoses:
+    """``world`` with one body's pose given for another frame of it: ``pose(name) @ inv(T_frame_body)``
+    for ``name`` (a substitute manipulandum's convention frame, the truth), every other call the
+    world's own."""
+
+    def __init__(self, world: Any, name: str, T_frame_body: np.ndarray) -> None:
+        self._world, self._name, self._inv = world, name, se3.inv(T_frame_body)
+
+    def pose(self, name: str) -> np.ndarray:
+        T = self._world.pose(name)
+        return T @ self._inv if name == self._name else T
+
+    def __getattr__(self, attr: str) -> Any:
+        return getattr(self._world, attr)
 
 
 class SubstituteTask:
@@ -139,7 +185,9 @@ class SubstituteTask:
             c = world.client
             mass = c.getDynamicsInfo(world.body(name), -1)[0] if self.man_mass is None else self.man_mass
             world.remove(name)
-            add_compound(world, name, self.man_parts, self.body_pose(config), mass, (0.3, 0.7, 0.4, 1.0), 0.8)
+            self._man_name = name
+            add_compound(world, name, self.man_parts, self.body_pose(config), mass, (0.3, 0.7, 0.4, 1.0), 0.8,
+                         exact_inertia=True)
         return scene
 
     def body_pose(self, config: TaskConfig) -> np.ndarray:
@@ -177,17 +225,26 @@ class SubstituteTask:
             return own() if callable(own) else None
         return trimesh.util.concatenate(self.tool_parts)
 
+    def judged(self, world: Any) -> Any:
+        """``world`` as the task's own monitor and evaluator see it: the substitute manipulandum's pose
+        given for its convention frame (``pose(name) @ inv(T_conv_man)``, the truth), so they judge it
+        in the frame the configuration is given for; ``world`` itself when the body's frame is that one."""
+        name = getattr(self, "_man_name", None)
+        if name is None or np.allclose(self.T_conv_man, np.eye(4)):
+            return world
+        return ConventionPoses(world, name, self.T_conv_man)
+
     def _run_monitor(self, world: Any, log: dict) -> None:
         if self._monitor is not None:
             self._monitor(world, log, self)
         else:
-            self.task.monitor(world, log)
+            self.task.monitor(self.judged(world), log)
 
     def evaluate(self, world: Any, config: TaskConfig, log: dict) -> TrialResult:
-        """The given ``evaluate`` or the task's."""
+        """The given ``evaluate`` or the task's (judging through :meth:`judged`)."""
         if self._evaluate is not None:
             return self._evaluate(world, config, log, self)
-        return self.task.evaluate(world, config, log)
+        return self.task.evaluate(self.judged(world), config, log)
 
 
 def random_alignment(points: np.ndarray, c_src: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -312,5 +369,5 @@ def evaluate_substitute(task: SubstituteTask, robot: Robot, skill: Skill | None,
     return out
 
 
-__all__ = ["SubstituteTask", "add_compound", "baseline_skill", "evaluate_substitute", "plan_config", "random_alignment",
+__all__ = ["ConventionPoses", "SubstituteTask", "add_compound", "baseline_skill", "parts_inertia", "evaluate_substitute", "plan_config", "random_alignment",
            "write_compound_obj"]

@@ -72,15 +72,25 @@ def _placed(P: np.ndarray, yaw: float, src_lo: np.ndarray, src_hi: np.ndarray) -
     return t
 
 
-def estimate_frame(src_man: trimesh.Trimesh, sub_man: trimesh.Trimesh, up: np.ndarray) -> tuple[np.ndarray, dict]:
+def surface_points(obj: Any) -> np.ndarray:
+    """(K, 3) surface samples of a mesh (:data:`SAMPLES`, evenly spread, seed 0), or the points of a
+    point cloud (anything with ``points``, e.g. a scanned source; at most :data:`SAMPLES`, every n-th)."""
+    if isinstance(obj, trimesh.Trimesh):
+        return np.asarray(trimesh.sample.sample_surface_even(obj, SAMPLES, seed=0)[0])
+    P = np.asarray(obj.points, dtype=float)
+    return P[:: max(1, len(P) // SAMPLES)]
+
+
+def estimate_frame(src_man: Any, sub_man: trimesh.Trimesh, up: np.ndarray) -> tuple[np.ndarray, dict]:
     """``(T_conv_obj, record)``: the frame of ``sub_man`` (its own, arbitrary) in the convention frame of
-    ``src_man`` (the source manipulandum, in the frame its skill was learned in), given ``up`` (3,):
+    ``src_man`` (the source manipulandum, in the frame its skill was learned in: a mesh, or a scanned
+    cloud of it), given ``up`` (3,):
     the world's +z in ``sub_man``'s frame as it rests on the table (e.g. ``R_world_obj.T @ [0, 0, 1]``
     of a perceived pose). ``record``: the chosen yaw (degrees), the candidates' scores (mm) and the
     footprints' elongations. See the module docstring."""
     R_up = rotation_to_up(up)
-    P = np.asarray(trimesh.sample.sample_surface_even(sub_man, SAMPLES, seed=0)[0]) @ R_up.T
-    S = np.asarray(trimesh.sample.sample_surface_even(src_man, SAMPLES, seed=0)[0])
+    P = surface_points(sub_man) @ R_up.T
+    S = surface_points(src_man)
     src_lo, src_hi = S.min(axis=0), S.max(axis=0)
     a_sub, e_sub = _footprint_angle(P)
     a_src, e_src = _footprint_angle(S)
@@ -120,4 +130,63 @@ def up_as_seen(task: Any, config: Any, perception: Any = None) -> np.ndarray:
     return np.asarray(T, dtype=float)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
 
 
-__all__ = ["estimate_frame", "rotation_to_up", "up_as_seen"]
+def parts_centre_of_mass(parts: list) -> np.ndarray:
+    """The centre of mass (3,) of a body of convex ``parts`` of one density (volume-weighted centres;
+    the one :func:`~.evaluate.add_compound` gives pybullet)."""
+    vols = np.array([abs(m.volume) if m.is_volume else 0.0 for m in parts])
+    if vols.sum() <= 0:
+        return np.asarray(trimesh.util.concatenate(parts).centroid, dtype=float)
+    return np.array([m.center_mass if v > 0 else m.centroid for m, v in zip(parts, vols)]).T @ vols / vols.sum()
+
+
+def resting_rotation(parts: list) -> tuple[np.ndarray, float]:
+    """How a body of convex ``parts`` (its own frame) comes to rest on a table: the rotation (3x3, own
+    frame -> a frame whose +z is up) of its most probable stable pose (trimesh's
+    ``compute_stable_poses`` on the parts' hull about their centre of mass: the hull face whose basin
+    of attraction, as the body tips, is the widest), and that pose's probability."""
+    hull = trimesh.util.concatenate(parts).convex_hull
+    Ts, probs = hull.compute_stable_poses(center_mass=parts_centre_of_mass(parts))
+    if not len(Ts):
+        raise ValueError("no stable pose: the body has no volume")
+    return np.asarray(Ts[0], dtype=float)[:3, :3], float(probs[0])
+
+
+def _canonical_yaw(mesh: trimesh.Trimesh, R: np.ndarray) -> np.ndarray:
+    """``R`` (a resting rotation) followed by the turn about the vertical that puts the major horizontal
+    principal axis of the body's hull (its volume's second moments, exact in any frame, whatever way the
+    hull's faces are triangulated) along +x, pointing where the surface's third moment along it is
+    positive: the same turn of the body in the world whatever frame its mesh is written in."""
+    hull = mesh.convex_hull
+    C = R @ (np.trace(hull.moment_inertia) / 2 * np.eye(3) - hull.moment_inertia) @ R.T  # its volume's spread
+    w, v = np.linalg.eigh(C[:2, :2])
+    a = float(np.arctan2(v[1, 1], v[0, 1]))
+    P = surface_points(mesh) @ R.T
+    Rz = se3.so3_exp(np.array([0.0, 0.0, -a]))
+    x = (P @ Rz.T)[:, 0]
+    if np.mean((x - x.mean()) ** 3) < 0:
+        Rz = se3.so3_exp(np.array([0.0, 0.0, np.pi])) @ Rz
+    return Rz @ R
+
+
+def resting_frame(src_man: Any, parts: list) -> tuple[np.ndarray, dict]:
+    """``(T_conv_obj, record)``: where a manipulandum given in a frame of its own (a scan) is put at a
+    task's start, as it would be set down: in its most probable stable pose (:func:`resting_rotation`),
+    turned about the vertical by its own shape (:func:`_canonical_yaw`: as one would set it down square
+    to the task, the same way in the world whatever frame the mesh is written in), its lowest point on
+    the source's (the table, in the convention frame) and its centre of mass above the source's. The truth the physics places and judges the body by (``SubstituteTask(T_conv_man=)``);
+    the method never reads it (it sees the body resting and estimates the frame: :func:`estimate_frame`).
+    ``record``: the pose's probability and up (the world's +z in the body's frame)."""
+    R, prob = resting_rotation(parts)
+    R = _canonical_yaw(trimesh.util.concatenate(parts), R)
+    S = surface_points(src_man)
+    com_src = (np.asarray(src_man.center_mass if src_man.is_volume else src_man.centroid, dtype=float)
+               if isinstance(src_man, trimesh.Trimesh) else S.mean(axis=0))
+    V = np.vstack([m.vertices for m in parts]) @ R.T
+    c = R @ parts_centre_of_mass(parts)
+    t = np.array([com_src[0] - c[0], com_src[1] - c[1], S[:, 2].min() - V[:, 2].min()])
+    rec = {"stable_probability": round(prob, 3), "up": [round(float(x), 4) for x in R.T @ np.array([0.0, 0.0, 1.0])]}
+    return se3.transform_from(R, t), rec
+
+
+__all__ = ["estimate_frame", "parts_centre_of_mass", "resting_frame", "resting_rotation", "rotation_to_up", "surface_points",
+           "up_as_seen"]

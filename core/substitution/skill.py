@@ -54,6 +54,9 @@ class SubstituteResult:
     T_srcman_subman: np.ndarray
     functional_scale: float
     source: Skill
+    #: how the substitute manipulandum's frame was found when it came in a frame of its own (the
+    #: ``tooluse eval --manipulandum`` path's record; None: given in the convention frame)
+    manipulandum_frame: dict | None = None
 
 
 def _chain(skill: Skill, step_m: float = 0.01, step_rad: float = 0.08) -> list[np.ndarray]:
