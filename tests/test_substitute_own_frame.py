@@ -49,6 +49,12 @@ def test_a_mesh_in_two_frames_is_set_down_as_the_same_body():
     """The truth physics uses: the same body, at the same place, with the same inertia, whatever frame
     its mesh is written in (pybullet's own inertia, from the mesh's bounding box in its frame, was up to
     twice as large for the turned block)."""
+    from tooluse.core.plugins import get_plugin_manager
+    from tooluse.core.sim import World
+    from tooluse.core.substitution.evaluate import SubstituteTask
+
+    push = get_plugin_manager().objects("tasks")["push"]
+    cfg = push.sample_config(np.random.default_rng(0))
     block = make("push", "manipulandum", "block", 0).mesh()
     src = trimesh.creation.box((0.04, 0.04, 0.04))
     bodies = []
@@ -58,6 +64,14 @@ def test_a_mesh_in_two_frames_is_set_down_as_the_same_body():
         T, rec = resting_frame(src, parts)
         V = np.asarray(mesh.vertices) @ T[:3, :3].T + T[:3, 3]
         diag, R = parts_inertia(parts, 0.1)
+        world = World(kinematic=True)
+        try:  # the scene's body: pybullet's inertia is the parts' own
+            st = SubstituteTask(push, man_parts=parts, T_conv_man=T)
+            name = st.manipulandum_body(st.build_scene(world, cfg))[0]
+            info = world.client.getDynamicsInfo(world.body(name), -1)
+            assert np.allclose(info[2], parts_inertia(parts, info[0])[0], rtol=1e-4), (info[2], k)
+        finally:
+            world.close()
         bodies.append((np.sort(np.round(V, 5), axis=0), diag))
         assert abs(V[:, 2].min() + 0.02) < 1e-9  # its lowest point on the source cube's (the table)
     for V, diag in bodies[1:]:  # the same surface in the world (the frame may differ by the block's symmetry)
