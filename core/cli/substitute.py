@@ -127,6 +127,11 @@ def source_held_point(skill: Skill) -> Any:
     return se3.inv(tasks[skill.task].grasps()[0])[:3, 3]
 
 
+#: the frames ``--manipulandum-frame`` takes a manipulandum mesh in (the first: the default): ``own``, any
+#: frame (a scan's), estimated; ``convention``, the task's convention frame (the source manipulandum's)
+MAN_FRAMES = ("own", "convention")
+
+
 def run_substitute(skill_path: Path, tool: Path, manipulandum: Optional[Path], source_tool: Optional[Path] = None,
                    source_man: Optional[Path] = None, partial: bool = False, seed: int = 0,
                    held: Any = None, source_held: Any = None, man_frame: str = "convention",
@@ -145,8 +150,6 @@ def run_substitute(skill_path: Path, tool: Path, manipulandum: Optional[Path], s
     from ..substitution.align import Cloud
     from ..substitution.partial import depth_view
     from ..substitution.skill import substitute_skill
-
-    from .substitute_eval import MAN_FRAMES
 
     if man_frame not in MAN_FRAMES:
         raise DocumentError(f"--manipulandum-frame: expected one of {', '.join(MAN_FRAMES)}, got {man_frame!r}")
@@ -181,9 +184,8 @@ def _in_estimated_frame(src_man: Any, sub_man: Any) -> tuple[Any, dict]:
     import numpy as np
 
     from ..substitution.frame import estimate_frame, resting_rotation
-    from .substitute_eval import convex_parts
 
-    R, prob = resting_rotation(convex_parts(sub_man))
+    R, prob = resting_rotation([sub_man])  # the mesh's own hull and centre of mass (no decomposition needed)
     T, rec = estimate_frame(src_man, sub_man, R.T @ np.array([0.0, 0.0, 1.0]))
     rec.update(stable_probability=round(prob, 3), T_conv_mesh=np.round(T, 6).tolist())
     return sub_man.copy().apply_transform(T), rec
@@ -289,5 +291,5 @@ def register(app: typer.Typer) -> None:
         typer.echo(f"alignment picture -> {output}")
 
 
-__all__ = ["parse_point", "register", "run_substitute", "scanned_sources", "source_held_point", "source_objects"]
+__all__ = ["MAN_FRAMES", "parse_point", "register", "run_substitute", "scanned_sources", "source_held_point", "source_objects"]
 

@@ -42,11 +42,22 @@ def convex_parts(mesh: Any) -> list:
     with tempfile.TemporaryDirectory() as tmp:
         src, dst = f"{tmp}/in.obj", f"{tmp}/out.obj"
         mesh.export(src)
-        cid = p.connect(p.DIRECT)
+        import os
+        import sys
+
+        sys.stdout.flush()
+        saved, null = os.dup(1), os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, 1)  # V-HACD prints its progress on descriptor 1 (also under a captured sys.stdout)
         try:
-            p.vhacd(src, dst, f"{tmp}/log.txt", physicsClientId=cid)
+            cid = p.connect(p.DIRECT)
+            try:
+                p.vhacd(src, dst, f"{tmp}/log.txt", physicsClientId=cid)
+            finally:
+                p.disconnect(cid)
         finally:
-            p.disconnect(cid)
+            os.dup2(saved, 1)
+            os.close(saved)
+            os.close(null)
         out = trimesh.load(dst, force="scene", split_object=True, group_material=False)
         geoms = list(out.geometry.values()) if isinstance(out, trimesh.Scene) else [out]
         return [g.convex_hull for g in geoms if len(g.faces) >= 4] or [hull]
@@ -156,10 +167,6 @@ class _SubstituteMeasure:
         return None
 
 
-#: the frames ``tooluse eval --manipulandum-frame`` takes a manipulandum mesh in (the first: the default)
-MAN_FRAMES = ("own", "convention")
-
-
 def own_frame(tk: Any, robot: Any, src_man: Any, sub_man: Any, man_parts: list, seed: int,
               perception: Any = None) -> tuple[Any, Any, dict]:
     """A manipulandum mesh in a frame of its own: ``(T_true, T_est, record)``. ``T_true``, the truth
@@ -213,7 +220,7 @@ def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: 
     from ..substitution.evaluate import SubstituteTask, baseline_skill, evaluate_substitute
     from ..substitution.skill import substitute_skill, transform_skill
     from ..tristar import learn_skill
-    from .substitute import _name, source_objects
+    from .substitute import MAN_FRAMES, _name, source_objects
 
     if tool is None:
         raise DocumentError("--manipulandum needs --tool (the substitute tool)")
@@ -267,5 +274,5 @@ def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: 
     return runs, res, skill
 
 
-__all__ = ["MAN_FRAMES", "TOOL_DENSITY_KG_M3", "convex_parts", "own_frame", "measured_task", "parts_volume", "substitute_edge", "substitute_face", "substitute_runs",
+__all__ = ["TOOL_DENSITY_KG_M3", "convex_parts", "own_frame", "measured_task", "parts_volume", "substitute_edge", "substitute_face", "substitute_runs",
            "substitute_thickness", "substitute_tip"]

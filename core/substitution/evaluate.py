@@ -179,7 +179,8 @@ class SubstituteTask:
             return self._build(world, config, self) or {}
         scene = self.task.build_scene(world, config) or {}
         if self.man_parts is not None:
-            name = self.man_body or next((v for v in scene.values() if isinstance(v, str) and v in world.bodies), None)
+            name = self.man_body or self._own_body(scene, world) or next(
+                (v for v in scene.values() if isinstance(v, str) and v in world.bodies), None)
             if name is None:
                 raise TaskFailed(f"{self.task.name}: cannot tell which body is the manipulandum")
             c = world.client
@@ -189,6 +190,13 @@ class SubstituteTask:
             add_compound(world, name, self.man_parts, self.body_pose(config), mass, (0.3, 0.7, 0.4, 1.0), 0.8,
                          exact_inertia=True)
         return scene
+
+    def _own_body(self, scene: dict, world: Any) -> str | None:
+        """The manipulandum's body as the wrapped task names it (its ``manipulandum_body(scene)``, e.g.
+        the stir's bowl, which its scene dict does not name), when it has one and the world holds it."""
+        own = getattr(self.task, "manipulandum_body", None)
+        name = str(own(scene)[0]) if callable(own) else None
+        return name if name in world.bodies else None
 
     def body_pose(self, config: TaskConfig) -> np.ndarray:
         """``T_world_man`` of the substitute manipulandum's body (its own frame) at ``config``'s start:
