@@ -185,7 +185,7 @@ def _in_estimated_frame(src_man: Any, sub_man: Any) -> tuple[Any, dict]:
 
     from ..substitution.frame import estimate_frame, resting_rotation
 
-    R, prob = resting_rotation([sub_man])  # the mesh's own hull and centre of mass (no decomposition needed)
+    R, prob = resting_rotation([sub_man], sub_man)  # its own hull and centre of mass (no decomposition needed)
     T, rec = estimate_frame(src_man, sub_man, R.T @ np.array([0.0, 0.0, 1.0]))
     rec.update(stable_probability=round(prob, 3), T_conv_mesh=np.round(T, 6).tolist())
     return sub_man.copy().apply_transform(T), rec

@@ -60,7 +60,9 @@ def convex_parts(mesh: Any) -> list:
             os.close(null)
         out = trimesh.load(dst, force="scene", split_object=True, group_material=False)
         geoms = list(out.geometry.values()) if isinstance(out, trimesh.Scene) else [out]
-        return [g.convex_hull for g in geoms if len(g.faces) >= 4] or [hull]
+        # V-HACD writes its hulls as one object: each is a connected piece of it
+        pieces = [c for g in geoms for c in g.split(only_watertight=False) if len(c.faces) >= 4]
+        return [c.convex_hull for c in pieces] or [hull]
 
 
 def parts_volume(parts: list) -> float:
@@ -183,7 +185,7 @@ def own_frame(tk: Any, robot: Any, src_man: Any, sub_man: Any, man_parts: list, 
     from ..substitution.evaluate import SubstituteTask
     from ..substitution.frame import estimate_frame, resting_frame, up_as_seen
 
-    T_true, rec = resting_frame(src_man, man_parts)
+    T_true, rec = resting_frame(src_man, man_parts, sub_man)
     look = SubstituteTask(tk, man_parts=man_parts, T_conv_man=T_true)
     cfg = look.sample_config(trial_rng(seed, tk.name, 0), robot.workspace)
     T_est, est = estimate_frame(src_man, sub_man, up_as_seen(look, cfg, perception))

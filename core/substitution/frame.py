@@ -139,16 +139,31 @@ def parts_centre_of_mass(parts: list) -> np.ndarray:
     return np.array([m.center_mass if v > 0 else m.centroid for m, v in zip(parts, vols)]).T @ vols / vols.sum()
 
 
-def resting_rotation(parts: list) -> tuple[np.ndarray, float]:
+#: stable poses within this probability of the most probable one tie (a bowl on its base or its rim)
+POSE_TIE = 0.02
+
+
+def resting_rotation(parts: list, mesh: trimesh.Trimesh | None = None) -> tuple[np.ndarray, float]:
     """How a body of convex ``parts`` (its own frame) comes to rest on a table: the rotation (3x3, own
     frame -> a frame whose +z is up) of its most probable stable pose (trimesh's
     ``compute_stable_poses`` on the parts' hull about their centre of mass: the hull face whose basin
-    of attraction, as the body tips, is the widest), and that pose's probability."""
+    of attraction, as the body tips, is the widest), and that pose's probability. Poses within
+    :data:`POSE_TIE` of it tie (the hull cannot tell a bowl's base from its rim); with the body's
+    ``mesh``, a container is then set down open side up (the pose whose up is nearest the opening of
+    its cavity, :func:`~.cavity.cavity`); otherwise, and for a body without a cavity, the first."""
     hull = trimesh.util.concatenate(parts).convex_hull
     Ts, probs = hull.compute_stable_poses(center_mass=parts_centre_of_mass(parts))
     if not len(Ts):
         raise ValueError("no stable pose: the body has no volume")
-    return np.asarray(Ts[0], dtype=float)[:3, :3], float(probs[0])
+    best = 0
+    tied = [i for i in range(len(Ts)) if probs[i] >= probs[0] - POSE_TIE]
+    if mesh is not None and len(tied) > 1:
+        from .cavity import cavity
+
+        cav = cavity(mesh)
+        if cav.share > 0.05 and cav.openness > 0.3:
+            best = max(tied, key=lambda i: float(np.asarray(Ts[i])[2, :3] @ cav.opening))
+    return np.asarray(Ts[best], dtype=float)[:3, :3], float(probs[best])
 
 
 def _canonical_yaw(mesh: trimesh.Trimesh, R: np.ndarray) -> np.ndarray:
@@ -168,15 +183,16 @@ def _canonical_yaw(mesh: trimesh.Trimesh, R: np.ndarray) -> np.ndarray:
     return Rz @ R
 
 
-def resting_frame(src_man: Any, parts: list) -> tuple[np.ndarray, dict]:
+def resting_frame(src_man: Any, parts: list, mesh: trimesh.Trimesh | None = None) -> tuple[np.ndarray, dict]:
     """``(T_conv_obj, record)``: where a manipulandum given in a frame of its own (a scan) is put at a
     task's start, as it would be set down: in its most probable stable pose (:func:`resting_rotation`),
     turned about the vertical by its own shape (:func:`_canonical_yaw`: as one would set it down square
     to the task, the same way in the world whatever frame the mesh is written in), its lowest point on
     the source's (the table, in the convention frame) and its centre of mass above the source's. The truth the physics places and judges the body by (``SubstituteTask(T_conv_man=)``);
     the method never reads it (it sees the body resting and estimates the frame: :func:`estimate_frame`).
-    ``record``: the pose's probability and up (the world's +z in the body's frame)."""
-    R, prob = resting_rotation(parts)
+    ``mesh``: the body's own surface (for a tie between poses, :func:`resting_rotation`). ``record``: the
+    pose's probability and up (the world's +z in the body's frame)."""
+    R, prob = resting_rotation(parts, mesh)
     R = _canonical_yaw(trimesh.util.concatenate(parts), R)
     S = surface_points(src_man)
     com_src = (np.asarray(src_man.center_mass if src_man.is_volume else src_man.centroid, dtype=float)
@@ -188,5 +204,5 @@ def resting_frame(src_man: Any, parts: list) -> tuple[np.ndarray, dict]:
     return se3.transform_from(R, t), rec
 
 
-__all__ = ["estimate_frame", "parts_centre_of_mass", "resting_frame", "resting_rotation", "rotation_to_up", "surface_points",
+__all__ = ["POSE_TIE", "estimate_frame", "parts_centre_of_mass", "resting_frame", "resting_rotation", "rotation_to_up", "surface_points",
            "up_as_seen"]
