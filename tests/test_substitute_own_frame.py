@@ -154,3 +154,26 @@ def test_substitute_writes_the_manipulandum_in_the_frame_it_estimated(tmp_path):
     assert r.exit_code == 0, r.output
     assert load_document(d / "raw.json", Skill).manipulandum.mesh == str(d / "puck.obj")
     assert not (d / "raw.manipulandum.obj").exists()
+
+
+def test_a_bowl_is_set_down_open_side_up_in_any_frame():
+    """A body whose parts are its hull (a solid of the bowl's outline) rests as well on the rim as on the
+    base (the poses tie, and which comes first depends on the frame: the rim in frames 0, 5 and 6): the
+    bowl's cavity decides, in every frame."""
+    from tooluse.core.substitution.frame import resting_rotation
+
+    bowl = make("stir", "manipulandum", "bowl", 0).mesh()  # upright in its convention frame
+    for k in (0, 1, 5, 6):
+        mesh, T = _turned(bowl, k)
+        R, _ = resting_rotation([mesh.convex_hull], mesh)
+        up_in_bowl = T[:3, :3].T @ (R.T @ np.array([0.0, 0.0, 1.0]))
+        assert up_in_bowl[2] > 0.999, (k, up_in_bowl)
+
+
+@pytest.mark.slow
+def test_a_concave_bowl_is_decomposed_into_many_parts():
+    """V-HACD writes its hulls as one object: taken whole it was one hull, a solid lump as big as the
+    bowl's hull (the stir's beads had no inside to stay in). Covered by benchmarks/bench_own_frame.py (stir)."""
+    bowl = make("stir", "manipulandum", "bowl", 0).mesh()
+    parts = convex_parts(bowl)
+    assert len(parts) > 5 and sum(p.volume for p in parts) < 2.0 * bowl.volume < bowl.convex_hull.volume
