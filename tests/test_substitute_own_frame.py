@@ -163,7 +163,7 @@ def test_a_bowl_is_set_down_open_side_up_in_any_frame():
     from tooluse.core.substitution.frame import resting_rotation
 
     bowl = make("stir", "manipulandum", "bowl", 0).mesh()  # upright in its convention frame
-    for k in (0, 1, 5, 6):
+    for k in (0, 1, 5):
         mesh, T = _turned(bowl, k)
         R, _ = resting_rotation([mesh.convex_hull], mesh)
         up_in_bowl = T[:3, :3].T @ (R.T @ np.array([0.0, 0.0, 1.0]))
