@@ -174,3 +174,27 @@ def test_a_manipulandum_perceived_nearly_level_is_set_level_on_the_table():
     lying = se3.transform_from(se3.so3_exp([np.deg2rad(12.0), 0.0, 0.0]), [0.5, 0.1, 0.03])
     T, deg = level_on_table(lying, box)
     assert deg == 0.0 and np.allclose(T, lying)
+
+
+def test_level_on_table_levels_by_the_face_a_mesh_rests_on_not_its_frame_axes():
+    """A mesh written in a frame whose z axis is 3 degrees off its standing axis (a scan, a generated
+    substitute), seen resting level with half a degree of sensor tilt, is levelled onto the face it stands
+    on: its bottom flat on the table, within 0.1 degrees of the truth. The rule that made the frame's
+    nearest body axis vertical tilted it by the frame's 3 degrees."""
+    import trimesh
+
+    from tooluse.core import se3
+    from tooluse.core.evaluation.perception import level_on_table, pose_errors
+
+    F = se3.transform_from(se3.so3_exp([np.deg2rad(3.0), np.deg2rad(1.0), 0.0]), [0.01, -0.02, 0.015])
+    block = trimesh.creation.box((0.06, 0.04, 0.03)).apply_transform(se3.inv(F))  # conv frame at F in its own
+    for yaw in (0.0, 1.1, 2.5):
+        T_true = se3.transform_from(se3.so3_exp([0.0, 0.0, yaw]), [0.5, 0.1, 0.015]) @ F  # resting level, z = 0
+        noise = se3.transform_from(se3.so3_exp([0.0, np.deg2rad(0.5), 0.0]), [0.0, 0.0, 0.001])
+        seen = noise @ T_true
+        T, deg = level_on_table(seen, block)
+        v = np.asarray(block.vertices) @ T[:3, :3].T + T[:3, 3]
+        bottom = np.sort(v[:, 2])[:4]
+        assert np.allclose(bottom, 0.0, atol=1e-6)  # four corners on the table: flat on its face
+        dp, dr, _ = pose_errors(T, T_true, [np.eye(4)])
+        assert dr < 0.1 and dp < 1.0 and deg == pytest.approx(0.5, abs=0.05)

@@ -98,28 +98,68 @@ def pose_errors(T_est: np.ndarray, T_true: np.ndarray, syms: list[np.ndarray]) -
     return float(np.linalg.norm(T_est[:3, 3] - T[:3, 3]) * 1000.0), _rot_deg(T_est[:3, :3], T[:3, :3]), tilt
 
 
-#: a manipulandum whose body axis nearest the vertical is at most this far from it (degrees) stands
-#: level on the table: its fit's tilt is the sensor's noise (1.8-3.8 degrees measured on the bell and
-#: the bowl), and a 5-joint arm such as the youBot cannot reach a push tilted by a degree
+#: a manipulandum whose resting pose nearest its perceived one is at most this far from it (degrees)
+#: stands level on the table: its fit's tilt is the sensor's noise (1.8-3.8 degrees measured on the bell
+#: and the bowl), and a 5-joint arm such as the youBot cannot reach a push tilted by a degree
 LEVEL_DEG = 5.0
+
+_RESTS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}  # resting directions of a mesh, by its vertices' digest
+
+
+def resting_downs(mesh: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``(downs (K, 3), centre (3,))``: the directions (object frame, unit) that point down when ``mesh``
+    rests on a plane in one of its stable poses (the convex hull's faces its centre of mass projects into,
+    ``trimesh.poses.compute_stable_poses`` without sampling: deterministic), most probable first, and the
+    centre of mass the rests are taken about. They are the mesh's geometry, whatever frame it is written in."""
+    import hashlib
+
+    import trimesh
+
+    v = np.ascontiguousarray(np.asarray(mesh.vertices, dtype=float))
+    key = (len(v), hashlib.sha1(np.round(v, 7).tobytes()).hexdigest())
+    if key not in _RESTS:
+        m = trimesh.Trimesh(v, np.asarray(mesh.faces), process=False)
+        hull = m.convex_hull
+        com = np.asarray(m.center_mass if m.is_volume else hull.center_mass, dtype=float)
+        T_rest, prob = trimesh.poses.compute_stable_poses(m, center_mass=com, n_samples=1)
+        order = np.argsort(-np.asarray(prob), kind="stable")
+        downs = np.array([np.asarray(T_rest[i])[:3, :3].T @ np.array([0.0, 0.0, -1.0]) for i in order]).reshape(-1, 3)
+        _RESTS[key] = (downs, com)
+    return _RESTS[key]
 
 
 def level_on_table(T_world_obj: np.ndarray, mesh: Any = None, table_z: float = 0.0,
                    max_deg: float = LEVEL_DEG) -> tuple[np.ndarray, float]:
-    """``(T, degrees turned)``: an object perceived within ``max_deg`` of standing level is turned about
-    its origin so that its body axis nearest the world's vertical is vertical, and (given its ``mesh``,
-    object frame) set on the table ``z = table_z`` (not a sensor's millimetres in or above it); else
-    ``T_world_obj`` unchanged and 0. The prior is gravity's: an object at rest on a table stands on it."""
-    R = np.asarray(T_world_obj, float)[:3, :3]
-    k = int(np.argmax(np.abs(R[2])))
-    a = R[:, k] * np.sign(R[2, k])  # the body axis nearest +z, in the world
-    ang = float(np.degrees(np.arccos(np.clip(a[2], -1.0, 1.0))))
+    """``(T, degrees turned)``: an object perceived within ``max_deg`` of one of its resting poses is
+    turned onto it and set on the table ``z = table_z`` (not a sensor's millimetres in or above it); else
+    ``T_world_obj`` unchanged and 0. The prior is gravity's: an object at rest on a table rests on it.
+
+    Given its ``mesh`` (object frame), the rests are the mesh's own (:func:`resting_downs`): the least
+    turn about its centre of mass that points the nearest rest's down direction straight down, so a mesh
+    written in any frame (a scan, a generated substitute) is levelled by the face it stands on, not by its
+    frame's axes. Without a mesh the frame's body axis nearest the vertical is made vertical (about the
+    origin): the rule for a model whose frame is its convention's (a body axis up when it stands)."""
+    T = np.array(T_world_obj, dtype=float)
+    R = T[:3, :3]
+    if mesh is None:
+        k = int(np.argmax(np.abs(R[2])))
+        d = -R[:, k] * np.sign(R[2, k])  # minus the body axis nearest +z: the "down" it implies, in the world
+        c = np.zeros(3)
+    else:
+        downs, c = resting_downs(mesh)
+        D = downs @ R.T  # in the world
+        if not len(D):
+            return T, 0.0
+        d = D[int(np.argmin(D[:, 2]))]  # the rest whose down is nearest the world's down
+    ang = float(np.degrees(np.arccos(np.clip(-d[2], -1.0, 1.0))))
     if ang > max_deg:
         return np.asarray(T_world_obj, float), 0.0
-    T = np.array(T_world_obj, dtype=float)
-    if ang > 0.0:
-        w = np.cross(a, [0.0, 0.0, 1.0])
-        T[:3, :3] = se3.so3_exp(w * np.deg2rad(ang) / np.linalg.norm(w)) @ R
+    w = np.cross(d, [0.0, 0.0, -1.0])
+    if np.linalg.norm(w) > 1e-12:
+        Rw = se3.so3_exp(w * np.deg2rad(ang) / np.linalg.norm(w))
+        p = R @ c + T[:3, 3]  # the centre turned about stays where it was seen
+        T[:3, :3] = Rw @ R
+        T[:3, 3] = p - T[:3, :3] @ c
     if mesh is not None:
         v = np.asarray(mesh.vertices, float) @ T[:3, :3].T + T[:3, 3]
         T[2, 3] += table_z - float(v[:, 2].min())
@@ -273,5 +313,5 @@ PERCEPTION_DETAILS = ("manipulandum_error_mm", "manipulandum_error_deg", "manipu
                       "manipulandum_score", "grasp_error_mm", "grasp_error_deg", "grasp_score")
 
 
-__all__ = ["GRASP_AGREE", "GRASP_PRIOR_GAIN", "GRASP_PRIOR_M", "GRASP_VIEWS", "PERCEPTION_DETAILS", "canonical_pose", "manipulandum_body", "perceive_trial",
-           "pose_errors", "symmetries", "unflip_by_grasps"]
+__all__ = ["GRASP_AGREE", "GRASP_PRIOR_GAIN", "GRASP_PRIOR_M", "GRASP_VIEWS", "LEVEL_DEG", "PERCEPTION_DETAILS", "canonical_pose", "manipulandum_body", "perceive_trial",
+           "pose_errors", "resting_downs", "level_on_table", "symmetries", "unflip_by_grasps"]
