@@ -198,3 +198,32 @@ def test_level_on_table_levels_by_the_face_a_mesh_rests_on_not_its_frame_axes():
         assert np.allclose(bottom, 0.0, atol=1e-6)  # four corners on the table: flat on its face
         dp, dr, _ = pose_errors(T, T_true, [np.eye(4)])
         assert dr < 0.1 and dp < 1.0 and deg == pytest.approx(0.5, abs=0.05)
+
+
+def test_up_as_seen_takes_gravitys_prior_on_a_tilted_estimate_of_a_random_frame_manipulandum():
+    """``up_as_seen`` with a back-end whose estimate is the truth tilted 2 degrees (a sensor's tilt): the
+    up it returns is the truth's within 0.05 degrees (levelled onto the generated block's resting face,
+    in its random frame); the raw estimate's up is 2 degrees off."""
+    from tooluse.core import se3
+    from tooluse.core.documents import Pose, TaskConfig
+    from tooluse.core.interfaces import PoseEstimate
+    from tooluse.core.substitution.frame import up_as_seen
+    from tooluse.plugins.tasks.substitutes import make_task
+    from tooluse.plugins.tasks.substitutes.generate import generate
+
+    tool, man = generate("push", 1, 10_000)[0]  # a block in a random frame
+    st = make_task("push", tool, man)
+    cfg = TaskConfig(manipulandum_start=Pose.from_matrix(se3.transform_from(se3.so3_exp([0, 0, 0.4]), [0.5, 0.0, 0.02])))
+    tilt = se3.transform_from(se3.so3_exp([np.deg2rad(2.0), 0.0, 0.0]))
+
+    class Tilted:
+        name = "tilted"
+
+        def estimate_object_pose(self, world, name, mesh=None):
+            return PoseEstimate(tilt @ world.pose(name), 1.0, "test")
+
+    up_true = up_as_seen(st, cfg)
+    up = up_as_seen(st, cfg, Tilted())
+    assert np.degrees(np.arccos(np.clip(up @ up_true, -1, 1))) < 0.05
+    raw = (tilt @ st.body_pose(cfg))[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    assert np.degrees(np.arccos(np.clip(raw @ up_true, -1, 1))) == pytest.approx(2.0, abs=0.01)

@@ -103,9 +103,11 @@ def estimate_frame(src_man: trimesh.Trimesh, sub_man: trimesh.Trimesh, up: np.nd
 def up_as_seen(task: Any, config: Any, perception: Any = None) -> np.ndarray:
     """The world's +z (3,) in the manipulandum's own frame as it rests at ``config``'s start, seen by
     ``perception`` (a back-end, estimating the body with the task's model of it) in a kinematic copy of
-    ``task``'s scene; without one, the body's true pose (ideal perception). This is what a robot knows
+    ``task``'s scene, levelled onto the resting pose of its mesh nearest it when within 5 degrees
+    (:func:`~tooluse.core.evaluation.perception.level_on_table`: the sensor's tilt is not the object's);
+    without one, the body's true pose (ideal perception). This is what a robot knows
     of a substitute's frame before aligning it: how it stands on the table."""
-    from ..evaluation.perception import manipulandum_body
+    from ..evaluation.perception import level_on_table, manipulandum_body
     from ..evaluation.physics import _quiet_stdout
     from ..sim import World
 
@@ -114,7 +116,12 @@ def up_as_seen(task: Any, config: Any, perception: Any = None) -> np.ndarray:
     try:
         scene = task.build_scene(world, config) or {}
         name, mesh = manipulandum_body(task, scene)
-        T = world.pose(name) if perception is None else perception.estimate_object_pose(world, name, mesh).T_world_obj
+        if perception is None:
+            T = world.pose(name)
+        else:  # gravity's prior, as every trial's perceived start (perceive_trial): it rests on one of its faces
+            T = perception.estimate_object_pose(world, name, mesh).T_world_obj
+            if "table" in world.bodies and mesh is not None:
+                T = level_on_table(T, mesh, 0.0)[0]
     finally:
         world.close()
     return np.asarray(T, dtype=float)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
