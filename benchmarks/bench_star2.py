@@ -148,7 +148,13 @@ def manipulandum_frame(task: str, st, sm_mesh, man, args, robot) -> tuple[np.nda
         cfg = st.sample_config(trial_rng(args.seed, st.name, 0), robot.workspace)
         up = up_as_seen(st, cfg, perception_for(args.realism))
         T_est, rec = estimate_frame(sm_mesh, man.mesh(), up)
-    D = T_est @ se3.inv(man.T_conv_obj)  # the truth, for the report
+    # the truth, for the report: against the closest of its symmetric equivalents (the convention-frame
+    # mesh's symmetries, which the axis test finds there), a symmetric block seen the other way up being right
+    from tooluse.core.evaluation.perception import symmetries
+
+    conv = man.mesh().copy().apply_transform(man.T_conv_obj)
+    Ds = [T_est @ se3.inv(man.T_conv_obj) @ S for S in symmetries(conv)]
+    D = max(Ds, key=lambda E: (round(float(E[2, 2]), 9), -float(np.linalg.norm(E[:3, 3]))))
     rec.update({"up_error_deg": float(np.degrees(np.arccos(np.clip(D[2, 2], -1.0, 1.0)))),
                 "origin_error_mm": float(np.linalg.norm(D[:3, 3]) * 1000.0)})
     return T_est, rec
@@ -257,8 +263,10 @@ def generated(args, robot) -> list[dict]:
         rights = [r["right_on_all"] for r in R if r["right_on_all"] is not None]
         right = f"{np.mean(rights):14.2f}" if rights else f"{'-':>14s}"
         t_med = statistics.median([t for r in R for t in r["align_s"]])
-        up_err = max(f["up_error_deg"] for r in R for f in r["manipulandum_frames"])
-        print(f"{task:6s} manipulandum frame estimate vs the truth: up error max {up_err:.2f} deg")
+        up_err = [f["up_error_deg"] for r in R for f in r["manipulandum_frames"]]
+        org_err = [f["origin_error_mm"] for r in R for f in r["manipulandum_frames"]]
+        print(f"{task:6s} manipulandum frame estimate vs the truth: up error median {np.median(up_err):.2f} max "
+              f"{max(up_err):.2f} deg, origin error median {np.median(org_err):.1f} max {max(org_err):.1f} mm")
         if "success_rate" in R[0]:
             succ = np.mean([r["success_rate"] > 0.5 for r in R])
             metric = np.nanmean([r["mean_metric"] if r["mean_metric"] is not None else np.nan for r in R])
