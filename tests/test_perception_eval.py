@@ -198,6 +198,12 @@ def test_level_on_table_levels_by_the_face_a_mesh_rests_on_not_its_frame_axes():
         assert np.allclose(bottom, 0.0, atol=1e-6)  # four corners on the table: flat on its face
         dp, dr, _ = pose_errors(T, T_true, [np.eye(4)])
         assert dr < 0.1 and dp < 1.0 and deg == pytest.approx(0.5, abs=0.05)
+    raised = se3.transform_from(p=[0.0, 0.0, 0.024]) @ T_true  # resting on something 2.4 cm up (a tray's filler)
+    c = raised[:3, :3] @ block.center_mass + raised[:3, 3]  # the sensor's tilt about the block's centre
+    about = se3.transform_from(p=c) @ se3.transform_from(se3.so3_exp([0.0, np.deg2rad(0.5), 0.0])) @ se3.transform_from(p=-c)
+    T, _ = level_on_table(about @ raised, block)
+    dp, dr, _ = pose_errors(T, raised, [np.eye(4)])
+    assert dr < 0.1 and dp < 0.1  # levelled where it lies, not dropped onto the table
 
 
 def test_up_as_seen_takes_gravitys_prior_on_a_tilted_estimate_of_a_random_frame_manipulandum():

@@ -103,6 +103,10 @@ def pose_errors(T_est: np.ndarray, T_true: np.ndarray, syms: list[np.ndarray]) -
 #: and the bowl), and a 5-joint arm such as the youBot cannot reach a push tilted by a degree
 LEVEL_DEG = 5.0
 
+#: a levelled object whose lowest point is within this (m) of the table is set on it; one further is
+#: resting on something else (the scoop's toy on a tray's filler, 2.4 cm up) and keeps its height
+ON_TABLE_M = 0.006
+
 _RESTS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}  # resting directions of a mesh, by its vertices' digest
 
 
@@ -131,7 +135,8 @@ def resting_downs(mesh: Any) -> tuple[np.ndarray, np.ndarray]:
 def level_on_table(T_world_obj: np.ndarray, mesh: Any = None, table_z: float = 0.0,
                    max_deg: float = LEVEL_DEG) -> tuple[np.ndarray, float]:
     """``(T, degrees turned)``: an object perceived within ``max_deg`` of one of its resting poses is
-    turned onto it and set on the table ``z = table_z`` (not a sensor's millimetres in or above it); else
+    turned onto it and, when its lowest point is within :data:`ON_TABLE_M` of the table, set on it
+    ``z = table_z`` (not a sensor's millimetres in or above it); else
     ``T_world_obj`` unchanged and 0. The prior is gravity's: an object at rest on a table rests on it.
 
     Given its ``mesh`` (object frame), the rests are the mesh's own (:func:`resting_downs`): the least
@@ -162,7 +167,9 @@ def level_on_table(T_world_obj: np.ndarray, mesh: Any = None, table_z: float = 0
         T[:3, 3] = p - T[:3, :3] @ c
     if mesh is not None:
         v = np.asarray(mesh.vertices, float) @ T[:3, :3].T + T[:3, 3]
-        T[2, 3] += table_z - float(v[:, 2].min())
+        low = float(v[:, 2].min())
+        if abs(low - table_z) <= ON_TABLE_M:  # on the table; else on something else (a tray's filler): as seen
+            T[2, 3] += table_z - low
     return T, ang
 
 
@@ -313,5 +320,5 @@ PERCEPTION_DETAILS = ("manipulandum_error_mm", "manipulandum_error_deg", "manipu
                       "manipulandum_score", "grasp_error_mm", "grasp_error_deg", "grasp_score")
 
 
-__all__ = ["GRASP_AGREE", "GRASP_PRIOR_GAIN", "GRASP_PRIOR_M", "GRASP_VIEWS", "LEVEL_DEG", "PERCEPTION_DETAILS", "canonical_pose", "manipulandum_body", "perceive_trial",
+__all__ = ["GRASP_AGREE", "GRASP_PRIOR_GAIN", "GRASP_PRIOR_M", "GRASP_VIEWS", "LEVEL_DEG", "ON_TABLE_M", "PERCEPTION_DETAILS", "canonical_pose", "manipulandum_body", "perceive_trial",
            "pose_errors", "resting_downs", "level_on_table", "symmetries", "unflip_by_grasps"]
