@@ -138,6 +138,8 @@ def manipulandum_frame(task: str, st, sm_mesh, man, args, robot) -> tuple[np.nda
     planning as before issue 14's stop 17, the reference). The record holds the estimate's error against
     the truth, for the report only."""
     from tooluse.core.evaluation import trial_rng
+    from tooluse.core.errors import TaskFailed
+    from tooluse.core.evaluation.perception import resting_downs
     from tooluse.core.substitution.frame import estimate_frame, up_as_seen
 
     if args.man_frame == "known":
@@ -146,8 +148,12 @@ def manipulandum_frame(task: str, st, sm_mesh, man, args, robot) -> tuple[np.nda
         T_est, rec = np.eye(4), {}
     else:
         cfg = st.sample_config(trial_rng(args.seed, st.name, 0), robot.workspace)
-        up = up_as_seen(st, cfg, perception_for(args.realism))
+        try:
+            up, seen = up_as_seen(st, cfg, perception_for(args.realism)), True
+        except TaskFailed:  # not found: the prior alone, its most probable rest (its trials then fail or not by themselves)
+            up, seen = -resting_downs(man.mesh())[0][0], False
         T_est, rec = estimate_frame(sm_mesh, man.mesh(), up)
+        rec["up_seen"] = seen
     # the truth, for the report: against the closest of its symmetric equivalents (the convention-frame
     # mesh's symmetries, which the axis test finds there), a symmetric block seen the other way up being right
     from tooluse.core.evaluation.perception import symmetries
