@@ -174,3 +174,62 @@ def test_a_manipulandum_perceived_nearly_level_is_set_level_on_the_table():
     lying = se3.transform_from(se3.so3_exp([np.deg2rad(12.0), 0.0, 0.0]), [0.5, 0.1, 0.03])
     T, deg = level_on_table(lying, box)
     assert deg == 0.0 and np.allclose(T, lying)
+
+
+def test_level_on_table_levels_by_the_face_a_mesh_rests_on_not_its_frame_axes():
+    """A mesh written in a frame whose z axis is 3 degrees off its standing axis (a scan, a generated
+    substitute), seen resting level with half a degree of sensor tilt, is levelled onto the face it stands
+    on: its bottom flat on the table, within 0.1 degrees of the truth. The rule that made the frame's
+    nearest body axis vertical tilted it by the frame's 3 degrees."""
+    import trimesh
+
+    from tooluse.core import se3
+    from tooluse.core.evaluation.perception import level_on_table, pose_errors
+
+    F = se3.transform_from(se3.so3_exp([np.deg2rad(3.0), np.deg2rad(1.0), 0.0]), [0.01, -0.02, 0.015])
+    block = trimesh.creation.box((0.06, 0.04, 0.03)).apply_transform(se3.inv(F))  # conv frame at F in its own
+    for yaw in (0.0, 1.1, 2.5):
+        T_true = se3.transform_from(se3.so3_exp([0.0, 0.0, yaw]), [0.5, 0.1, 0.015]) @ F  # resting level, z = 0
+        noise = se3.transform_from(se3.so3_exp([0.0, np.deg2rad(0.5), 0.0]), [0.0, 0.0, 0.001])
+        seen = noise @ T_true
+        T, deg = level_on_table(seen, block)
+        v = np.asarray(block.vertices) @ T[:3, :3].T + T[:3, 3]
+        bottom = np.sort(v[:, 2])[:4]
+        assert np.allclose(bottom, 0.0, atol=1e-6)  # four corners on the table: flat on its face
+        dp, dr, _ = pose_errors(T, T_true, [np.eye(4)])
+        assert dr < 0.1 and dp < 1.0 and deg == pytest.approx(0.5, abs=0.05)
+    raised = se3.transform_from(p=[0.0, 0.0, 0.024]) @ T_true  # resting on something 2.4 cm up (a tray's filler)
+    c = raised[:3, :3] @ block.center_mass + raised[:3, 3]  # the sensor's tilt about the block's centre
+    about = se3.transform_from(p=c) @ se3.transform_from(se3.so3_exp([0.0, np.deg2rad(0.5), 0.0])) @ se3.transform_from(p=-c)
+    T, _ = level_on_table(about @ raised, block)
+    dp, dr, _ = pose_errors(T, raised, [np.eye(4)])
+    assert dr < 0.1 and dp < 0.1  # levelled where it lies, not dropped onto the table
+
+
+def test_up_as_seen_takes_gravitys_prior_on_a_tilted_estimate_of_a_random_frame_manipulandum():
+    """``up_as_seen`` with a back-end whose estimate is the truth tilted 2 degrees (a sensor's tilt): the
+    up it returns is the truth's within 0.05 degrees (levelled onto the generated block's resting face,
+    in its random frame); the raw estimate's up is 2 degrees off."""
+    from tooluse.core import se3
+    from tooluse.core.documents import Pose, TaskConfig
+    from tooluse.core.interfaces import PoseEstimate
+    from tooluse.core.substitution.frame import up_as_seen
+    from tooluse.plugins.tasks.substitutes import make_task
+    from tooluse.plugins.tasks.substitutes.generate import generate
+
+    tool, man = generate("push", 1, 10_000)[0]  # a block in a random frame
+    st = make_task("push", tool, man)
+    cfg = TaskConfig(manipulandum_start=Pose.from_matrix(se3.transform_from(se3.so3_exp([0, 0, 0.4]), [0.5, 0.0, 0.02])))
+    tilt = se3.transform_from(se3.so3_exp([np.deg2rad(2.0), 0.0, 0.0]))
+
+    class Tilted:
+        name = "tilted"
+
+        def estimate_object_pose(self, world, name, mesh=None):
+            return PoseEstimate(tilt @ world.pose(name), 1.0, "test")
+
+    up_true = up_as_seen(st, cfg)
+    up = up_as_seen(st, cfg, Tilted())
+    assert np.degrees(np.arccos(np.clip(up @ up_true, -1, 1))) < 0.05
+    raw = (tilt @ st.body_pose(cfg))[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+    assert np.degrees(np.arccos(np.clip(raw @ up_true, -1, 1))) == pytest.approx(2.0, abs=0.01)
