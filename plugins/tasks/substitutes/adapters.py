@@ -22,7 +22,7 @@ import trimesh
 
 from tooluse.core import se3
 from tooluse.core.interfaces import TrialResult
-from tooluse.core.substitution.evaluate import SubstituteTask, add_compound
+from tooluse.core.substitution.evaluate import ConventionPoses, SubstituteTask, add_compound
 
 from ._objects import SubObject
 
@@ -73,20 +73,6 @@ def conv_mesh(man: SubObject) -> trimesh.Trimesh:
 def conv_pose(world: Any, name: str, man: SubObject) -> np.ndarray:
     """``T_world_conv`` of the manipulandum's body ``name`` (its own frame) now: its convention frame."""
     return world.pose(name) @ se3.inv(man.T_conv_obj)
-
-
-class _ConvPoses:
-    """``world`` with the manipulandum's body's pose given for its convention frame (the truth), so a
-    source task's evaluator judges the substitute in the frame the configuration is given for."""
-
-    def __init__(self, world: Any, name: str, man: SubObject) -> None:
-        self._world, self._name, self._man = world, name, man
-
-    def pose(self, name: str) -> np.ndarray:
-        return conv_pose(self._world, name, self._man) if name == self._name else self._world.pose(name)
-
-    def __getattr__(self, attr: str) -> Any:
-        return getattr(self._world, attr)
 
 
 def _in(region: dict | list, P: np.ndarray) -> np.ndarray:
@@ -412,7 +398,7 @@ ADAPTERS: dict[str, dict] = {
     "knock": {"monitor": _knock_monitor, "evaluate": _knock_evaluate, "man_body": "bell"},
     "stir": {"build_scene": _stir_scene, "monitor": _stir_monitor, "evaluate": _stir_evaluate},
     "push": {"man_body": "block", "evaluate": lambda world, config, log, st: st.task.evaluate(
-        _ConvPoses(world, "block", st.info["man"]), config, log)},
+        ConventionPoses(world, "block", st.info["man"].T_conv_obj), config, log)},
     "scoop": {"build_scene": _scoop_scene, "evaluate": _scoop_evaluate},
     "cut": {"build_scene": _cut_scene, "monitor": _cut_monitor, "evaluate": _cut_evaluate, "man_body": "putty"},
 }
