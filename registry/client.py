@@ -328,13 +328,7 @@ def verify_batch(payloads: list[tuple[str, bytes]], trust: Trust, held: set[str]
     share of the batch (all of those checks) while this process checks the rest; whatever they
     cannot answer is checked here. Returns (verified, refusals, ids of refused payloads)."""
     with paused_gc():  # one bounded batch: see paused_gc
-        return _verify_batch(payloads, trust, held, covered, pool)
-
-
-def _verify_batch(payloads: list[tuple[str, bytes]], trust: Trust, held: set[str],
-                  covered: dict[str, tuple[str, str, str]] | None,
-                  pool: SignaturePool | None) -> tuple[list[SignedSkill], list[str], set[str]]:
-    return _finish_batch(_start_batch(_open_batch(payloads, held), trust, covered, pool))
+        return _finish_batch(_start_batch(_open_batch(payloads, held), trust, covered, pool))
 
 
 @dataclass
