@@ -79,7 +79,9 @@ def parse_urdf(source: str | Path) -> dict[str, UrdfJoint]:
     except ET.ParseError as exc:
         raise DocumentError(f"not valid URDF XML: {exc}", file=where) from None
     joints: dict[str, UrdfJoint] = {}
-    for j in root.iter("joint"):
+    # only the robot's own <joint> children: <transmission> (ros_control) and <gazebo> blocks also hold
+    # <joint name=...> elements, without parent/child links
+    for j in root.findall("joint"):
         try:
             origin = j.find("origin")
             xyz = _floats(origin.get("xyz") if origin is not None else None, 3)

@@ -127,6 +127,77 @@ def test_missing_tip_link_lists_links():
         kin.Chain.from_urdf(urdf("ur5e"), "nope", "base_link")
 
 
+# what a ROS description adds around the kinematic tree (ur_description's ros_control and
+# ros2_control macros, a gazebo plugin): each holds <joint name=...> elements without links
+ROS_CONTROL_BLOCKS = """
+  <transmission name="{j}_trans"><type>transmission_interface/SimpleTransmission</type>
+    <joint name="{j}"><hardwareInterface>hardware_interface/PositionJointInterface</hardwareInterface></joint>
+    <actuator name="{j}_motor"><mechanicalReduction>1</mechanicalReduction></actuator></transmission>"""
+ROS2_CONTROL = """
+  <ros2_control name="ur" type="system"><hardware><plugin>ur_robot_driver/URPositionHardwareInterface</plugin></hardware>
+    {joints}</ros2_control>
+  <gazebo><plugin name="gazebo_ros_control" filename="libgazebo_ros_control.so"><robotNamespace>/</robotNamespace></plugin>
+    <plugin name="mimic" filename="libmimic.so"><joint>wrist_3_joint</joint></plugin></gazebo>
+"""
+
+
+def _with_ros_control(text: str, names) -> str:
+    blocks = "".join(ROS_CONTROL_BLOCKS.format(j=j) for j in names)
+    joints = "".join(f'<joint name="{j}"><command_interface name="position"/><state_interface name="position"/></joint>'
+                     for j in names)
+    return text.replace("</robot>", blocks + ROS2_CONTROL.format(joints=joints) + "</robot>")
+
+
+def test_a_ros_description_with_transmissions_parses_to_the_same_chain():
+    """A stock ROS description (ros_control <transmission>s, a <ros2_control> block, gazebo plugins,
+    all holding <joint> elements of their own): only the robot's own joints are read, the chain is
+    the one of the file without those blocks."""
+    from pathlib import Path
+
+    plain = Path(urdf("ur5e")).read_text()
+    names = [j.name for j in kin.parse_urdf(plain).values() if j.type != "fixed"]
+    stock = _with_ros_control(plain, names)
+    assert stock.count("<joint ") == 2 * len(names) + plain.count("<joint ")
+    a, b = kin.parse_urdf(plain), kin.parse_urdf(stock)
+    assert a.keys() == b.keys()
+    ca = kin.Chain.from_joints(kin.chain_joints(a, "base_link", "flange"))
+    cb = kin.Chain.from_joints(kin.chain_joints(b, "base_link", "flange"))
+    q = np.random.default_rng(3).uniform(ca.lower, ca.upper, size=(20, ca.dof))
+    assert cb.joint_names == ca.joint_names and np.array_equal(kin.fk(cb, q), kin.fk(ca, q))
+
+
+def test_a_vendors_ros_description_loads_and_matches_pybullets_kinematics():
+    """UFactory's xArm 6 description as pybullet_data ships it (package:// meshes, six
+    <transmission>s): the `urdf` robot loads it, and its FK equals pybullet's for the same file
+    within 1e-6 m / 1e-6 at 30 random joint vectors."""
+    import os
+
+    import pybullet
+    import pybullet_data
+
+    from tooluse.core.plugins import get_plugin_manager
+
+    path = os.path.join(pybullet_data.getDataPath(), "xarm", "xarm6_robot.urdf")
+    if not os.path.exists(path):
+        pytest.skip("pybullet_data without xarm/xarm6_robot.urdf")
+    assert open(path).read().count("<transmission") == 6
+    robot = get_plugin_manager().get("robots", "urdf").create(path=path, flange_link="link6")
+    assert robot.joint_names == tuple(f"joint{i}" for i in range(1, 7))
+    c = pybullet.connect(pybullet.DIRECT)
+    try:
+        body = pybullet.loadURDF(path, useFixedBase=True, physicsClientId=c)
+        index = {pybullet.getJointInfo(body, i, physicsClientId=c)[1].decode(): i
+                 for i in range(pybullet.getNumJoints(body, physicsClientId=c))}
+        for q in np.random.default_rng(7).uniform(robot.lower, robot.upper, size=(30, robot.dof)):
+            for name, v in zip(robot.joint_names, q):
+                pybullet.resetJointState(body, index[name], float(v), physicsClientId=c)
+            st_ = pybullet.getLinkState(body, index["joint6"], computeForwardKinematics=True, physicsClientId=c)
+            T = se3.transform_from(np.reshape(pybullet.getMatrixFromQuaternion(st_[5]), (3, 3)), st_[4])
+            assert np.abs(T - robot.fk(q)).max() < 1e-6
+    finally:
+        pybullet.disconnect(c)
+
+
 def test_unreadable_urdf_file():
     with pytest.raises(DocumentError, match="cannot read URDF"):
         kin.parse_urdf("/nonexistent/robot.urdf")

@@ -82,6 +82,23 @@ def _contract(s, r):
         r.disconnect()
 
 
+def test_contract_through_roscore_with_a_stock_ros_description(core, tmp_path):
+    """``ros1:urdf`` as a user takes it with a vendor's ROS description (UFactory's xArm 6 as
+    pybullet_data ships it: package:// meshes, a <transmission> per joint): the model loads,
+    and its joints go through the driver's topics and action (a stand-in on the same file)."""
+    import pybullet_data
+
+    path = os.path.join(pybullet_data.getDataPath(), "xarm", "xarm6_robot.urdf")
+    if not os.path.exists(path):
+        pytest.skip("pybullet_data without xarm/xarm6_robot.urdf")
+    params = {"path": path, "flange_link": "link6"}
+    extra = [x for k, v in params.items() for x in ("--robot-param", f"{k}={v}")]
+    with StandIn("ros1", "urdf", env=core.env, workdir=tmp_path, extra=extra, **NS("xarm")) as s:
+        r = resolve("ros1:urdf", master_uri=core.uri, **params, **NS("xarm"))
+        assert r.joint_names == tuple(f"joint{i}" for i in range(1, 7)) and r.config.joint_names == r.joint_names
+        _contract(s, r.connect(10))
+
+
 def test_driver_without_the_arms_joints_is_reported(core, youbot):
     r = resolve("ros1:youbot", master_uri=core.uri, joint_names="a1,a2,a3,a4,a5", joint_states="/shared/joint_states")
     with pytest.raises(RobotConnectionError, match=r"no joint states with joints \['a1'.* on /shared/joint_states within 1 s"):

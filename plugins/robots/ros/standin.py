@@ -361,6 +361,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--arm", default=None, help="baxter: left or right")
     ap.add_argument("--scene", type=Path, default=None)
     ap.add_argument("--log", type=Path, default=None)
+    ap.add_argument("--robot-param", action="append", default=[], metavar="KEY=VALUE",
+                    help="a parameter of the model, as tooluse run takes it (urdf: path=FILE, flange_link=LINK)")
     ap.add_argument("--rate", type=float, default=100.0, help="joint states per second")
     ap.add_argument("--jolt-at", type=float, default=None)
     ap.add_argument("--domain-id", type=int, default=0, help="ROS 2 domain")
@@ -376,9 +378,10 @@ def main(argv: list[str] | None = None) -> None:
                     help="publish the principal point this many pixels off (a badly calibrated camera)")
     args = ap.parse_args(argv)
 
+    from .cli import parse_params
     from .profiles import resolve
 
-    params: dict[str, Any] = {"arm": args.arm} if args.arm else {}
+    params: dict[str, Any] = parse_params(args.robot_param) | ({"arm": args.arm} if args.arm else {})
     params |= {k: v for k, v in (("joint_states", args.joint_states), ("action", args.action)) if v}
     backend = resolve(f"{args.middleware}:{args.robot}", **params)
     model = backend.model
