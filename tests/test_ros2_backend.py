@@ -38,7 +38,8 @@ def env():
 def test_cdr_bytes_match_rosbags():
     res = _ros2.compare_with_rosbags()
     assert set(res) == {"sensor_msgs/msg/JointState", "trajectory_msgs/msg/JointTrajectory", "geometry_msgs/msg/PoseStamped",
-                        "sensor_msgs/msg/Image", "sensor_msgs/msg/CameraInfo", *_ros2.action_samples()}
+                        "sensor_msgs/msg/Image", "sensor_msgs/msg/CameraInfo", "tf2_msgs/msg/TFMessage",
+                        *_ros2.action_samples()}
     assert "control_msgs/action/FollowJointTrajectory_SendGoal_Request" in res and "action_msgs/srv/CancelGoal_Response" in res
     for typename, r in res.items():
         assert r["identical"] and r["round_trip"] and r["bytes"] > 30, (typename, r)
@@ -171,15 +172,28 @@ def test_action_server_rejects_and_cancels(env, tmp_path):
 def test_depth_camera_topics_over_dds(env, tmp_path):
     """The ROS 2 stand-in's simulated depth camera (sensor_msgs/Image 32FC1 and CameraInfo over DDS)
     arrives as a depth frame whose intrinsics are the camera's and whose pixels back-project onto the
-    table top."""
+    table top; its pose chained over /tf_static (tf2_msgs/TFMessage, transient local) is the
+    stand-in's true one within 1e-6."""
     from tooluse.plugins.robots.ros.camera import subscribe_ros2, wait
     from tooluse.plugins.robots.ros.testing import assert_standin_depth_frame
 
-    with StandIn("ros2", "ur5e", env=env, workdir=tmp_path, extra=["--domain-id", str(DOMAIN)], camera=True):
+    from tooluse.plugins.robots.ros.tf import listen_ros2
+
+    with StandIn("ros2", "ur5e", env=env, workdir=tmp_path, extra=["--domain-id", str(DOMAIN)], camera=True) as s:
         latest = subscribe_ros2(domain_id=DOMAIN)
         frame = wait(latest, 30)
         latest.close()
+        tree = listen_ros2(DOMAIN)  # joins after the stand-in's /tf_static was written: transient local
+        try:
+            T_base_cam, path = tree.wait_chain("base", frame.frame_id, 10)
+        finally:
+            tree.close()
+        T_true = s.camera_pose()
     assert_standin_depth_frame(frame)
+    # the camera's pose over DDS from tf: the UR's base frame -> camera_link -> ... -> the optical frame
+    assert path == ["base", "camera_link", "camera_depth_frame", "camera_depth_optical_frame"]
+    r = resolve("ros2:ur5e")
+    assert r.config.tf_base == "base" and np.abs(r.T_world_base @ T_base_cam - T_true).max() < 1e-6
 
 
 @pytest.mark.slow

@@ -159,8 +159,13 @@ def test_a_bad_camera_option_is_refused_before_connecting(tmp_path):
     from tooluse.core.errors import DocumentError
     from tooluse.plugins.robots.ros.perceive import parse_camera
 
-    with pytest.raises(DocumentError, match="expected /NAMESPACE=POSE.json"):
+    with pytest.raises(DocumentError, match=r"expected /NAMESPACE\[=POSE.json\|=tf\|=tf:OPTICAL_FRAME\]"):
         parse_camera("camera.json")
+    for bad in ("/camera=", "/=tf", "/camera=tf:"):
+        with pytest.raises(DocumentError, match="--camera"):
+            parse_camera(bad)
+    assert parse_camera("/camera").T_world_cam is None and parse_camera("/camera=tf").frame is None
+    assert parse_camera("/cam=tf:cam_optical").frame == "cam_optical"
     pose = tmp_path / "cam.json"
     pose.write_text(json.dumps({"position": [1, 0, 0.5], "quaternion": [0, 0, 0, 2]}))
     with pytest.raises(DocumentError):

@@ -191,6 +191,18 @@ class Transform(IdlStruct, typename=_t("geometry_msgs", "Transform")):
 
 
 @dataclass
+class TransformStamped(IdlStruct, typename=_t("geometry_msgs", "TransformStamped")):
+    header: Header = field(default_factory=Header)
+    child_frame_id: str = ""
+    transform: Transform = field(default_factory=Transform)
+
+
+@dataclass
+class TFMessage(IdlStruct, typename=_t("tf2_msgs", "TFMessage")):
+    transforms: sequence[TransformStamped] = field(default_factory=list)
+
+
+@dataclass
 class Twist(IdlStruct, typename=_t("geometry_msgs", "Twist")):
     linear: Vector3 = field(default_factory=Vector3)
     angular: Vector3 = field(default_factory=Vector3)
@@ -428,9 +440,11 @@ def new_csid(domain_id: int) -> bytes:
 
 
 def reader(domain_id: int, ros_topic: str, msg_type: type, on_sample: Any, reliable: bool = False,
-           dds_name: str | None = None, depth: int = 1, user_data: bytes | None = None) -> Any:
+           dds_name: str | None = None, depth: int = 1, user_data: bytes | None = None,
+           transient_local: bool = False) -> Any:
     """A DDS reader of ``msg_type`` on ROS 2 topic ``ros_topic`` (or the DDS topic ``dds_name``)
-    calling ``on_sample(sample)``; ``user_data``: its USER_DATA QoS."""
+    calling ``on_sample(sample)``; ``user_data``: its USER_DATA QoS; ``transient_local``: also
+    receive what transient-local writers (``/tf_static``, latched topics) wrote before it joined."""
     from cyclonedds.core import Listener
     from cyclonedds.sub import DataReader
     from cyclonedds.topic import Topic
@@ -444,7 +458,7 @@ def reader(domain_id: int, ros_topic: str, msg_type: type, on_sample: Any, relia
                     on_sample(s)
 
     topic = Topic(dp, dds_name or dds_topic(ros_topic), msg_type)
-    rd = DataReader(dp, topic, qos=_qos(reliable, depth, user_data=user_data), listener=_L())
+    rd = DataReader(dp, topic, qos=_qos(reliable, depth, transient_local, user_data), listener=_L())
     with _plock:
         _READERS.append(rd)
     return rd
@@ -863,6 +877,12 @@ def serve_ros2(ctl: Any, model: Any, joint_states: str, action: str, names: tupl
         from .camera import DEPTH_TOPIC, INFO_TOPIC
 
         cam_pubs = (writer(domain_id, DEPTH_TOPIC, Image), writer(domain_id, INFO_TOPIC, CameraInfo, transient_local=True))
+    tf_pub = None
+    if ctl.camera_tf:  # as tf2_ros' static broadcaster: transient local, all transforms in one message
+        from .tf import ros2_message
+
+        tf_pub = writer(domain_id, "/tf_static", TFMessage, transient_local=True)
+        tf_pub.write(ros2_message(ctl.camera_tf))
     ctl.event("ready", **ctl.camera_info())
     period, k = 1.0 / rate, 0
     from tooluse.core.documents import Pose
@@ -905,8 +925,13 @@ def samples() -> dict[str, Any]:
     info = CameraInfo(Header(Time(9, 10), "camera_depth_optical_frame"), 2, 3, "plumb_bob", [0.0] * 5,
                       [100.0, 0, 1.0, 0, 101.0, 0.5, 0, 0, 1], [1.0, 0, 0, 0, 1, 0, 0, 0, 1],
                       [100.0, 0, 1.0, 0, 0, 101.0, 0.5, 0, 0, 0, 1, 0], 0, 0, RegionOfInterest(0, 0, 0, 0, False))
+    tf = TFMessage([TransformStamped(Header(Time(11, 12), "base"), "camera_link",
+                                     Transform(Vector3(0.5, -0.25, 0.75), Quaternion(0.1, -0.2, 0.3, 0.9273618))),
+                    TransformStamped(Header(Time(11, 12), "camera_link"), "camera_depth_optical_frame",
+                                     Transform(Vector3(0.0, 0.015, 0.0), Quaternion(-0.5, 0.5, -0.5, 0.5)))])
     return {"sensor_msgs/msg/JointState": js, "trajectory_msgs/msg/JointTrajectory": jt,
-            "geometry_msgs/msg/PoseStamped": ps, "sensor_msgs/msg/Image": img, "sensor_msgs/msg/CameraInfo": info}
+            "geometry_msgs/msg/PoseStamped": ps, "sensor_msgs/msg/Image": img, "sensor_msgs/msg/CameraInfo": info,
+            "tf2_msgs/msg/TFMessage": tf}
 
 
 #: ROS 2 Humble's control_msgs definitions of the types above (comments and constants left out) and

@@ -38,12 +38,14 @@ class MotionStopped(TaskFailed):
 class DriverConfig:
     """Where the driver listens: the joint-state topic, the FollowJointTrajectory action (or the
     controller's trajectory topic), the driver's joint names in the model's joint order, and the
-    ``joint_offsets`` (dof,) to add to the model's joints to get the driver's (default zero)."""
+    ``joint_offsets`` (dof,) to add to the model's joints to get the driver's (default zero), and
+    ``tf_base``, the tf frame of the model's base link (what cameras' poses are looked up in)."""
 
     joint_states: str
     action: str
     joint_names: tuple[str, ...]
     joint_offsets: tuple[float, ...] | None = None
+    tf_base: str = ""
 
 
 class Transport(Protocol):

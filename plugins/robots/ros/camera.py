@@ -2,13 +2,11 @@
 ``sensor_msgs/CameraInfo`` into a depth array and pinhole intrinsics, over ROS 1 or ROS 2, and the
 simulated camera a stand-in publishes.
 
-Frames: the optical frame of ROS cameras (x right, y down, z forward). The camera's pose in the
-world (``T_world_cam``) is not part of these messages (a real system has it from tf after
-calibration); the stand-in's is :func:`look_at` of its ``--camera`` eye and target.
-
-Status: the frames arrive, over ROS 1 or ROS 2, as arrays with intrinsics (:class:`DepthFrame`,
-:func:`points_world`); feeding them into the rgbd perception pipeline is not done (that pipeline
-renders its own cameras).
+Frames: the optical frame of ROS cameras (x right, y down, z forward), named by the
+``CameraInfo``'s ``header.frame_id`` (:attr:`DepthFrame.frame_id`). The camera's pose in the world
+(``T_world_cam``) is not part of these messages: :mod:`.perceive` takes it from a calibration file
+or from tf (:mod:`.tf`); the stand-in's is :func:`look_at` of its ``--camera`` eye and target, and
+it publishes it on ``/tf_static`` as a robot's description and camera driver would.
 """
 
 from __future__ import annotations
@@ -22,11 +20,13 @@ import numpy as np
 
 DEPTH_TOPIC = "/camera/depth/image_rect"
 INFO_TOPIC = "/camera/depth/camera_info"
+OPTICAL_FRAME = "camera_depth_optical_frame"  # the stand-in's, as a RealSense driver names it
 
 
 @dataclass(frozen=True)
 class DepthFrame:
-    """A depth image (H, W) in metres (NaN where nothing was measured) and intrinsics (pixels)."""
+    """A depth image (H, W) in metres (NaN where nothing was measured), intrinsics (pixels) and
+    the optical frame (the CameraInfo's ``header.frame_id``, else the Image's)."""
 
     depth: np.ndarray
     fx: float
@@ -79,12 +79,13 @@ class _Latest:
     """The latest intrinsics and depth frame of one subscription (either middleware's messages)."""
 
     def __init__(self) -> None:
-        self.lock, self.info, self.frame = threading.Lock(), None, None
+        self.lock, self.info, self.frame, self.info_frame = threading.Lock(), None, None, ""
 
-    def on_info(self, K: Any) -> None:
-        """A ``CameraInfo``'s 3 x 3 matrix K (row-major, 9 values)."""
+    def on_info(self, K: Any, frame_id: str = "") -> None:
+        """A ``CameraInfo``'s 3 x 3 matrix K (row-major, 9 values) and its header's frame."""
         with self.lock:
             self.info = (K[0], K[4], K[2], K[5])
+            self.info_frame = frame_id
 
     def on_image(self, m: Any, data: bytes, stamp: float) -> None:
         """An ``Image`` (its pixel bytes and stamp in seconds given): a frame once intrinsics arrived."""
@@ -94,7 +95,7 @@ class _Latest:
             return
         d = depth_from_image(m.encoding, m.height, m.width, m.step, data, bool(m.is_bigendian))
         with self.lock:
-            self.frame = DepthFrame(d, *info, m.header.frame_id, stamp)
+            self.frame = DepthFrame(d, *info, self.info_frame or m.header.frame_id, stamp)
 
 
 def subscribe_ros1(depth_topic: str = DEPTH_TOPIC, info_topic: str = INFO_TOPIC, master_uri: str | None = None) -> Any:
@@ -104,7 +105,7 @@ def subscribe_ros1(depth_topic: str = DEPTH_TOPIC, info_topic: str = INFO_TOPIC,
 
     rospy, sm = init_node(master_uri), ros1().sensor_msgs
     st = _Latest()
-    st.subs = [rospy.Subscriber(info_topic, sm.CameraInfo, lambda m: st.on_info(m.K), queue_size=1),
+    st.subs = [rospy.Subscriber(info_topic, sm.CameraInfo, lambda m: st.on_info(m.K, m.header.frame_id), queue_size=1),
                rospy.Subscriber(depth_topic, sm.Image, lambda m: st.on_image(m, m.data, m.header.stamp.to_sec()),
                                 queue_size=1, buff_size=2**24)]
     return lambda: st.frame
@@ -116,7 +117,8 @@ def subscribe_ros2(depth_topic: str = DEPTH_TOPIC, info_topic: str = INFO_TOPIC,
     from . import _ros2
 
     st = _Latest()
-    st.subs = [_ros2.reader(domain_id, info_topic, _ros2.CameraInfo, lambda m: st.on_info(m.k), reliable=True),
+    st.subs = [_ros2.reader(domain_id, info_topic, _ros2.CameraInfo, lambda m: st.on_info(m.k, m.header.frame_id),
+                            reliable=True),
                _ros2.reader(domain_id, depth_topic, _ros2.Image,
                             lambda m: st.on_image(m, bytes(m.data), m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec),
                             reliable=True)]
@@ -177,7 +179,7 @@ def ros1_messages(cam: SimCamera, depth: np.ndarray, R: Any, rospy: Any) -> tupl
     now = rospy.Time.now()
     img = R.sensor_msgs.Image(height=cam.height, width=cam.width, encoding="32FC1", is_bigendian=0,
                               step=cam.width * 4, data=np.nan_to_num(depth, nan=0.0).astype("<f4").tobytes())
-    img.header.stamp, img.header.frame_id = now, "camera_depth_optical_frame"
+    img.header.stamp, img.header.frame_id = now, OPTICAL_FRAME
     K = cam.K
     info = R.sensor_msgs.CameraInfo(height=cam.height, width=cam.width, distortion_model="plumb_bob", D=[0.0] * 5,
                                     K=K, R=[1, 0, 0, 0, 1, 0, 0, 0, 1], P=K[:3] + [0.0] + K[3:6] + [0.0] + K[6:] + [0.0])
@@ -189,7 +191,7 @@ def ros2_messages(cam: SimCamera, depth: np.ndarray) -> tuple[Any, Any]:
     """``(Image, CameraInfo)`` ROS 2 messages (Cyclone DDS structs) of a depth image (32FC1, metres)."""
     from . import _ros2
 
-    h = _ros2.Header(_ros2.stamp(), "camera_depth_optical_frame")
+    h = _ros2.Header(_ros2.stamp(), OPTICAL_FRAME)
     img = _ros2.Image(h, cam.height, cam.width, "32FC1", 0, cam.width * 4,
                       np.nan_to_num(depth, nan=0.0).astype("<f4").tobytes())
     K = cam.K

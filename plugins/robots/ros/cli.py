@@ -50,7 +50,7 @@ def _grasp(path: Optional[Path]) -> Any:
 ROBOT = typer.Option(..., "--robot", help="ros1:baxter, ros1:youbot, ros1:ur5e, ros2:ur5e, ros1:urdf, ros2:urdf, "
                                           "or ros1:/ros2: + any robot plugin")
 PARAM = typer.Option(None, "--robot-param", help="KEY=VALUE for the back-end (arm=left, action=/..., "
-                                                 "joint_states=/..., joint_names=a,b,..., master_uri=..., domain_id=N)")
+                                                 "joint_states=/..., joint_names=a,b,..., master_uri=..., domain_id=N, tf_base=FRAME)")
 
 
 @run_app.callback(invoke_without_command=True)
@@ -73,10 +73,12 @@ def run_cmd(
     dry_run: bool = typer.Option(False, "--dry-run", help="stop after the preview and the checks"),
     learner: str = typer.Option("tristar", "--learner", help="learner plugin"),
     record: Optional[Path] = typer.Option(None, "--record", help="record the run (joint states received) for tooluse view (FILE)"),
-    camera: Optional[list[str]] = typer.Option(None, "--camera", help="/NS=POSE.json: perceive the manipulandum's start "
-                                               "through the depth camera on NS/depth/image_rect + NS/depth/camera_info "
-                                               "whose optical frame is at POSE (world); repeatable"),
-    camera_timeout: float = typer.Option(10.0, "--camera-timeout", help="s to wait for a depth frame"),
+    camera: Optional[list[str]] = typer.Option(None, "--camera", help="/NS[=POSE.json|=tf|=tf:FRAME]: perceive the "
+                                               "manipulandum's start through the depth camera on NS/depth/image_rect + "
+                                               "NS/depth/camera_info, its optical frame at POSE (world) or, without a "
+                                               "file, from tf (/tf_static, /tf): the CameraInfo's frame (or FRAME) in the "
+                                               "robot's base frame (--robot-param tf_base=...); repeatable"),
+    camera_timeout: float = typer.Option(10.0, "--camera-timeout", help="s to wait for a depth frame (and its tf)"),
 ) -> None:
     """Preview, check, confirm, move to the start slowly and run a skill on a real arm."""
     from .profiles import resolve

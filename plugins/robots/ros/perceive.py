@@ -3,8 +3,10 @@ as in simulation.
 
 A camera is a namespace ``NS`` (depth image on ``NS/depth/image_rect``, ``sensor_msgs/Image``
 32FC1 or 16UC1; intrinsics on ``NS/depth/camera_info``, ``sensor_msgs/CameraInfo``) and its pose
-``T_world_cam`` (the optical frame in the world, from an extrinsic calibration; this module does
-not read tf). :func:`perceive_config` takes one frame from each camera, builds a kinematic model of
+``T_world_cam`` (the optical frame in the world): given (an extrinsic calibration's file), or read
+from tf (:mod:`.tf`): the optical frame the ``CameraInfo`` names (or one given) chained from the
+robot's base frame (its ``tf_base``) over ``/tf_static`` and ``/tf``, placed in the world by the
+model's ``T_world_base``. :func:`perceive_config` takes one frame from each camera, builds a kinematic model of
 the scene (the task's scene, the arm at its measured joints holding the tool at the grasp), and asks
 the ``rgbd`` perception plugin (found through the plugin manager, seeing through these cameras:
 ``RgbdPerception.with_frames``) for the manipulandum's pose: the model's renderings through the
@@ -30,10 +32,12 @@ from .camera import DepthFrame, wait
 
 @dataclass(frozen=True)
 class CameraSpec:
-    """A depth camera on the robot's network: its topic namespace and its pose in the world."""
+    """A depth camera on the robot's network: its topic namespace and its pose in the world
+    (``T_world_cam`` None: from tf, the optical frame ``frame`` or, None, the CameraInfo's)."""
 
     namespace: str
-    T_world_cam: np.ndarray
+    T_world_cam: np.ndarray | None
+    frame: str | None = None
 
     @property
     def depth_topic(self) -> str:
@@ -44,14 +48,50 @@ class CameraSpec:
         return f"{self.namespace.rstrip('/')}/depth/camera_info"
 
 
+CAMERA_FORMS = "/NAMESPACE[=POSE.json|=tf|=tf:OPTICAL_FRAME]"
+
+
 def parse_camera(item: str) -> CameraSpec:
-    """``NS=POSE.json`` (the ``--camera`` option): a namespace and the file of ``T_world_cam``."""
+    """The ``--camera`` option: ``/NS=POSE.json`` (a namespace and the file of ``T_world_cam``), or
+    ``/NS``, ``/NS=tf`` (the pose from tf, the CameraInfo's frame), ``/NS=tf:FRAME`` (that frame)."""
     from tooluse.core.documents import Pose, load_document
 
     ns, sep, path = item.partition("=")
-    if not sep or not ns.startswith("/") or not path:
-        raise DocumentError(f"--camera: expected /NAMESPACE=POSE.json (e.g. /camera=camera_pose.json), got {item!r}")
+    if not ns.startswith("/") or len(ns.strip("/")) == 0 or (sep and not path):
+        raise DocumentError(f"--camera: expected {CAMERA_FORMS} (e.g. /camera=camera_pose.json or /camera), got {item!r}")
+    if not sep or path == "tf":
+        return CameraSpec(ns, None)
+    if path.startswith("tf:"):
+        if not path[3:].strip("/"):
+            raise DocumentError(f"--camera {item!r}: tf:FRAME needs the optical frame's name")
+        return CameraSpec(ns, None, path[3:])
     return CameraSpec(ns, load_document(Path(path), Pose).matrix())
+
+
+def camera_poses(robot: Any, cameras: list[CameraSpec], frames: list[DepthFrame], tree: Any,
+                 timeout: float) -> tuple[list[CameraSpec], list[dict[str, Any]]]:
+    """``cameras`` with every pose given (those from tf chained from ``robot``'s ``tf_base`` to the
+    optical frame in ``tree``, a :class:`~.tf.TransformTree`, waiting up to ``timeout`` s), and a
+    record per camera (where its pose came from, the tf chain, ``T_world_cam``)."""
+    from tooluse.core.documents import Pose
+
+    out, rec = [], []
+    for cam, f in zip(cameras, frames):
+        r: dict[str, Any] = {"namespace": cam.namespace, "pose_from": "file"}
+        T = cam.T_world_cam
+        if T is None:
+            optical = cam.frame or f.frame_id
+            if not optical:
+                raise PerceptionFailed(f"{cam.namespace}: the CameraInfo names no frame (header.frame_id); "
+                                       f"give it: --camera {cam.namespace}=tf:FRAME", robot=robot.name)
+            base = robot.config.tf_base
+            T_base_cam, path = tree.wait_chain(base, optical, timeout)
+            T = robot.T_world_base @ T_base_cam
+            r |= {"pose_from": "tf", "tf_base": base, "frame": optical, "tf_chain": path}
+        r["T_world_cam"] = Pose.from_matrix(T).model_dump(mode="json")
+        out.append(CameraSpec(cam.namespace, T, cam.frame))
+        rec.append(r)
+    return out, rec
 
 
 class PerceptionFailed(TaskFailed):
@@ -160,5 +200,16 @@ def perceive_for_run(robot: Any, skill_path: Path, config_path: Path | None, gra
     cfg = load_document(config_path, TaskConfig)
     task = get_plugin_manager().get("tasks", sk.task)
     q_now = robot.joint_state(1.0)
-    frames = take_frames(robot, cameras, timeout)
-    return perceive_config(robot, task, cfg, grasp, cameras, frames, q_now)
+    tree = None
+    if any(c.T_world_cam is None for c in cameras):
+        from .tf import listen
+
+        tree = listen(robot)  # before the frames: the static transforms arrive meanwhile
+    try:
+        frames = take_frames(robot, cameras, timeout)
+        cameras, poses = camera_poses(robot, cameras, frames, tree, timeout)
+    finally:
+        if tree is not None:
+            tree.close()
+    config, record = perceive_config(robot, task, cfg, grasp, cameras, frames, q_now)
+    return config, record | {"camera_poses": poses}

@@ -3,7 +3,10 @@
 A back-end robot is a simulated robot plugin's kinematic model (``ur5e``, ``baxter``, ``youbot``,
 ``urdf`` or any other robot plugin) plus a :class:`~.backend.DriverConfig`. Defaults follow the
 drivers named in docs/real-robots.md; every field can be overridden by a parameter
-(``joint_states``, ``action``, ``joint_names``, ``joint_offsets``, ``acceleration_limits``, and
+(``joint_states``, ``action``, ``joint_names``, ``joint_offsets``, ``acceleration_limits``,
+``tf_base`` (the tf frame of the model's base link: ``base`` on Baxter and the UR5e, whose
+descriptions name the frames so (the UR's ``base``, not its ``base_link``, is the DH base frame
+the model's base link is), ``arm_link_0`` on the youBot, else the model's base link name), and
 ``master_uri`` for ROS 1; ``domain_id`` and ``interface``, "action" (default) or "topic", for ROS 2). Other parameters go to the model's factory
 (``arm`` for Baxter; ``path``, ``flange_link`` for ``urdf``).
 """
@@ -27,28 +30,30 @@ DEFAULT_ACCELERATION = 4.0
 
 @dataclass(frozen=True)
 class Profile:
-    """A driver's defaults: topics (``{arm}`` is replaced by the arm parameter) and the model plugin."""
+    """A driver's defaults: topics (``{arm}`` is replaced by the arm parameter), the model plugin and
+    the tf frame of the model's base link (empty: the model's base link name)."""
 
     model: str
     joint_states: str
     action: str
     driver: str
+    tf_base: str = ""
 
 
 PROFILES: dict[tuple[str, str], Profile] = {
     ("ros1", "baxter"): Profile("baxter", "/robot/joint_states", "/robot/limb/{arm}/follow_joint_trajectory",
-                                "Rethink baxter_interface joint_trajectory_action_server.py"),
+                                "Rethink baxter_interface joint_trajectory_action_server.py", "base"),
     ("ros1", "youbot"): Profile("youbot", "/joint_states", "/arm_1/arm_controller/follow_joint_trajectory",
-                                "youbot_driver_ros_interface"),
+                                "youbot_driver_ros_interface", "arm_link_0"),
     ("ros1", "ur5e"): Profile("ur5e", "/joint_states", "/scaled_pos_joint_traj_controller/follow_joint_trajectory",
-                              "Universal Robots ur_robot_driver (ROS 1)"),
+                              "Universal Robots ur_robot_driver (ROS 1)", "base"),
     ("ros2", "ur5e"): Profile("ur5e", "/joint_states", "/scaled_joint_trajectory_controller/follow_joint_trajectory",
-                              "Universal Robots ur_robot_driver (ROS 2)"),
+                              "Universal Robots ur_robot_driver (ROS 2)", "base"),
 }
 GENERIC = Profile("urdf", "/joint_states", "/arm_controller/follow_joint_trajectory",
                   "any joint_trajectory_controller (ros_control / ros2_control)")
 DRIVER_KEYS = ("joint_states", "action", "joint_names", "joint_offsets", "acceleration_limits", "master_uri", "domain_id",
-               "interface")
+               "interface", "tf_base")
 
 
 def _names(value: Any) -> tuple[str, ...]:
@@ -105,7 +110,8 @@ def create(middleware: str, model_name: str, profile: Profile | None = None, **p
     if acc.size not in (1, model.dof) or np.any(acc <= 0):
         raise DocumentError(f"acceleration_limits: expected 1 or {model.dof} positive values")
     cfg = DriverConfig(str(driver.get("joint_states", prof.joint_states)).format(arm=arm),
-                       str(driver.get("action", prof.action)).format(arm=arm), names, offsets)
+                       str(driver.get("action", prof.action)).format(arm=arm), names, offsets,
+                       str(driver.get("tf_base", prof.tf_base or model.base_link)))
     return RosRobot(f"{middleware}:{model_name}", model, cfg, transport_factory(middleware, driver), acc, middleware)
 
 
@@ -116,7 +122,7 @@ def factories() -> list[RobotFactory]:
     for (mw, model), prof in PROFILES.items():
         out.append(RobotFactory(f"{mw}:{model}", dofs[model], f"{prof.driver} over {mw.upper()}; kinematics of {model}",
                                 lambda mw=mw, model=model, **kw: create(mw, model, **kw),
-                                "joint_states, action, joint_names, joint_offsets, acceleration_limits, "
+                                "joint_states, action, joint_names, joint_offsets, acceleration_limits, tf_base, "
                                 + ("master_uri" if mw == "ros1" else "domain_id, interface (action or topic)")
                                 + ", and the model's parameters"))
     for mw in MIDDLEWARES:

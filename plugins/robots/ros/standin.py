@@ -110,13 +110,17 @@ class Controller:
         self.stop_event = threading.Event()
         self._state = sim.joints()
         self.camera: Any = None  # a camera.SimCamera, rendered in the physics thread every camera_period s
+        self.camera_tf: list[Any] = []  # its tf chain [(parent, child, T)], published on /tf_static
         self.camera_period = 0.5
         self.depth: tuple[int, Any] | None = None  # (frame number, depth (H, W))
         self._last_render = 0.0
 
     def camera_info(self) -> dict[str, Any]:
         """The camera's true pose ``T_world_cam`` (what an extrinsic calibration gives), for the log."""
-        return {} if self.camera is None else {"camera_T_world_cam": np.round(self.camera.T_world_cam, 9).tolist()}
+        if self.camera is None:
+            return {}
+        return {"camera_T_world_cam": np.round(self.camera.T_world_cam, 9).tolist(),
+                "camera_tf": [[parent, child] for parent, child, _ in self.camera_tf]}
 
     def event(self, kind: str, **data: Any) -> None:
         if self.log_path is not None:
@@ -312,6 +316,11 @@ def serve_ros1(ctl: Controller, model: Any, joint_states: str, action: str, name
         cam_pubs = (rospy.Publisher(DEPTH_TOPIC, R.sensor_msgs.Image, queue_size=1),
                     rospy.Publisher(INFO_TOPIC, R.sensor_msgs.CameraInfo, queue_size=1, latch=True))
     sent_frame = -1
+    if ctl.camera_tf:  # latched, all in one message (one latched message per topic and node)
+        from .tf import ros1_message, tf2_msgs_ros1
+
+        tf_pub = rospy.Publisher("/tf_static", tf2_msgs_ros1().TFMessage, queue_size=1, latch=True)
+        tf_pub.publish(ros1_message(ctl.camera_tf, R, rospy))
     server = R.actionlib.ActionServer(action, cm.FollowJointTrajectoryAction, on_goal, on_cancel, auto_start=False)
     server.start()
     all_names = list(stamp_names) + list(names)
@@ -376,6 +385,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--camera-noise", type=float, default=0.0, help="depth noise, standard deviation in m")
     ap.add_argument("--camera-principal-error", type=float, default=0.0,
                     help="publish the principal point this many pixels off (a badly calibrated camera)")
+    ap.add_argument("--camera-tf-error-deg", type=float, default=0.0,
+                    help="publish the camera's mount on /tf_static turned this much about camera_link's z "
+                         "(a wrong extrinsic calibration; the camera renders from its true pose)")
     args = ap.parse_args(argv)
 
     from .cli import parse_params
@@ -398,6 +410,14 @@ def main(argv: list[str] | None = None) -> None:
         if args.camera_size:
             kw["width"], kw["height"] = (int(v) for v in args.camera_size.split(","))
         ctl.camera = SimCamera(noise_m=args.camera_noise, principal_error_px=args.camera_principal_error, **kw)
+        from tooluse.core import se3
+
+        from .camera import OPTICAL_FRAME
+        from .tf import camera_chain
+
+        # what robot_state_publisher (the mount) and the camera driver (its own frames) publish
+        ctl.camera_tf = camera_chain(backend.config.tf_base, se3.inv(model.T_world_base) @ ctl.camera.T_world_cam,
+                                     OPTICAL_FRAME, args.camera_tf_error_deg)
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: ctl.stop_event.set())
     worker = threading.Thread(target=ctl.run, daemon=True)

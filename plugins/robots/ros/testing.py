@@ -188,9 +188,13 @@ class Perceive:
     camera can tell where the block is.
     ``camera`` False runs that wrong configuration without perception (the control). To break it
     on purpose: ``pose_error_m`` shifts the camera pose given to the run along world x, and
-    ``principal_error_px`` makes the stand-in publish a principal point that many pixels off."""
+    ``principal_error_px`` makes the stand-in publish a principal point that many pixels off.
+    ``tf``: the run reads the camera's pose from the stand-in's /tf_static (``--camera /camera``)
+    instead of a file; ``tf_error_deg`` has the stand-in publish its mount turned that much."""
 
     camera: bool = True
+    tf: bool = False
+    tf_error_deg: float = 0.0
     start_error_m: float = 0.03
     start_error_deg: float = 20.0
     pose_error_m: float = 0.0
@@ -271,10 +275,14 @@ def push_trial(middleware: str, robot: str, seed: int, workdir: Path, env: dict[
         eye, target = camera_view(model)
         cam_args = ["--camera-eye", ",".join(map(str, eye)), "--camera-target", ",".join(map(str, target)),
                     "--camera-size", f"{perceive.size[0]},{perceive.size[1]}", "--camera-noise", str(perceive.noise_m),
-                    "--camera-principal-error", str(perceive.principal_error_px)]
+                    "--camera-principal-error", str(perceive.principal_error_px),
+                    "--camera-tf-error-deg", str(perceive.tf_error_deg)]
     with StandIn(middleware, robot, env=env, arm=arm, scene=scene, workdir=workdir, extra=cam_args) as s:
-        if cam_args:
-            T_cam = s.camera_pose()
+        T_true = s.camera_pose()
+        if cam_args and perceive.tf:
+            cmd += ["--camera", "/camera"]
+        elif cam_args:
+            T_cam = T_true.copy()
             T_cam[0, 3] += perceive.pose_error_m
             cam_path = workdir / f"camera-{robot}-{seed}.json"
             cam_path.write_text(json.dumps(Pose.from_matrix(T_cam).model_dump(mode="json")))
@@ -298,6 +306,12 @@ def push_trial(middleware: str, robot: str, seed: int, workdir: Path, env: dict[
         out["perception_error_mm"] = float(np.linalg.norm(np.array(got["perceived_start"]["position"])
                                                           - np.array(cfg.manipulandum_start.position)) * 1000)
         out["perception_s"] = got["time_s"]
+        pose = got.get("camera_poses", [{}])[0]
+        if pose.get("pose_from") == "tf" and T_true is not None:
+            from tooluse.core.documents import Pose as P
+
+            out["camera_pose_error_m"] = float(np.abs(P.model_validate(pose["T_world_cam"]).matrix() - T_true).max())
+            out["tf_chain"] = pose["tf_chain"]
     out["paused_s"] = float(sum(e.get("seconds", 0.0) for e in events if e["event"] == "paused"))
     run = preview / "run.json"
     if run.exists():
