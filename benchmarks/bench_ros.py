@@ -1,7 +1,7 @@
 """Figures of the ROS back-ends against stand-in drivers on loopback (covers the slow ROS tests).
 
     python benchmarks/bench_ros.py [--seeds 3] [--out bench-ros.json] [--skip-push] [--ros2]
-    python benchmarks/bench_ros.py --perceive [--seeds 3] [--only ros1:youbot,...] [--camera-noise M] [--skip-faults]
+    python benchmarks/bench_ros.py --perceive [--tf] [--grasp] [--seeds 3] [--only ros1:youbot,...] [--camera-noise M] [--skip-faults]
     python benchmarks/bench_ros.py --contract
 
 ``--contract``: the robot contract tests of tests/test_robot_*.py through ros1:baxter, ros1:youbot,
@@ -10,7 +10,11 @@ ros1:ur5e and ros2:ur5e (their slow cases, each back-end connected to its own st
 ``--perceive``: the pushes with the block's start perceived from the stand-in's depth camera topics
 (the run's configuration has it 3 cm across the push and 20 degrees off; ``tooluse run --camera``): perception
 error (mm) and push error (cm) per back-end and seed, then the same push broken on purpose on seed
-0 (camera pose 3 cm off; principal point 15 px off; no camera), each of which must miss.
+0 (camera pose 3 cm off; principal point 15 px off; no camera), each of which must miss. With ``--tf``
+the run reads the camera's pose from the stand-in's /tf_static (``--camera /camera``); the broken
+variants publish its mount turned 0.5 and 3 degrees. With ``--grasp`` the run also perceives the grasp
+(``--perceive-grasp``: wrist views, each move checked) given one 15 mm off the held one: the
+perceived grasp's error against the stand-in's held grasp.
 
 * end-to-end learned push per back-end (ros1:baxter, ros1:youbot; ros2:ur5e with --ros2): the
   block's final distance to the goal in the stand-in's physics, over ``--seeds`` configurations;
@@ -93,10 +97,17 @@ def faults(middleware: str, env: dict, master_uri: str | None, repeats: int, wor
 BACKENDS = (("ros1", "baxter", "left"), ("ros1", "youbot", None), ("ros2", "ur5e", None))
 BREAKS = {"camera pose 3 cm off": {"pose_error_m": 0.03}, "principal point 15 px off": {"principal_error_px": 15.0},
           "no camera (start 3 cm across, 20 deg off)": {"camera": False}}
+#: with --tf: the camera pose read from the stand-in's /tf_static, broken by publishing its mount turned
+GIVEN_GRASP_OFFSET_M = -0.015  # --grasp: the grasp given to the run, this far along the tool's z from the held one
+TF_BREAKS = {"tf mount turned 0.5 deg": {"tf_error_deg": 0.5}, "tf mount turned 3 deg": {"tf_error_deg": 3.0}}
 
 
-def perceived_pushes(seeds: int, only: str | None, work: Path, noise_m: float = 0.001, breaks: bool = True) -> dict:
-    """The push with the start perceived through the stand-in's camera, and its broken variants."""
+def perceived_pushes(seeds: int, only: str | None, work: Path, noise_m: float = 0.001, breaks: bool = True,
+                     tf: bool = False, grasp: bool = False) -> dict:
+    """The push with the start perceived through the stand-in's camera, and its broken variants;
+    ``tf``: the camera's pose from the stand-in's /tf_static instead of a file; ``grasp``: the grasp
+    perceived on the robot too (``--perceive-grasp``), the run given one 15 mm off the held one."""
+    extra = {"grasp": True, "grasp_offset_m": GIVEN_GRASP_OFFSET_M} if grasp else {}
     from tooluse.plugins.robots.ros import _ros2
     from tooluse.plugins.robots.ros.testing import Perceive, Roscore, push_trial
 
@@ -106,17 +117,20 @@ def perceived_pushes(seeds: int, only: str | None, work: Path, noise_m: float = 
     def trial(mw: str, robot: str, arm: str | None, seed: int, env: dict, perceive: Perceive, tag: str) -> dict:
         r = push_trial(mw, robot, seed, work / tag, env, arm=arm, perceive=perceive)
         r.pop("stdout", None)
-        print(f"  {mw}:{robot} seed {seed} [{tag}]: rc {r['returncode']} perception "
-              f"{r.get('perception_error_mm', float('nan')):.2f} mm, push {r.get('error_cm', float('nan')):.2f} cm "
+        print(f"  {mw}:{robot} seed {seed} [{tag}]: rc {r['returncode']} camera pose (tf) "
+              f"{r.get('camera_pose_error_m', float('nan')):.1e}, perception "
+              f"{r.get('perception_error_mm', float('nan')):.2f} mm, grasp {r.get('grasp_error_mm', float('nan')):.2f} mm "
+              f"{r.get('grasp_error_deg', float('nan')):.2f} deg {r.get('grasp_views', '')}, push {r.get('error_cm', float('nan')):.2f} cm "
               f"{r['stderr'].strip()[-160:]}", flush=True)
         return r
 
     def run(mw: str, env: dict) -> None:
         for _, robot, arm in [b for b in wanted if b[0] == mw]:
             for seed in range(seeds):
-                out["perceived"].append(trial(mw, robot, arm, seed, env, Perceive(noise_m=noise_m), f"perceived-{robot}-{seed}"))
-            for k, (name, kw) in enumerate(BREAKS.items() if breaks else ()):
-                r = trial(mw, robot, arm, 0, env, Perceive(noise_m=noise_m, **kw), f"broken{k}-{robot}")
+                out["perceived"].append(trial(mw, robot, arm, seed, env, Perceive(noise_m=noise_m, tf=tf, **extra),
+                                              f"perceived-{robot}-{seed}"))
+            for k, (name, kw) in enumerate((TF_BREAKS if tf else BREAKS).items() if breaks else ()):
+                r = trial(mw, robot, arm, 0, env, Perceive(noise_m=noise_m, tf=tf, **extra, **kw), f"broken{k}-{robot}")
                 r["fault"] = name
                 out["broken"].append(r)
 
@@ -130,14 +144,29 @@ def perceived_pushes(seeds: int, only: str | None, work: Path, noise_m: float = 
 
 
 def print_perceived(res: dict) -> None:
-    print("\n| back-end | perception error of the start (mm) | push error (cm) | < 1 cm | perception time (s) |")
-    print("|---|---|---|---|---|")
+    print("\n| back-end | camera pose from tf: max error vs true | perception error of the start (mm) | push error (cm) "
+          "| < 1 cm | perception time (s) |")
+    print("|---|---|---|---|---|---|")
     for name in sorted({r["robot"] for r in res["perceived"]}):
         rs = [r for r in res["perceived"] if r["robot"] == name]
         perr = [r["perception_error_mm"] for r in rs if "perception_error_mm" in r]
         errs = [r["error_cm"] for r in rs if r["returncode"] == 0 and "error_cm" in r]
         pt = [r["perception_s"] for r in rs if "perception_s" in r]
-        print(f"| {name} | {_stats(perr)} | {_stats(errs)} | {sum(e < 1.0 for e in errs)}/{len(rs)} | {_stats(pt)} |")
+        tfe = [r["camera_pose_error_m"] for r in rs if "camera_pose_error_m" in r]
+        tfs = f"{max(tfe):.1e} (n={len(tfe)})" if tfe else "n/a (pose from a file)"
+        print(f"| {name} | {tfs} | {_stats(perr)} | {_stats(errs)} | {sum(e < 1.0 for e in errs)}/{len(rs)} | {_stats(pt)} |")
+    if any("grasp_error_mm" in r for r in res["perceived"]):
+        print("\n| back-end | grasp given: error (mm) | grasp perceived: error (mm) | (deg) | views seen | push error (cm) | < 1 cm |")
+        print("|---|---|---|---|---|---|---|")
+        for name in sorted({r["robot"] for r in res["perceived"]}):
+            rs = [r for r in res["perceived"] if r["robot"] == name]
+            g = [r["grasp_error_mm"] for r in rs if "grasp_error_mm" in r]
+            gd = [r["grasp_error_deg"] for r in rs if "grasp_error_deg" in r]
+            given = [r["given_grasp_error_mm"] for r in rs if "given_grasp_error_mm" in r]
+            seen = [sum(v == "seen" for v in r.get("grasp_views", [])) for r in rs]
+            errs = [r["error_cm"] for r in rs if r["returncode"] == 0 and "error_cm" in r]
+            print(f"| {name} | {_stats(given)} | {_stats(g)} | {_stats(gd)} | {seen} | {_stats(errs)} | "
+                  f"{sum(e < 1.0 for e in errs)}/{len(rs)} |")
     print("\n| back-end | broken on purpose (seed 0) | exit | perception error (mm) | push error (cm) | missed (>= 1 cm) |")
     print("|---|---|---|---|---|---|")
     for r in res["broken"]:
@@ -187,6 +216,8 @@ def main() -> None:
     ap.add_argument("--perceive", action="store_true", help="the pushes with the start perceived from camera topics")
     ap.add_argument("--contract", action="store_true", help="the robot contract tests through each ROS back-end")
     ap.add_argument("--camera-noise", type=float, default=0.001, help="--perceive: the stand-in camera's depth noise (m)")
+    ap.add_argument("--tf", action="store_true", help="--perceive: the camera's pose from the stand-in's /tf_static")
+    ap.add_argument("--grasp", action="store_true", help="--perceive: the grasp perceived on the robot too (--perceive-grasp)")
     args = ap.parse_args()
     import signal
 
@@ -202,7 +233,7 @@ def main() -> None:
     if args.perceive:
         t0 = time.time()
         res = perceived_pushes(args.seeds, args.only, Path(tempfile.mkdtemp(prefix="bench-ros-perceive-")),
-                               args.camera_noise, not args.skip_faults)
+                               args.camera_noise, not args.skip_faults, args.tf, args.grasp)
         res["camera_noise_m"] = args.camera_noise
         res["wall_s"] = time.time() - t0
         args.out.write_text(json.dumps(res, indent=1, default=float))

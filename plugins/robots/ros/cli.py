@@ -79,6 +79,9 @@ def run_cmd(
                                                "file, from tf (/tf_static, /tf): the CameraInfo's frame (or FRAME) in the "
                                                "robot's base frame (--robot-param tf_base=...); repeatable"),
     camera_timeout: float = typer.Option(10.0, "--camera-timeout", help="s to wait for a depth frame (and its tf)"),
+    perceive_grasp: bool = typer.Option(False, "--perceive-grasp", help="after the preview and confirmation, show the "
+                                        "held tool to the --camera s from several wrist views (each move checked "
+                                        "like any motion), estimate the grasp, and plan the run with it"),
 ) -> None:
     """Preview, check, confirm, move to the start slowly and run a skill on a real arm."""
     from .profiles import resolve
@@ -92,6 +95,8 @@ def run_cmd(
     from .perceive import parse_camera
 
     cams = [parse_camera(c) for c in camera or []]  # bad input before anything is connected
+    if perceive_grasp and not cams:
+        raise fail("--perceive-grasp needs a --camera to see the tool", 2)
     rb = resolve(robot, **parse_params(robot_param or []))
     rb.connect(connect_timeout)
     try:
@@ -99,7 +104,7 @@ def run_cmd(
             from .perceive import perceive_for_run
             from .run import DEFAULT_GRASP
 
-            config, seen = perceive_for_run(rb, source, config, DEFAULT_GRASP if G is None else G, cams, camera_timeout)
+            config, seen, cams = perceive_for_run(rb, source, config, DEFAULT_GRASP if G is None else G, cams, camera_timeout)
             Path(preview_dir).mkdir(parents=True, exist_ok=True)
             (Path(preview_dir) / "perception.json").write_text(json.dumps(seen, indent=1))
             typer.echo(f"perceived {seen['manipulandum']} at {np.round(seen['perceived_start']['position'], 4).tolist()} "
@@ -112,7 +117,7 @@ def run_cmd(
         if plan.refused:
             raise Refused(plan.reason(), robot=rb.name)
         if dry_run:
-            typer.echo("dry run: all checks passed; nothing moved")
+            typer.echo("dry run: all checks passed; nothing moved" + (" (the grasp views were not taken)" if perceive_grasp else ""))
             return
         if not yes:
             try:
@@ -121,6 +126,8 @@ def run_cmd(
                 ok = False
             if not ok:
                 raise fail("not confirmed: nothing moved", 1)
+        if perceive_grasp:
+            plan = _perceived_grasp_plan(rb, plan, cams, opts, camera_timeout, source, preview_dir, learner)
         report = RunReport()
         try:
             execute_run(plan, opts, report)
@@ -134,6 +141,28 @@ def run_cmd(
                    f"first motion {1000 * ((m.first_motion_at or m.sent_at) - m.sent_at):.0f} ms after sending")
     finally:
         rb.disconnect()
+
+
+def _perceived_grasp_plan(rb: Any, plan: Any, cams: list[Any], opts: Any, timeout: float, source: Path,
+                          preview_dir: Path, learner: str) -> Any:
+    """The grasp seen from the wrist views (:mod:`.grasp`), then the run planned, checked and
+    previewed again with it; refused plans raise."""
+    from tooluse.core.documents import Pose
+
+    from .grasp import perceive_grasp
+    from .run import Refused, plan_run
+
+    if plan.task is None:
+        raise fail("--perceive-grasp needs a skill (its task's tool), not a trajectory", 2)
+    G_seen, rec = perceive_grasp(rb, plan.task, plan.config, plan.grasp, cams, opts, timeout)
+    (Path(preview_dir) / "grasp.json").write_text(json.dumps(rec, indent=1))
+    p, g = Pose.from_matrix(G_seen), Pose.from_matrix(plan.grasp)
+    typer.echo(f"perceived grasp at {np.round(p.position, 4).tolist()} (given {np.round(g.position, 4).tolist()}; "
+               f"{sum('score' in v for v in rec['views'])} of {len(rec['views'])} views, {rec['time_s']:.1f} s)")
+    plan = plan_run(rb, source, plan.config, G_seen, opts, preview_dir, learner)
+    if plan.refused:
+        raise Refused(plan.reason() + " (planned with the perceived grasp)", robot=rb.name)
+    return plan
 
 
 def _write_report(folder: Path, rb: Any, report: Any) -> None:

@@ -19,9 +19,10 @@ level and set on the table when within 5 degrees of level: the core's ``level_on
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 
@@ -98,8 +99,9 @@ class PerceptionFailed(TaskFailed):
     """No frame arrived, or the pipeline did not find the object: nothing moved."""
 
 
-def take_frames(robot: Any, cameras: list[CameraSpec], timeout: float) -> list[DepthFrame]:
-    """One frame (the latest after subscribing) from each camera, over the robot's middleware."""
+def take_frames(robot: Any, cameras: list[CameraSpec], timeout: float, after: float | None = None) -> list[DepthFrame]:
+    """One frame (the latest after subscribing; with ``after``, one stamped later than that wall
+    time) from each camera, over the robot's middleware."""
     from . import camera as C
 
     frames, subs = [], []
@@ -111,7 +113,8 @@ def take_frames(robot: Any, cameras: list[CameraSpec], timeout: float) -> list[D
                 get = C.subscribe_ros2(cam.depth_topic, cam.info_topic, int(getattr(robot.transport, "domain_id", 0)))
             subs.append(get)
         for cam, get in zip(cameras, subs):
-            f = wait(get, timeout)
+            f = wait(get if after is None else (lambda g=get: (lambda f: f if f is not None and f.stamp > after else None)(g())),
+                     timeout)
             if f is None:
                 raise PerceptionFailed(f"no depth frame with intrinsics on {cam.depth_topic} and {cam.info_topic} "
                                        f"within {timeout:g} s", robot=robot.name)
@@ -132,6 +135,39 @@ def perception_box(robot: Any, margin_m: float = 0.1) -> tuple[np.ndarray, np.nd
     return np.r_[lo[:2] - margin_m, -0.02], np.r_[hi[:2] + margin_m, hi[2] + margin_m]
 
 
+def frame_pipeline(base: Any, robot: Any, cameras: list[CameraSpec], frames: list[DepthFrame]) -> Any:
+    """The perception plugin ``base`` seeing through ``cameras`` (poses given) and their ``frames``,
+    cropped to :func:`perception_box`."""
+    if not hasattr(base, "with_frames"):
+        raise DocumentError(f"perception {getattr(base, 'name', base)!r} cannot see through real cameras (no with_frames)")
+    lower, upper = perception_box(robot)
+    specs = [{"name": cam.namespace, "T_world_cam": cam.T_world_cam, "intrinsics": (f.fx, f.fy, f.cx, f.cy),
+              "width": f.depth.shape[1], "height": f.depth.shape[0], "source": (lambda d=f.depth: d)}
+             for cam, f in zip(cameras, frames)]
+    return base.with_frames(specs, lower, upper, table_z=0.0)
+
+
+@contextmanager
+def model_world(robot: Any, task: Any, config: Any, grasp: np.ndarray, q: np.ndarray) -> Iterator[tuple[Any, Any, dict]]:
+    """``(world, arm, scene names)``: a kinematic model of the scene (the task's scene of ``config``,
+    ``robot``'s model at joints ``q`` holding the task's tool at ``grasp``), closed afterwards."""
+    from tooluse.core.quiet import quiet_fd
+    from tooluse.core.sim import World
+
+    with quiet_fd(1):
+        world = World(kinematic=True)
+    try:
+        scene = task.build_scene(world, config) or {}
+        arm = world.add_robot(robot.model)
+        lim = robot.limits
+        arm.set_joints(np.clip(np.asarray(q, float), lim.lower, lim.upper))
+        task.add_tool(world, arm.flange_pose() @ grasp, "tool")
+        arm.attach_tool("tool", grasp)
+        yield world, arm, scene
+    finally:
+        world.close()
+
+
 def perceive_config(robot: Any, task: Any, config: Any, grasp: np.ndarray, cameras: list[CameraSpec],
                     frames: list[DepthFrame], q_now: np.ndarray, perception: str = "rgbd") -> tuple[Any, dict[str, Any]]:
     """``(config with the perceived start, record)`` from one frame per camera; the arm at joints
@@ -142,35 +178,16 @@ def perceive_config(robot: Any, task: Any, config: Any, grasp: np.ndarray, camer
     from tooluse.core.documents import Pose
     from tooluse.core.evaluation.perception import canonical_pose, level_on_table, manipulandum_body, symmetries
     from tooluse.core.plugins import get_plugin_manager
-    from tooluse.core.quiet import quiet_fd
-    from tooluse.core.sim import World
 
     t0 = time.perf_counter()
     base = get_plugin_manager().get("perception", perception)
-    if not hasattr(base, "with_frames"):
-        raise DocumentError(f"perception {perception!r} cannot see through real cameras (no with_frames)")
-    lower, upper = perception_box(robot)
-    specs = [{"name": cam.namespace, "T_world_cam": cam.T_world_cam, "intrinsics": (f.fx, f.fy, f.cx, f.cy),
-              "width": f.depth.shape[1], "height": f.depth.shape[0], "source": (lambda d=f.depth: d)}
-             for cam, f in zip(cameras, frames)]
-    pipe = base.with_frames(specs, lower, upper, table_z=0.0)
-    with quiet_fd(1):
-        world = World(kinematic=True)
-    try:
-        scene = task.build_scene(world, config) or {}
+    with model_world(robot, task, config, grasp, q_now) as (world, arm, scene):
         name, mesh = manipulandum_body(task, scene)
-        arm = world.add_robot(robot.model)
-        lim = robot.limits
-        arm.set_joints(np.clip(np.asarray(q_now, float), lim.lower, lim.upper))
-        task.add_tool(world, arm.flange_pose() @ grasp, "tool")
-        arm.attach_tool("tool", grasp)
         try:
-            est = pipe.estimate_object_pose(world, name, mesh)
+            est = frame_pipeline(base, robot, cameras, frames).estimate_object_pose(world, name, mesh)
         except TaskFailed as exc:
             raise PerceptionFailed(f"perception through {', '.join(c.namespace for c in cameras)}: {exc}",
                                    robot=robot.name) from None
-    finally:
-        world.close()
     start = config.manipulandum_start.matrix()
     goal = config.manipulandum_goal.matrix() if config.manipulandum_goal is not None else None
     stationary = goal is None or np.allclose(goal, start, atol=1e-9)
@@ -188,9 +205,10 @@ def perceive_config(robot: Any, task: Any, config: Any, grasp: np.ndarray, camer
 
 
 def perceive_for_run(robot: Any, skill_path: Path, config_path: Path | None, grasp: np.ndarray,
-                     cameras: list[CameraSpec], timeout: float = 10.0) -> tuple[Any, dict[str, Any]]:
-    """What ``tooluse run --camera`` plans with: the skill's task, the configuration from
-    ``config_path`` with its start perceived through ``cameras`` (the robot connected)."""
+                     cameras: list[CameraSpec], timeout: float = 10.0) -> tuple[Any, dict[str, Any], list[CameraSpec]]:
+    """What ``tooluse run --camera`` plans with: the configuration from ``config_path`` with its
+    start perceived through ``cameras`` (the robot connected), the record, and the cameras with
+    their poses (those from tf looked up)."""
     from tooluse.core.documents import Skill, TaskConfig, load_document
     from tooluse.core.plugins import get_plugin_manager
 
@@ -212,4 +230,4 @@ def perceive_for_run(robot: Any, skill_path: Path, config_path: Path | None, gra
         if tree is not None:
             tree.close()
     config, record = perceive_config(robot, task, cfg, grasp, cameras, frames, q_now)
-    return config, record | {"camera_poses": poses}
+    return config, record | {"camera_poses": poses}, cameras

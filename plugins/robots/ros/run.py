@@ -234,13 +234,9 @@ def write_preview(plan: Plan, folder: Path, options: RunOptions) -> dict[str, st
                 continue
             if first_collision is None:
                 # the skill's tool may touch the manipulandum; on the way to the start nothing may be touched
-                ok = allowed if k >= len(plan.approach.t) - 1 else set()
-                hits = [c for c in arm.collisions(allowed=ok)
-                        if not (c.body_a == "tool" and c.body_b == arm.name)]  # the gripper is not modelled
-                if hits:
-                    h = hits[0]
-                    a, b = f"{h.body_a} {h.link_a}".strip(), f"{h.body_b} {h.link_b}".strip()
-                    first_collision = f"the preview collides at t = {full.t[k]:.2f} s: {a} with {b}"
+                hit = _first_hit(arm, allowed if k >= len(plan.approach.t) - 1 else set())
+                if hit:
+                    first_collision = f"the preview collides at t = {full.t[k]:.2f} s: {hit}"
             if k in picks:
                 frames.append(world.render(**cam))
         from PIL import Image
@@ -260,6 +256,36 @@ def write_preview(plan: Plan, folder: Path, options: RunOptions) -> dict[str, st
         "violations": [v.message for v in plan.violations]}, indent=1))
     out["joints"] = str(folder / "preview.json")
     return out
+
+
+def _first_hit(arm: Any, allowed: set[str]) -> str | None:
+    """``"A with B"`` for the first contact of the arm or its tool with anything but ``allowed``."""
+    hits = [c for c in arm.collisions(allowed=allowed)
+            if not (c.body_a == "tool" and c.body_b == arm.name)]  # the gripper is not modelled
+    if not hits:
+        return None
+    h = hits[0]
+    return f"{h.body_a} {h.link_a}".strip() + " with " + f"{h.body_b} {h.link_b}".strip()
+
+
+def sweep_collision(robot: RosRobot, task: Any, config: Any, grasp: np.ndarray, traj: Timed) -> str | None:
+    """The first contact (nothing may be touched) of the arm and the tool held at ``grasp`` along
+    ``traj`` in a kinematic model of the task's scene, as the preview checks it; None when clear."""
+    from tooluse.core.sim import SimError
+
+    from .perceive import model_world
+
+    lim = robot.limits
+    with model_world(robot, task, config, grasp, traj.q[0]) as (_, arm, _scene):
+        for t, q in zip(traj.t, traj.q):
+            try:
+                arm.set_joints(np.clip(q, lim.lower, lim.upper))
+            except SimError:
+                continue
+            hit = _first_hit(arm, set())
+            if hit:
+                return f"collides at t = {t:.2f} s: {hit}"
+    return None
 
 
 def _camera(robot: RosRobot, plan: Plan) -> dict[str, Any]:

@@ -190,11 +190,15 @@ class Perceive:
     on purpose: ``pose_error_m`` shifts the camera pose given to the run along world x, and
     ``principal_error_px`` makes the stand-in publish a principal point that many pixels off.
     ``tf``: the run reads the camera's pose from the stand-in's /tf_static (``--camera /camera``)
-    instead of a file; ``tf_error_deg`` has the stand-in publish its mount turned that much."""
+    instead of a file; ``tf_error_deg`` has the stand-in publish its mount turned that much.
+    ``grasp``: the run also perceives the grasp (``--perceive-grasp``), given one ``grasp_offset_m``
+    off the held one (along the tool's z)."""
 
     camera: bool = True
     tf: bool = False
     tf_error_deg: float = 0.0
+    grasp: bool = False
+    grasp_offset_m: float = 0.0
     start_error_m: float = 0.03
     start_error_deg: float = 20.0
     pose_error_m: float = 0.0
@@ -262,7 +266,10 @@ def push_trial(middleware: str, robot: str, seed: int, workdir: Path, env: dict[
     dump_document(cfg if perceive is None else _wrong_start(cfg, perceive), cfg_path)
     G = task.training_grasp()
     grasp_path = workdir / "grasp.json"
-    grasp_path.write_text(json.dumps(Pose.from_matrix(G).model_dump(mode="json")))
+    G_given = G.copy()
+    if perceive is not None and perceive.grasp_offset_m:
+        G_given = G @ np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, perceive.grasp_offset_m], [0, 0, 0, 1.0]])
+    grasp_path.write_text(json.dumps(Pose.from_matrix(G_given).model_dump(mode="json")))
     scene = {"task": "push", "config": cfg.model_dump(mode="json"), "grasp": Pose.from_matrix(G).model_dump(mode="json"),
              "q0": clear_start(model, cfg.manipulandum_start.position)}
     preview = workdir / f"run-{robot}-{seed}"
@@ -279,6 +286,8 @@ def push_trial(middleware: str, robot: str, seed: int, workdir: Path, env: dict[
                     "--camera-tf-error-deg", str(perceive.tf_error_deg)]
     with StandIn(middleware, robot, env=env, arm=arm, scene=scene, workdir=workdir, extra=cam_args) as s:
         T_true = s.camera_pose()
+        if cam_args and perceive.grasp:
+            cmd += ["--perceive-grasp"]
         if cam_args and perceive.tf:
             cmd += ["--camera", "/camera"]
         elif cam_args:
@@ -312,6 +321,17 @@ def push_trial(middleware: str, robot: str, seed: int, workdir: Path, env: dict[
 
             out["camera_pose_error_m"] = float(np.abs(P.model_validate(pose["T_world_cam"]).matrix() - T_true).max())
             out["tf_chain"] = pose["tf_chain"]
+    seen_grasp = preview / "grasp.json"
+    if seen_grasp.exists():
+        from tooluse.core.evaluation.perception import pose_errors, symmetries
+
+        got = json.loads(seen_grasp.read_text())
+        syms = symmetries(task.tool_mesh())
+        T_seen = Pose.model_validate(got["perceived_grasp"]).matrix()
+        out["grasp_error_mm"], out["grasp_error_deg"], _ = pose_errors(T_seen, G, syms)  # mm, degrees
+        out["given_grasp_error_mm"] = pose_errors(G_given, G, syms)[0]
+        out["grasp_views"] = [("skipped" if "skipped" in v else "failed" if "failed" in v else "seen") for v in got["views"]]
+        out["grasp_s"] = got["time_s"]
     out["paused_s"] = float(sum(e.get("seconds", 0.0) for e in events if e["event"] == "paused"))
     run = preview / "run.json"
     if run.exists():
