@@ -84,13 +84,11 @@ def test_the_grasp_perceived_on_the_robot(tmp_path):
     """ros1:baxter, the camera's pose from tf, ``--perceive-grasp`` with the given grasp 15 mm off
     the held one: the perceived grasp within 5 mm / 3 degrees of the held one, and the push with
     it within 1 cm of the goal."""
-    from tooluse.plugins.robots.ros._ros1_env import available
-    from tooluse.plugins.robots.ros.testing import Perceive, push_trial, shared_roscore
+    from _ros import ros1_core
 
-    why = available()
-    if why is not None:
-        pytest.skip(why)
-    r = push_trial("ros1", "baxter", 1, tmp_path, shared_roscore().env, arm="left",
+    from tooluse.plugins.robots.ros.testing import Perceive, push_trial
+
+    r = push_trial("ros1", "baxter", 1, tmp_path, ros1_core().env, arm="left",
                    perceive=Perceive(tf=True, grasp=True, grasp_offset_m=-0.015))
     assert r["given_grasp_error_mm"] > 14.0
     assert r["grasp_error_mm"] < 5.0 and r["grasp_error_deg"] < 3.0, r

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _ros import ros1_core, ros2_env
 
 from tooluse.core import se3
 from tooluse.core.sim import World
@@ -103,26 +104,7 @@ def test_a_camera_pose_off_by_3_cm_is_not_silently_accepted():
 # ----------------------------------------------------------------------------- through ROS (slow)
 
 
-def _ros1_core():
-    from tooluse.plugins.robots.ros._ros1_env import available
 
-    why = available()
-    if why is not None:
-        pytest.skip(f"ROS 1 middleware absent: {why}")
-    from tooluse.plugins.robots.ros.testing import shared_roscore
-
-    return shared_roscore()
-
-
-def _ros2_env():
-    import os
-
-    from tooluse.plugins.robots.ros import _ros2
-
-    why = _ros2.available()
-    if why is not None:
-        pytest.skip(f"Cyclone DDS absent: {why}")
-    return _ros2.loopback_env(dict(os.environ))
 
 
 @pytest.mark.slow
@@ -131,7 +113,7 @@ def _ros2_env():
 def test_a_push_with_the_start_perceived_through_ros_cameras(tmp_path, middleware, robot, arm):
     from tooluse.plugins.robots.ros.testing import Perceive, push_trial
 
-    env = _ros1_core().env if middleware == "ros1" else _ros2_env()
+    env = ros1_core().env if middleware == "ros1" else ros2_env()
     r = push_trial(middleware, robot, 1, tmp_path, env, arm=arm, perceive=Perceive())
     assert r["returncode"] == 0, r["stderr"]
     assert r["perception_error_mm"] < 3.0, r
@@ -145,7 +127,7 @@ def test_a_miscalibrated_camera_or_no_camera_misses(tmp_path, fault):
     at all (the configuration's start 3 cm and 20 degrees off): the block does not reach the goal."""
     from tooluse.plugins.robots.ros.testing import Perceive, push_trial
 
-    r = push_trial("ros1", "youbot", 1, tmp_path, _ros1_core().env, perceive=Perceive(**fault))
+    r = push_trial("ros1", "youbot", 1, tmp_path, ros1_core().env, perceive=Perceive(**fault))
     assert r["error_cm"] > 1.0, r
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _ros import ros1_core, ros2_env
 
 from tooluse.core import se3
 from tooluse.plugins.robots.ros.tf import R_BODY_OPTICAL, TfError, TransformTree, camera_chain
@@ -75,19 +76,9 @@ def test_the_camera_chain_is_a_mount_and_the_drivers_optical_frame():
 # ----------------------------------------------------------------------------- through a real roscore
 
 
-def _core():
-    from tooluse.plugins.robots.ros._ros1_env import available
-
-    why = available()
-    if why is not None:
-        pytest.skip(f"ROS 1 middleware absent: {why}")
-    from tooluse.plugins.robots.ros.testing import shared_roscore
-
-    return shared_roscore()
-
 
 def test_tf2_msgs_generated_with_the_published_md5():
-    _core()
+    ros1_core()
     from tooluse.plugins.robots.ros.tf import tf2_msgs_ros1
 
     assert tf2_msgs_ros1().TFMessage._md5sum == "94810edda583a504dfda3829e70d7eec"  # tf2_msgs/TFMessage's
@@ -102,7 +93,7 @@ def scene_standin(tmp_path_factory):
     from tooluse.core.plugins import get_plugin_manager
     from tooluse.plugins.robots.ros.testing import StandIn, camera_view, clear_start
 
-    core = _core()
+    core = ros1_core()
     task, model = get_plugin_manager().get("tasks", "push"), get_plugin_manager().get("robots", "youbot").create()
     cfg = task.sample_config(np.random.default_rng(1), workspace=model.workspace)
     G = task.training_grasp()
@@ -212,15 +203,6 @@ def test_a_turned_mount_makes_the_perceived_start_worse(scene_standin):
 # ----------------------------------------------------------------------------- end to end (slow)
 
 
-def _ros2_env():
-    import os
-
-    from tooluse.plugins.robots.ros import _ros2
-
-    why = _ros2.available()
-    if why is not None:
-        pytest.skip(f"Cyclone DDS absent: {why}")
-    return _ros2.loopback_env(dict(os.environ))
 
 
 @pytest.mark.slow
@@ -230,7 +212,7 @@ def test_a_push_with_the_camera_pose_from_tf(tmp_path, middleware, robot):
     the block within 1 cm of the goal; the pose the run used is the stand-in's true one."""
     from tooluse.plugins.robots.ros.testing import Perceive, push_trial
 
-    env = _core().env if middleware == "ros1" else _ros2_env()
+    env = ros1_core().env if middleware == "ros1" else ros2_env()
     r = push_trial(middleware, robot, 1, tmp_path, env, perceive=Perceive(tf=True))
     assert r["returncode"] == 0, r["stderr"]
     assert r["camera_pose_error_m"] < 1e-6 and r["perception_error_mm"] < 3.0, r
@@ -242,5 +224,5 @@ def test_a_push_with_a_turned_tf_misses(tmp_path):
     """The same with the stand-in's mount published 3 degrees off: the block does not reach the goal."""
     from tooluse.plugins.robots.ros.testing import Perceive, push_trial
 
-    r = push_trial("ros1", "youbot", 1, tmp_path, _core().env, perceive=Perceive(tf=True, tf_error_deg=3.0))
+    r = push_trial("ros1", "youbot", 1, tmp_path, ros1_core().env, perceive=Perceive(tf=True, tf_error_deg=3.0))
     assert r["error_cm"] > 1.0, r
