@@ -451,14 +451,24 @@ def reader(domain_id: int, ros_topic: str, msg_type: type, on_sample: Any, relia
 
     dp = participant(domain_id)
 
-    class _L(Listener):
-        def on_data_available(self, rd: Any) -> None:
-            for s in rd.take(N=64):
+    def drain(r: Any) -> None:
+        while True:
+            got = r.take(N=64)
+            for s in got:
                 if isinstance(s, msg_type):  # not an InvalidSample (a writer's disposal)
                     on_sample(s)
+            if len(got) < 64:
+                return
+
+    class _L(Listener):
+        def on_data_available(self, r: Any) -> None:
+            if r is None:  # called inside DataReader() (a transient-local writer's history arrives at
+                return     # once, before the Python reader exists: seen with /tf_static): drained below
+            drain(r)
 
     topic = Topic(dp, dds_name or dds_topic(ros_topic), msg_type)
     rd = DataReader(dp, topic, qos=_qos(reliable, depth, transient_local, user_data), listener=_L())
+    drain(rd)  # what arrived while the reader was being made
     with _plock:
         _READERS.append(rd)
     return rd
