@@ -82,8 +82,8 @@ def test_perceive_grasp_needs_a_camera(tmp_path):
 @pytest.mark.slow
 def test_the_grasp_perceived_on_the_robot(tmp_path):
     """ros1:baxter, the camera's pose from tf, ``--perceive-grasp`` with the given grasp 15 mm off
-    the held one: the perceived grasp within 5 mm / 3 degrees of the held one, and the push with
-    it within 1 cm of the goal."""
+    the held one: the perceived grasp, and the fit of every view seen (at least two), within 5 mm /
+    3 degrees of the held one, and the push with it within 1 cm of the goal."""
     from _ros import ros1_core
 
     from tooluse.plugins.robots.ros.testing import Perceive, push_trial
@@ -92,4 +92,7 @@ def test_the_grasp_perceived_on_the_robot(tmp_path):
                    perceive=Perceive(tf=True, grasp=True, grasp_offset_m=-0.015))
     assert r["given_grasp_error_mm"] > 14.0
     assert r["grasp_error_mm"] < 5.0 and r["grasp_error_deg"] < 3.0, r
+    # every view's own fit, not only the voted one: each turned view fitted with its measured joints
+    views = r["grasp_view_errors"]
+    assert len(views) >= 2 and all(mm < 5.0 and deg < 3.0 for mm, deg in views), views
     assert r["returncode"] == 0 and r["error_cm"] < 1.0, r

@@ -331,6 +331,8 @@ def push_trial(middleware: str, robot: str, seed: int, workdir: Path, env: dict[
         out["grasp_error_mm"], out["grasp_error_deg"], _ = pose_errors(T_seen, G, syms)  # mm, degrees
         out["given_grasp_error_mm"] = pose_errors(G_given, G, syms)[0]
         out["grasp_views"] = [("skipped" if "skipped" in v else "failed" if "failed" in v else "seen") for v in got["views"]]
+        out["grasp_view_errors"] = [pose_errors(np.array(v["T_flange_tool"]), G, syms)[:2]  # (mm, deg) per view seen
+                                    for v in got["views"] if "T_flange_tool" in v]
         out["grasp_s"] = got["time_s"]
     out["paused_s"] = float(sum(e.get("seconds", 0.0) for e in events if e["event"] == "paused"))
     run = preview / "run.json"
