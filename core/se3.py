@@ -399,12 +399,38 @@ def pose_distance(T1: ArrayLike, T2: ArrayLike) -> tuple[float, float]:
 # ----------------------------------------------------------------------------- averages
 
 
+def _quaternion_scatter(Rsum: Array, wsum: Array) -> Array:
+    """``sum_i w_i q_i q_i^T`` (..., 4, 4), quaternions ``[x, y, z, w]``, from the weighted sums of
+    the rotation matrices ``Rsum = sum_i w_i R_i`` (..., 3, 3) and of the weights ``wsum`` (...,).
+
+    For a unit quaternion every product of two of its components is linear in the entries of its
+    rotation matrix (4 x^2 = 1 + R00 - R11 - R22, 4 x y = R01 + R10, 4 w x = R21 - R12, ...), so the
+    scatter of N quaternions is a linear function of their summed matrices: no quaternion is
+    computed. Exact for rotation matrices (the sign of each q drops out of q q^T)."""
+    R00, R01, R02 = Rsum[..., 0, 0], Rsum[..., 0, 1], Rsum[..., 0, 2]
+    R10, R11, R12 = Rsum[..., 1, 0], Rsum[..., 1, 1], Rsum[..., 1, 2]
+    R20, R21, R22 = Rsum[..., 2, 0], Rsum[..., 2, 1], Rsum[..., 2, 2]
+    M = np.empty(Rsum.shape[:-2] + (4, 4))
+    M[..., 0, 0] = wsum + R00 - R11 - R22
+    M[..., 1, 1] = wsum - R00 + R11 - R22
+    M[..., 2, 2] = wsum - R00 - R11 + R22
+    M[..., 3, 3] = wsum + R00 + R11 + R22
+    M[..., 0, 1] = M[..., 1, 0] = R01 + R10
+    M[..., 0, 2] = M[..., 2, 0] = R02 + R20
+    M[..., 1, 2] = M[..., 2, 1] = R12 + R21
+    M[..., 0, 3] = M[..., 3, 0] = R21 - R12
+    M[..., 1, 3] = M[..., 3, 1] = R02 - R20
+    M[..., 2, 3] = M[..., 3, 2] = R10 - R01
+    return 0.25 * M
+
+
 def average_rotations(Rs: ArrayLike, weights: ArrayLike | None = None) -> Array:
     """Chordal L2 mean of rotations computed on the quaternion sphere, as scipy's ``Rotation.mean``:
-    the eigenvector of the largest eigenvalue of the weighted sum of ``q q^T``."""
-    q = quaternions_from_matrices(Rs)
-    w = np.ones(len(q)) if weights is None else np.asarray(weights, dtype=float).reshape(-1)
-    _, vecs = np.linalg.eigh((w[:, None, None] * (q[:, :, None] * q[:, None, :])).sum(axis=0))
+    the eigenvector of the largest eigenvalue of the weighted sum of ``q q^T`` (built from the
+    weighted sum of the matrices, :func:`_quaternion_scatter`)."""
+    Rs = np.asarray(Rs, dtype=float).reshape(-1, 3, 3)
+    w = np.ones(len(Rs)) if weights is None else np.asarray(weights, dtype=float).reshape(-1)
+    _, vecs = np.linalg.eigh(_quaternion_scatter((w[:, None, None] * Rs).sum(axis=0), w.sum()))
     return matrices_from_quaternions(vecs[:, -1])[0]
 
 
@@ -422,13 +448,12 @@ def average_poses(Ts: ArrayLike, weights: ArrayLike | None = None) -> Array:
 
 def average_poses_many(Ts: ArrayLike) -> Array:
     """:func:`average_poses` (unweighted) of K stacks at once: (K, 4, 4) means of Ts (K, N, 4, 4),
-    all rotations converted in one call and the K eigenproblems solved in one batch."""
+    the K quaternion scatters built from the summed matrices and their eigenproblems solved in one batch."""
     Ts = np.asarray(Ts, dtype=float)
     if Ts.ndim != 4 or Ts.shape[2:] != (4, 4) or Ts.shape[1] == 0:
         raise ValueError(f"Ts: expected K non-empty stacks of 4x4 transforms, got shape {Ts.shape}")
     K, N = Ts.shape[:2]
-    q = quaternions_from_matrices(Ts[:, :, :3, :3].reshape(-1, 3, 3)).reshape(K, N, 4)
-    _, vecs = np.linalg.eigh((q[:, :, :, None] * q[:, :, None, :]).sum(axis=1))
+    _, vecs = np.linalg.eigh(_quaternion_scatter(Ts[:, :, :3, :3].sum(axis=1), np.full(K, float(N))))
     out = np.zeros((K, 4, 4))
     out[:, :3, :3] = matrices_from_quaternions(vecs[:, :, -1])
     out[:, :3, 3] = Ts[:, :, :3, 3].sum(axis=1) / float(N)

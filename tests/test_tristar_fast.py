@@ -233,3 +233,40 @@ def test_sqrt_below_is_the_sqrt_test(t, ulps, x):
         z = float(np.nextafter(z, np.inf if ulps > 0 else 0.0))
     for v in (z, x):
         assert (v < y) == bool(np.sqrt(max(0.0, v)) < t)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 30), st.booleans())
+def test_quaternion_scatter_is_the_sum_of_outer_products(seed, n, weighted):
+    """The scatter built from summed rotation matrices is the weighted sum of ``q q^T`` of the
+    quaternions themselves (what scipy's ``Rotation.mean`` decomposes)."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    R = Rotation.random(n, random_state=seed % 2**31)
+    w = rng.uniform(0.1, 2.0, n) if weighted else np.ones(n)
+    q = R.as_quat()
+    ref = (w[:, None, None] * (q[:, :, None] * q[:, None, :])).sum(axis=0)
+    got = se3._quaternion_scatter((w[:, None, None] * R.as_matrix()).sum(axis=0), w.sum())
+    assert np.allclose(got, ref, atol=1e-12)
+
+
+def test_parsed_functional_keyframes_are_the_references():
+    """The functional keyframes a parsed demonstration gives on demand are the reference's list."""
+    import sys
+    from pathlib import Path
+
+    from tooluse.core.synthetic import make_task
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from tristar_reference import learn as ref_learn
+
+    demos, _ = make_task("screw", n=3, seed=0)
+    for d in demos.demonstrations:
+        keys = [se3.transform_from_pq(p.position, p.quaternion) for p in d.tool_keyframes]
+        Ts = se3.transform_from_pq(d.manipulandum_start.position, d.manipulandum_start.quaternion)
+        Tg = se3.transform_from_pq(d.manipulandum_goal.position, d.manipulandum_goal.quaternion)
+        new = learn_mod.parse_demo(keys, Ts, Tg, pose_based=True)
+        old = ref_learn.parse_demo(keys, Ts, Tg, pose_based=True)
+        assert len(new.functional_keys) == len(old.functional_keys) > 1
+        assert np.allclose(np.array(new.functional_keys), np.array(old.functional_keys), atol=1e-12)

@@ -37,11 +37,13 @@ def _adjoint_many(T: np.ndarray, S: np.ndarray) -> np.ndarray:
 
 
 def learn_affordances(
-    T_starts: list[np.ndarray], effects: list[tuple[np.ndarray, float]], s: LearnSettings = DEFAULT
+    T_starts: list[np.ndarray], effects: list[tuple[np.ndarray, float]], s: LearnSettings = DEFAULT,
+    D_manipulandum: np.ndarray | None = None,
 ) -> PossibleAffordances:
     """Possible affordances from the effects ``(S_man, theta)`` of pose-based demonstrations.
 
     ``S_man`` is in the manipulandum start frame; its world-frame twin is ``Ad(T_world_start) S_man``.
+    ``D_manipulandum``: the screws' :func:`screw_distance_matrix`, when the caller has it already.
     """
     if not effects:
         return PossibleAffordances(frame="none")
@@ -52,7 +54,8 @@ def learn_affordances(
     Sw_all = _adjoint_many(T, Sm)
     world = list(se3.screws_from_twists(Sw_all)[0])
     # the counts decide the frame; only the kept frame's clusters are labelled
-    D_m, D_w = screw_distance_matrix(man, s), screw_distance_matrix(world, s)
+    D_m = screw_distance_matrix(man, s) if D_manipulandum is None else D_manipulandum
+    D_w = screw_distance_matrix(world, s)
     km, kw = complete_linkage_count(D_m), complete_linkage_count(D_w)
     n = len(effects)
     limit = max(1, int(np.floor(n * s.finite_cluster_share)))

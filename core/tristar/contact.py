@@ -75,8 +75,10 @@ def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     return ii, jj
 
 
-def _majority_axis(contacts: list[np.ndarray], s: LearnSettings) -> tuple[np.ndarray | None, np.ndarray]:
-    """The axis most pairwise rotations share, and per pose the share of its pairs agreeing with it."""
+def _majority_axis(contacts: list[np.ndarray], s: LearnSettings) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+    """The axis most pairwise rotations share, per pose the share of its pairs agreeing with it,
+    and the rotations' exponential coordinates from the first pose to each other one (n - 1, 3):
+    the pairs (0, j) come first in ``np.triu_indices`` order."""
     n = len(contacts)
     C = np.asarray(contacts, dtype=float)
     ii, jj = _pairs(n)
@@ -84,7 +86,7 @@ def _majority_axis(contacts: list[np.ndarray], s: LearnSettings) -> tuple[np.nda
     th = se3.norms(xis[:, :3])
     sel = th >= s.contact_same_rad
     if not sel.any():
-        return None, np.ones(n)
+        return None, np.ones(n), xis[:n - 1, :3]
     A = xis[sel] / th[sel, None]
     # lines: S and -S alike; the axis with most agreeing neighbours wins
     # sqrt(max(0, 2 - 2|dot|)) < contact_axis_omega, as one comparison (see _sqrt_below)
@@ -100,7 +102,7 @@ def _majority_axis(contacts: list[np.ndarray], s: LearnSettings) -> tuple[np.nda
     total = np.bincount(oi, minlength=n) + np.bincount(oj, minlength=n)
     votes = np.bincount(oi, weights=ok, minlength=n) + np.bincount(oj, weights=ok, minlength=n)
     share = np.where(total > 0, votes / np.maximum(total, 1), 1.0)
-    return axis, share
+    return axis, share, xis[:n - 1, :3]
 
 
 def learn_contact_class(contacts: list[np.ndarray] | np.ndarray, s: LearnSettings = DEFAULT) -> ContactClassResult:
@@ -119,14 +121,18 @@ def learn_contact_class(contacts: list[np.ndarray] | np.ndarray, s: LearnSetting
     if n == 0:
         raise ValueError("contacts: expected at least one contact pose, got none")
     C_all = np.asarray(contacts, dtype=float)  # (n, 4, 4), converted once
-    axis, share = _majority_axis(C_all, s)
+    axis, share, w0 = _majority_axis(C_all, s)
     if axis is None:
         return ContactClassResult(se3.average_poses(C_all), np.array([0, 0, 1.0, 0, 0, 0]), "unique", [0.0], n, 0)
-    keep = C_all[share >= s.contact_agree_share]
+    kept = share >= s.contact_agree_share
+    keep = C_all[kept]
     dropped = n - len(keep)
     if len(keep) < 2:
-        keep, dropped = C_all, 0
-    angles = se3.so3_log((se3.inv(keep[0]) @ keep)[:, :3, :3]) @ axis[:3]
+        keep, kept, dropped = C_all, np.ones(n, dtype=bool), 0
+    if kept[0]:  # measured from the first pose: its pairs' rotations are already known
+        angles = np.concatenate([[0.0], w0[kept[1:]] @ axis[:3]])
+    else:
+        angles = se3.so3_log((se3.inv(keep[0]) @ keep)[:, :3, :3]) @ axis[:3]
     line = _unwrap_after_largest_gap(angles)
     kind, values = _classify_angles(line, s)
     if kind == "unique":

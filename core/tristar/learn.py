@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass, field
 from itertools import chain
+from operator import attrgetter
 from datetime import datetime, timezone
 
 import numpy as np
@@ -45,7 +46,10 @@ from .contact import learn_contact_class
 from .frames import goal_directed_frames
 from .grouping import KIND_CODES, Segment, classify_steps, group_keyframes, group_steps_many, similar_rows
 from .settings import DEFAULT, LearnSettings
-from .taxonomy import cluster_count, effects_from_step_sums, in_place_many
+from .taxonomy import complete_linkage_count, effects_from_step_sums, in_place_many, screw_distance_matrix
+
+
+_POSITION, _QUATERNION = attrgetter("position"), attrgetter("quaternion")
 
 
 @dataclass
@@ -60,8 +64,19 @@ class ParsedDemo:
     fe: np.ndarray
     fin_end: np.ndarray
     functional: list[Segment] = field(default_factory=list)
-    functional_keys: list[np.ndarray] = field(default_factory=list)
     effect: tuple[np.ndarray, float] | None = None
+    #: the functional keyframes as rows of a stack: (stack (M, 4, 4), row indices); read through
+    #: :attr:`functional_keys` (taken only when asked for: learning itself never reads them)
+    functional_rows: tuple[np.ndarray, list[int]] | None = None
+
+    @property
+    def functional_keys(self) -> list[np.ndarray]:
+        """The functional part's keyframes (4x4, world frame): its start ``fs``, then the
+        demonstrated keyframes up to the functional end."""
+        if self.functional_rows is None:
+            return []
+        E, rows = self.functional_rows
+        return list(E[rows])
 
 
 def _steps(A: np.ndarray, B: np.ndarray, s: LearnSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -185,7 +200,7 @@ def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based:
     for n, i in enumerate(idx):
         k = keys[i]
         d = ParsedDemo(raw[i][1], raw[i][2], k[0], prep_end[n], fs[n], fe[n], k[-1], functional=func_segs_all[n],
-                       functional_keys=list(E[fidx[n]]))
+                       functional_rows=(E, fidx[n]))
         d.effect = effects[n]
         out[i] = d
     return out
@@ -267,8 +282,10 @@ def learn_skill(
     # every pose of every demonstration converted in one call
     ds = demos.demonstrations
     poses = [p for d in ds for p in (d.manipulandum_start, d.manipulandum_goal, *d.tool_keyframes)]
-    pq = np.fromiter(chain.from_iterable(p.position + p.quaternion for p in poses), float, count=7 * len(poses)).reshape(-1, 7)
-    T_all = se3.transforms_from_pq(pq[:, :3], pq[:, 3:])  # documents.pose_matrices, one list per pose
+    n_p = len(poses)
+    P = np.fromiter(chain.from_iterable(map(_POSITION, poses)), float, count=3 * n_p).reshape(-1, 3)
+    Q = np.fromiter(chain.from_iterable(map(_QUATERNION, poses)), float, count=4 * n_p).reshape(-1, 4)
+    T_all = se3.transforms_from_pq(P, Q)  # documents.pose_matrices, one list per pose
     sizes = np.array([2 + len(d.tool_keyframes) for d in ds])
     first = np.cumsum(sizes) - sizes
     raw = [(T_all[o + 2:o + n], T_all[o], T_all[o + 1]) for o, n in zip(first.tolist(), sizes.tolist())]
@@ -280,11 +297,14 @@ def learn_skill(
 
     effect_clusters = 0
     effect: Effect | None = None
+    D_effects = None
     if not pose_based:
         task_type = "non_pose_based"
     else:
         screws = np.array([p.effect[0] for p in parsed])
-        effect_clusters = cluster_count(screws, s)
+        # the effects' distances, once: for the clusters here and the affordances' manipulandum frame
+        D_effects = screw_distance_matrix(screws, s)
+        effect_clusters = complete_linkage_count(D_effects) if len(screws) > 1 else len(screws)
         task_type = "finite_effects" if effect_clusters == 1 else "infinite_effects"
         if task_type == "finite_effects":
             th_e = np.array([p.effect[1] for p in parsed])
@@ -305,7 +325,7 @@ def learn_skill(
         frame = "manipulandum"
     cc = learn_contact_class(contacts, s)
     affordances = (
-        learn_affordances([p.T_start for p in parsed], [p.effect for p in parsed], s) if pose_based
+        learn_affordances([p.T_start for p in parsed], [p.effect for p in parsed], s, D_manipulandum=D_effects) if pose_based
         else PossibleAffordances(frame="none")
     )
     n = len(demos.demonstrations)
