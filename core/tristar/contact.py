@@ -36,7 +36,8 @@ def _wrap(a: np.ndarray) -> np.ndarray:
 
 
 def _circular_mean(a: np.ndarray) -> float:
-    return float(np.arctan2(np.mean(np.sin(a)), np.mean(np.cos(a))))
+    n = len(a)  # np.mean of a 1-D float array is its add.reduce over n (the same floats)
+    return float(np.arctan2(np.add.reduce(np.sin(a)) / n, np.add.reduce(np.cos(a)) / n))
 
 
 def _unwrap_after_largest_gap(a: np.ndarray) -> np.ndarray:
@@ -158,9 +159,11 @@ def kuiper_uniform_pvalue(u: np.ndarray) -> float:
     i = np.arange(1, n + 1)
     V = float(np.max(i / n - x) + np.max(x - (i - 1) / n))
     lam = (np.sqrt(n) + 0.155 + 0.24 / np.sqrt(n)) * V
+    if not lam > 0.4:
+        return 1.0
     j = np.arange(1, 101)
     q = 2.0 * np.sum((4.0 * j**2 * lam**2 - 1.0) * np.exp(-2.0 * j**2 * lam**2))
-    return float(min(1.0, max(0.0, q))) if lam > 0.4 else 1.0
+    return float(min(1.0, max(0.0, q)))
 
 
 def ks_uniform_pvalue(x: np.ndarray, loc: float, scale: float) -> float:
