@@ -446,6 +446,20 @@ def average_poses(Ts: ArrayLike, weights: ArrayLike | None = None) -> Array:
     return out
 
 
+def average_pq_many(Ts: ArrayLike) -> tuple[Array, Array]:
+    """:func:`average_poses_many` as positions (K, 3) and quaternions ``[x, y, z, w]`` (K, 4, unit,
+    w >= 0, as :func:`quaternions_from_matrices` gives them): the mean quaternion itself, without the
+    round trip through a matrix."""
+    Ts = np.asarray(Ts, dtype=float)
+    if Ts.ndim != 4 or Ts.shape[2:] != (4, 4) or Ts.shape[1] == 0:
+        raise ValueError(f"Ts: expected K non-empty stacks of 4x4 transforms, got shape {Ts.shape}")
+    K, N = Ts.shape[:2]
+    _, vecs = np.linalg.eigh(_quaternion_scatter(Ts[:, :, :3, :3].sum(axis=1), np.full(K, float(N))))
+    q = vecs[:, :, -1]
+    q = q / norms(q, keepdims=True)
+    return Ts[:, :, :3, 3].sum(axis=1) / float(N), np.where(q[:, 3:] < 0, -q, q)
+
+
 def average_poses_many(Ts: ArrayLike) -> Array:
     """:func:`average_poses` (unweighted) of K stacks at once: (K, 4, 4) means of Ts (K, N, 4, 4),
     the K quaternion scatters built from the summed matrices and their eigenproblems solved in one batch."""

@@ -270,3 +270,13 @@ def test_parsed_functional_keyframes_are_the_references():
         old = ref_learn.parse_demo(keys, Ts, Tg, pose_based=True)
         assert len(new.functional_keys) == len(old.functional_keys) > 1
         assert np.allclose(np.array(new.functional_keys), np.array(old.functional_keys), atol=1e-12)
+
+
+@pytest.mark.parametrize("n", [1, 2, 20])
+def test_average_pq_many_is_average_poses_many_as_pq(n):
+    rng = np.random.default_rng(10 + n)
+    Ts = se3.exp6_many(rng.normal(size=(4 * n, 6))).reshape(4, n, 4, 4)
+    M = se3.average_poses_many(Ts)
+    p, q = se3.average_pq_many(Ts)
+    assert np.array_equal(p, M[:, :3, 3])
+    assert np.allclose(q, se3.quaternions_from_matrices(M[:, :3, :3]), atol=1e-12) and (q[:, 3] >= 0).all()

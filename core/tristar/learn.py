@@ -250,13 +250,18 @@ def _template(parsed: list[ParsedDemo], keep_functional: bool) -> tuple[Trajecto
     P = np.array([(p.fs, p.prep_start, p.prep_end, p.fe, p.fin_end) for p in used])  # (U, 5, 4, 4)
     inv_fs, inv_fe = se3.inv_many(P[:, 0]), se3.inv_many(P[:, 3])
     rel = np.stack([inv_fs @ P[:, 1], inv_fs @ P[:, 2], inv_fe @ P[:, 4]])
-    prep_start, prep_end, fin_end = _poses(se3.average_poses_many(rel))
+    pos, quat = se3.average_pq_many(rel)
+    prep_start, prep_end, fin_end = (Pose(position=p, quaternion=q) for p, q in zip(pos.tolist(), quat.tolist()))
     tpl = TrajectoryTemplate(T_fs_prep_start=prep_start, T_fs_prep_end=prep_end, functional=func, T_fe_fin_end=fin_end)
     if func:
         T = np.eye(4)
         for E in se3.exp6_many(twists):
             T = T @ E
-        d, a = se3.pose_distance(T, np.eye(4))
+        # se3.pose_distance(T, I): the translation's length and the rotation's angle (from its trace:
+        # accurate enough for a 5 degree threshold)
+        p = T[:3, 3]
+        d = float(np.sqrt(p @ p))
+        a = float(np.arccos(min(1.0, max(-1.0, (T[0, 0] + T[1, 1] + T[2, 2] - 1.0) / 2.0))))
         tpl.periodic = bool(d < 0.005 and a < np.deg2rad(5.0))
     return tpl, len(parsed) - len(used)
 
