@@ -29,6 +29,14 @@ class ContactClassResult:
     angles: list[float]
     used: int
     dropped: int
+    #: the origin's quaternion ``[x, y, z, w]`` (w >= 0), as the mean that made it gave it
+    origin_quaternion: np.ndarray | None = None
+
+
+def _mean_pose(Ts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``se3.average_poses(Ts)`` and its quaternion (the mean's own, not read back from the matrix)."""
+    p, q = se3.average_pq_many(Ts[None])
+    return se3.transforms_from_pq(p, q)[0], q[0]
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
@@ -124,7 +132,8 @@ def learn_contact_class(contacts: list[np.ndarray] | np.ndarray, s: LearnSetting
     C_all = np.asarray(contacts, dtype=float)  # (n, 4, 4), converted once
     axis, share, w0 = _majority_axis(C_all, s)
     if axis is None:
-        return ContactClassResult(se3.average_poses(C_all), np.array([0, 0, 1.0, 0, 0, 0]), "unique", [0.0], n, 0)
+        T, q = _mean_pose(C_all)
+        return ContactClassResult(T, np.array([0, 0, 1.0, 0, 0, 0]), "unique", [0.0], n, 0, q)
     kept = share >= s.contact_agree_share
     keep = C_all[kept]
     dropped = n - len(keep)
@@ -137,15 +146,16 @@ def learn_contact_class(contacts: list[np.ndarray] | np.ndarray, s: LearnSetting
     line = _unwrap_after_largest_gap(angles)
     kind, values = _classify_angles(line, s)
     if kind == "unique":
-        return ContactClassResult(se3.average_poses(keep), axis, kind, [0.0], len(keep), dropped)
+        T, q = _mean_pose(keep)
+        return ContactClassResult(T, axis, kind, [0.0], len(keep), dropped, q)
     # re-estimate the origin: each pose turned back by the angle of the class member it stands for
     if kind == "range":
         members = angles
     else:
         vals = np.array(values)
         members = vals[np.argmin(np.abs(_wrap(angles[:, None] - vals[None, :])), axis=1)]
-    origin = se3.average_poses(keep @ se3.exp6_many(-members[:, None] * axis[None, :]))
-    return ContactClassResult(origin, axis, kind, [float(v) for v in values], len(keep), dropped)
+    origin, q = _mean_pose(keep @ se3.exp6_many(-members[:, None] * axis[None, :]))
+    return ContactClassResult(origin, axis, kind, [float(v) for v in values], len(keep), dropped, q)
 
 
 def kuiper_uniform_pvalue(u: np.ndarray) -> float:

@@ -219,20 +219,13 @@ def parse_demo(demo_keys: list[np.ndarray], T_start: np.ndarray, T_goal: np.ndar
     return parsed
 
 
-def _poses(Ts: np.ndarray) -> list[Pose]:
-    """:meth:`Pose.from_matrix` of a stack of rigid transforms (N, 4, 4) built here (averages of
-    rotations, so rigid by construction), the quaternions converted in one call; each Pose is
-    still validated as a document."""
-    q = se3.quaternions_from_matrices(Ts[:, :3, :3]).tolist()
-    return [Pose(position=p, quaternion=qq) for p, qq in zip(Ts[:, :3, 3].tolist(), q)]
-
-
 def _template(parsed: list[ParsedDemo], keep_functional: bool) -> tuple[TrajectoryTemplate, int]:
     """Average the parametrised demonstrations; drop those whose functional segment count is not
     the majority's. Returns the template and how many were dropped.
 
     The functional segments' screws are averaged for all segments at once (``se3.average_screws``
-    in one batch), and the three pose averages in one call (``se3.average_poses_many``)."""
+    in one batch), and the three pose averages in one call (``se3.average_pq_many``: positions and
+    quaternions, each Pose still validated as a document)."""
     used = parsed
     func: list[ScrewSegment] = []
     twists = np.zeros((0, 6))
@@ -343,7 +336,8 @@ def learn_skill(
         manipulandum=demos.manipulandum,
         trajectory=tpl,
         contact=ContactClass(
-            origin=_poses(cc.origin[None])[0], axis=cc.axis.tolist(), kind=cc.kind, angles=cc.angles,
+            origin=Pose(position=cc.origin[:3, 3].tolist(), quaternion=cc.origin_quaternion.tolist()),
+            axis=cc.axis.tolist(), kind=cc.kind, angles=cc.angles,
             frame=frame, used=cc.used, dropped=cc.dropped,
         ),
         effect=effect,
