@@ -29,6 +29,14 @@ class ContactClassResult:
     angles: list[float]
     used: int
     dropped: int
+    #: the origin's quaternion ``[x, y, z, w]`` (w >= 0), as the mean that made it gave it
+    origin_quaternion: np.ndarray | None = None
+
+
+def _mean_pose(Ts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``se3.average_poses(Ts)`` and its quaternion (the mean's own, not read back from the matrix)."""
+    p, q = se3.average_pq_many(Ts[None])
+    return se3.transforms_from_pq(p, q)[0], q[0]
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
@@ -36,7 +44,8 @@ def _wrap(a: np.ndarray) -> np.ndarray:
 
 
 def _circular_mean(a: np.ndarray) -> float:
-    return float(np.arctan2(np.mean(np.sin(a)), np.mean(np.cos(a))))
+    n = len(a)  # np.mean of a 1-D float array is its add.reduce over n (the same floats)
+    return float(np.arctan2(np.add.reduce(np.sin(a)) / n, np.add.reduce(np.cos(a)) / n))
 
 
 def _unwrap_after_largest_gap(a: np.ndarray) -> np.ndarray:
@@ -75,8 +84,10 @@ def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     return ii, jj
 
 
-def _majority_axis(contacts: list[np.ndarray], s: LearnSettings) -> tuple[np.ndarray | None, np.ndarray]:
-    """The axis most pairwise rotations share, and per pose the share of its pairs agreeing with it."""
+def _majority_axis(contacts: list[np.ndarray], s: LearnSettings) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+    """The axis most pairwise rotations share, per pose the share of its pairs agreeing with it,
+    and the rotations' exponential coordinates from the first pose to each other one (n - 1, 3):
+    the pairs (0, j) come first in ``np.triu_indices`` order."""
     n = len(contacts)
     C = np.asarray(contacts, dtype=float)
     ii, jj = _pairs(n)
@@ -84,7 +95,7 @@ def _majority_axis(contacts: list[np.ndarray], s: LearnSettings) -> tuple[np.nda
     th = se3.norms(xis[:, :3])
     sel = th >= s.contact_same_rad
     if not sel.any():
-        return None, np.ones(n)
+        return None, np.ones(n), xis[:n - 1, :3]
     A = xis[sel] / th[sel, None]
     # lines: S and -S alike; the axis with most agreeing neighbours wins
     # sqrt(max(0, 2 - 2|dot|)) < contact_axis_omega, as one comparison (see _sqrt_below)
@@ -100,7 +111,7 @@ def _majority_axis(contacts: list[np.ndarray], s: LearnSettings) -> tuple[np.nda
     total = np.bincount(oi, minlength=n) + np.bincount(oj, minlength=n)
     votes = np.bincount(oi, weights=ok, minlength=n) + np.bincount(oj, weights=ok, minlength=n)
     share = np.where(total > 0, votes / np.maximum(total, 1), 1.0)
-    return axis, share
+    return axis, share, xis[:n - 1, :3]
 
 
 def learn_contact_class(contacts: list[np.ndarray] | np.ndarray, s: LearnSettings = DEFAULT) -> ContactClassResult:
@@ -119,26 +130,32 @@ def learn_contact_class(contacts: list[np.ndarray] | np.ndarray, s: LearnSetting
     if n == 0:
         raise ValueError("contacts: expected at least one contact pose, got none")
     C_all = np.asarray(contacts, dtype=float)  # (n, 4, 4), converted once
-    axis, share = _majority_axis(C_all, s)
+    axis, share, w0 = _majority_axis(C_all, s)
     if axis is None:
-        return ContactClassResult(se3.average_poses(C_all), np.array([0, 0, 1.0, 0, 0, 0]), "unique", [0.0], n, 0)
-    keep = C_all[share >= s.contact_agree_share]
+        T, q = _mean_pose(C_all)
+        return ContactClassResult(T, np.array([0, 0, 1.0, 0, 0, 0]), "unique", [0.0], n, 0, q)
+    kept = share >= s.contact_agree_share
+    keep = C_all[kept]
     dropped = n - len(keep)
     if len(keep) < 2:
-        keep, dropped = C_all, 0
-    angles = se3.so3_log((se3.inv(keep[0]) @ keep)[:, :3, :3]) @ axis[:3]
+        keep, kept, dropped = C_all, np.ones(n, dtype=bool), 0
+    if kept[0]:  # measured from the first pose: its pairs' rotations are already known
+        angles = np.concatenate([[0.0], w0[kept[1:]] @ axis[:3]])
+    else:
+        angles = se3.so3_log((se3.inv(keep[0]) @ keep)[:, :3, :3]) @ axis[:3]
     line = _unwrap_after_largest_gap(angles)
     kind, values = _classify_angles(line, s)
     if kind == "unique":
-        return ContactClassResult(se3.average_poses(keep), axis, kind, [0.0], len(keep), dropped)
+        T, q = _mean_pose(keep)
+        return ContactClassResult(T, axis, kind, [0.0], len(keep), dropped, q)
     # re-estimate the origin: each pose turned back by the angle of the class member it stands for
     if kind == "range":
         members = angles
     else:
         vals = np.array(values)
         members = vals[np.argmin(np.abs(_wrap(angles[:, None] - vals[None, :])), axis=1)]
-    origin = se3.average_poses(keep @ se3.exp6_many(-members[:, None] * axis[None, :]))
-    return ContactClassResult(origin, axis, kind, [float(v) for v in values], len(keep), dropped)
+    origin, q = _mean_pose(keep @ se3.exp6_many(-members[:, None] * axis[None, :]))
+    return ContactClassResult(origin, axis, kind, [float(v) for v in values], len(keep), dropped, q)
 
 
 def kuiper_uniform_pvalue(u: np.ndarray) -> float:
@@ -152,9 +169,11 @@ def kuiper_uniform_pvalue(u: np.ndarray) -> float:
     i = np.arange(1, n + 1)
     V = float(np.max(i / n - x) + np.max(x - (i - 1) / n))
     lam = (np.sqrt(n) + 0.155 + 0.24 / np.sqrt(n)) * V
+    if not lam > 0.4:
+        return 1.0
     j = np.arange(1, 101)
     q = 2.0 * np.sum((4.0 * j**2 * lam**2 - 1.0) * np.exp(-2.0 * j**2 * lam**2))
-    return float(min(1.0, max(0.0, q))) if lam > 0.4 else 1.0
+    return float(min(1.0, max(0.0, q)))
 
 
 def ks_uniform_pvalue(x: np.ndarray, loc: float, scale: float) -> float:

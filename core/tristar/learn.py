@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass, field
 from itertools import chain
+from operator import attrgetter
 from datetime import datetime, timezone
 
 import numpy as np
@@ -45,7 +46,10 @@ from .contact import learn_contact_class
 from .frames import goal_directed_frames
 from .grouping import KIND_CODES, Segment, classify_steps, group_keyframes, group_steps_many, similar_rows
 from .settings import DEFAULT, LearnSettings
-from .taxonomy import cluster_count, effects_from_step_sums, in_place_many
+from .taxonomy import complete_linkage_count, effects_from_step_sums, in_place_many, screw_distance_matrix
+
+
+_POSITION, _QUATERNION = attrgetter("position"), attrgetter("quaternion")
 
 
 @dataclass
@@ -60,8 +64,19 @@ class ParsedDemo:
     fe: np.ndarray
     fin_end: np.ndarray
     functional: list[Segment] = field(default_factory=list)
-    functional_keys: list[np.ndarray] = field(default_factory=list)
     effect: tuple[np.ndarray, float] | None = None
+    #: the functional keyframes as rows of a stack: (stack (M, 4, 4), row indices); read through
+    #: :attr:`functional_keys` (taken only when asked for: learning itself never reads them)
+    functional_rows: tuple[np.ndarray, list[int]] | None = None
+
+    @property
+    def functional_keys(self) -> list[np.ndarray]:
+        """The functional part's keyframes (4x4, world frame): its start ``fs``, then the
+        demonstrated keyframes up to the functional end."""
+        if self.functional_rows is None:
+            return []
+        E, rows = self.functional_rows
+        return list(E[rows])
 
 
 def _steps(A: np.ndarray, B: np.ndarray, s: LearnSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -185,7 +200,7 @@ def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based:
     for n, i in enumerate(idx):
         k = keys[i]
         d = ParsedDemo(raw[i][1], raw[i][2], k[0], prep_end[n], fs[n], fe[n], k[-1], functional=func_segs_all[n],
-                       functional_keys=list(E[fidx[n]]))
+                       functional_rows=(E, fidx[n]))
         d.effect = effects[n]
         out[i] = d
     return out
@@ -204,20 +219,13 @@ def parse_demo(demo_keys: list[np.ndarray], T_start: np.ndarray, T_goal: np.ndar
     return parsed
 
 
-def _poses(Ts: np.ndarray) -> list[Pose]:
-    """:meth:`Pose.from_matrix` of a stack of rigid transforms (N, 4, 4) built here (averages of
-    rotations, so rigid by construction), the quaternions converted in one call; each Pose is
-    still validated as a document."""
-    q = se3.quaternions_from_matrices(Ts[:, :3, :3]).tolist()
-    return [Pose(position=p, quaternion=qq) for p, qq in zip(Ts[:, :3, 3].tolist(), q)]
-
-
 def _template(parsed: list[ParsedDemo], keep_functional: bool) -> tuple[TrajectoryTemplate, int]:
     """Average the parametrised demonstrations; drop those whose functional segment count is not
     the majority's. Returns the template and how many were dropped.
 
     The functional segments' screws are averaged for all segments at once (``se3.average_screws``
-    in one batch), and the three pose averages in one call (``se3.average_poses_many``)."""
+    in one batch), and the three pose averages in one call (``se3.average_pq_many``: positions and
+    quaternions, each Pose still validated as a document)."""
     used = parsed
     func: list[ScrewSegment] = []
     twists = np.zeros((0, 6))
@@ -235,13 +243,18 @@ def _template(parsed: list[ParsedDemo], keep_functional: bool) -> tuple[Trajecto
     P = np.array([(p.fs, p.prep_start, p.prep_end, p.fe, p.fin_end) for p in used])  # (U, 5, 4, 4)
     inv_fs, inv_fe = se3.inv_many(P[:, 0]), se3.inv_many(P[:, 3])
     rel = np.stack([inv_fs @ P[:, 1], inv_fs @ P[:, 2], inv_fe @ P[:, 4]])
-    prep_start, prep_end, fin_end = _poses(se3.average_poses_many(rel))
+    pos, quat = se3.average_pq_many(rel)
+    prep_start, prep_end, fin_end = (Pose(position=p, quaternion=q) for p, q in zip(pos.tolist(), quat.tolist()))
     tpl = TrajectoryTemplate(T_fs_prep_start=prep_start, T_fs_prep_end=prep_end, functional=func, T_fe_fin_end=fin_end)
     if func:
         T = np.eye(4)
         for E in se3.exp6_many(twists):
             T = T @ E
-        d, a = se3.pose_distance(T, np.eye(4))
+        # se3.pose_distance(T, I): the translation's length and the rotation's angle (from its trace:
+        # accurate enough for a 5 degree threshold)
+        p = T[:3, 3]
+        d = float(np.sqrt(p @ p))
+        a = float(np.arccos(min(1.0, max(-1.0, (T[0, 0] + T[1, 1] + T[2, 2] - 1.0) / 2.0))))
         tpl.periodic = bool(d < 0.005 and a < np.deg2rad(5.0))
     return tpl, len(parsed) - len(used)
 
@@ -267,8 +280,10 @@ def learn_skill(
     # every pose of every demonstration converted in one call
     ds = demos.demonstrations
     poses = [p for d in ds for p in (d.manipulandum_start, d.manipulandum_goal, *d.tool_keyframes)]
-    pq = np.fromiter(chain.from_iterable(p.position + p.quaternion for p in poses), float, count=7 * len(poses)).reshape(-1, 7)
-    T_all = se3.transforms_from_pq(pq[:, :3], pq[:, 3:])  # documents.pose_matrices, one list per pose
+    n_p = len(poses)
+    P = np.fromiter(chain.from_iterable(map(_POSITION, poses)), float, count=3 * n_p).reshape(-1, 3)
+    Q = np.fromiter(chain.from_iterable(map(_QUATERNION, poses)), float, count=4 * n_p).reshape(-1, 4)
+    T_all = se3.transforms_from_pq(P, Q)  # documents.pose_matrices, one list per pose
     sizes = np.array([2 + len(d.tool_keyframes) for d in ds])
     first = np.cumsum(sizes) - sizes
     raw = [(T_all[o + 2:o + n], T_all[o], T_all[o + 1]) for o, n in zip(first.tolist(), sizes.tolist())]
@@ -280,11 +295,14 @@ def learn_skill(
 
     effect_clusters = 0
     effect: Effect | None = None
+    D_effects = None
     if not pose_based:
         task_type = "non_pose_based"
     else:
         screws = np.array([p.effect[0] for p in parsed])
-        effect_clusters = cluster_count(screws, s)
+        # the effects' distances, once: for the clusters here and the affordances' manipulandum frame
+        D_effects = screw_distance_matrix(screws, s)
+        effect_clusters = complete_linkage_count(D_effects) if len(screws) > 1 else len(screws)
         task_type = "finite_effects" if effect_clusters == 1 else "infinite_effects"
         if task_type == "finite_effects":
             th_e = np.array([p.effect[1] for p in parsed])
@@ -305,7 +323,7 @@ def learn_skill(
         frame = "manipulandum"
     cc = learn_contact_class(contacts, s)
     affordances = (
-        learn_affordances([p.T_start for p in parsed], [p.effect for p in parsed], s) if pose_based
+        learn_affordances([p.T_start for p in parsed], [p.effect for p in parsed], s, D_manipulandum=D_effects) if pose_based
         else PossibleAffordances(frame="none")
     )
     n = len(demos.demonstrations)
@@ -318,7 +336,8 @@ def learn_skill(
         manipulandum=demos.manipulandum,
         trajectory=tpl,
         contact=ContactClass(
-            origin=_poses(cc.origin[None])[0], axis=cc.axis.tolist(), kind=cc.kind, angles=cc.angles,
+            origin=Pose(position=cc.origin[:3, 3].tolist(), quaternion=cc.origin_quaternion.tolist()),
+            axis=cc.axis.tolist(), kind=cc.kind, angles=cc.angles,
             frame=frame, used=cc.used, dropped=cc.dropped,
         ),
         effect=effect,
