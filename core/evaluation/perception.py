@@ -41,37 +41,140 @@ _AXIS_ROTATIONS = [R for R in (np.diag(sg)[list(pm)] for pm in ((0, 1, 2), (0, 2
                    if np.linalg.det(R) > 0]
 
 
-def symmetries(mesh: Any, tol_m: float = 1e-4) -> list[np.ndarray]:
-    """The rigid maps ``T_obj_obj`` (4x4, identity first) that turn ``mesh`` onto itself: of the 24
-    axis rotations about the centre of its bounding box, those mapping its vertices onto its
-    vertices (within ``tol_m``), and for a solid of revolution about its z axis its turns about it
-    (the finest 2 pi / k, k <= 64, that maps it onto itself). They are what no sensor can tell apart (a box's half turns, a
-    32-sided cylinder's quarter turns about its axis and half turns end over end). ``[I]`` when
-    ``mesh`` is None."""
-    if mesh is None:
-        return [np.eye(4)]
-    from scipy.spatial import cKDTree
+#: two principal moments of a hull within this share of the largest are equal (an axis of revolution,
+#: a regular prism's, a square block's): the axes in their plane are then taken from the faces and vertices
+MOMENT_TIE = 1e-4
 
+_SYMS: dict[tuple, list[np.ndarray]] = {}  # symmetries of a mesh, by its vertices' digest and the tolerance
+
+
+def _largest_facet_normal(hull: Any, normals: np.ndarray, areas: np.ndarray, perp_to: np.ndarray | None) -> np.ndarray | None:
+    """The outward normal of the hull's largest plane face (coplanar triangles merged), of those
+    perpendicular to ``perp_to`` (within 1e-3) when given; None when there is none."""
+    ok = np.ones(len(areas), bool) if perp_to is None else np.abs(normals @ perp_to) < 1e-3
+    if not ok.any():
+        return None
+    a = np.where(ok, np.round(areas / areas.max(), 6), -1.0)
+    return normals[int(np.argmax(a))]
+
+
+def geometry_frames(mesh: Any) -> list[np.ndarray]:
+    """``T_obj_geo`` (4x4 each): frames of ``mesh``'s own geometry, whatever frame it is written in,
+    origin at its hull's centre of mass. The hull's principal axes when its three moments differ;
+    else the axis whose moment differs (a solid of revolution's, a prism's) or, all three equal (a
+    cube), the normal of the hull's largest face as z, and as x each of: the normal of the largest
+    face perpendicular to z and the horizontal direction of the vertex farthest from the z axis (a
+    block's face normal and its diagonal, a hexagon's edge and corner). Every symmetry of the mesh
+    maps these features onto equivalent ones, so the rotations of a symmetric body are axis rotations
+    in at least one of these frames."""
     v = np.asarray(mesh.vertices, dtype=float)
-    c = np.asarray(mesh.bounds, dtype=float).mean(axis=0)
-    tree = cKDTree(v)
+    hull = mesh.convex_hull
+    com = np.asarray(hull.center_mass if hull.volume > 0 else v.mean(axis=0), dtype=float)
+    w, E = np.linalg.eigh(np.asarray(hull.moment_inertia, dtype=float))
+    tie = MOMENT_TIE * max(float(w.max()), 1e-30)
+    distinct = [i for i in range(3) if all(abs(w[i] - w[j]) > tie for j in range(3) if j != i)]
+    singles = np.setdiff1d(np.arange(len(hull.faces)), np.concatenate(list(hull.facets) + [np.zeros(0, int)]).astype(int))
+    normals = np.vstack([np.asarray(hull.facets_normal).reshape(-1, 3), hull.face_normals[singles]])
+    areas = np.concatenate([np.asarray(hull.facets_area).reshape(-1), hull.area_faces[singles]])
+    pairs = []
+    if len(distinct) == 3:
+        pairs = [(E[:, 2], E[:, 0])]
+    else:
+        z = E[:, distinct[0]] if distinct else _largest_facet_normal(hull, normals, areas, None)
+        d = v - com
+        d = d - np.outer(d @ z, z)
+        r = np.round(np.linalg.norm(d, axis=1), 9)
+        for x in (_largest_facet_normal(hull, normals, areas, z), d[int(np.argmax(r))] if r.max() > 1e-9 else None):
+            if x is not None:
+                pairs.append((z, x))
+    out = []
+    for z, x in pairs:
+        z = z / np.linalg.norm(z)
+        x = x - (x @ z) * z
+        if np.linalg.norm(x) < 1e-9:
+            continue
+        x = x / np.linalg.norm(x)
+        out.append(se3.transform_from(np.column_stack([x, np.cross(z, x), z]), com))
+    return out
+
+
+def _axis_symmetries(v: np.ndarray, tree: Any, c: np.ndarray, a: np.ndarray, tol_m: float) -> list[np.ndarray]:
+    """The maps (4x4, in ``v``'s frame, identity first) found by the axis test of :func:`symmetries`:
+    the 24 axis rotations about ``c``, and the turns about the z axis through ``a`` when ``v`` is a
+    solid of revolution (or a regular k-gon's prism) about it."""
     out = [np.eye(4)]
     for R in _AXIS_ROTATIONS:
         if not np.allclose(R, np.eye(3)) and tree.query((v - c) @ R.T + c)[0].max() <= tol_m:
             out.append(se3.transform_from(R, c - R @ c))
-    a = np.r_[v[:, :2].mean(axis=0), c[2]]  # the axis of a regular k-gon: its vertices' mean, not its box's centre
-    for k in range(64, 4, -1):  # a solid of revolution about z (a bowl, a pen): its k turns by 2 pi / k too
-        Rk = se3.so3_exp(np.array([0.0, 0.0, 2 * np.pi / k]))
-        if tree.query((v - a) @ Rk.T + a)[0].max() <= tol_m:
-            turns = [se3.transform_from(se3.so3_exp(np.array([0.0, 0.0, 2 * np.pi * j / k])), np.zeros(3))
-                     for j in range(1, k)]
-            extra = [se3.transform_from(np.eye(3), a) @ Z @ se3.transform_from(np.eye(3), -a) @ S
-                     for Z in turns for S in out]
-            for T in extra:
-                if not any(np.allclose(T, U, atol=1e-6) for U in out):
-                    out.append(T)
-            return out
+    for k in range(64, 2, -1):  # a solid of revolution about z (a bowl, a pen): its k turns by 2 pi / k too
+        # the turn by 2 pi / k and some of its powers (one turn of a 32-gon by 2 pi / 33 lands within
+        # 0.06 mm of the next vertex at 1 cm radius; sixteen such turns land 1 mm off)
+        if all(tree.query((v - a) @ se3.so3_exp(np.array([0.0, 0.0, 2 * np.pi * j / k])).T + a)[0].max() <= tol_m
+               for j in sorted({1, 2, k // 3, k // 2})):
+            out += [se3.transform_from(Rj, a - Rj @ a) for Rj in
+                    (se3.so3_exp(np.array([0.0, 0.0, 2 * np.pi * j / k])) for j in range(1, k))]
+            break
     return out
+
+
+def _group(maps: list[np.ndarray], cap: int = 512) -> list[np.ndarray]:
+    """``maps`` without repeats (within 1e-6), closed under composition (at most ``cap``), order kept."""
+    from scipy.spatial import cKDTree
+
+    def key(M: np.ndarray) -> np.ndarray:
+        return M[..., :3, :].reshape(*M.shape[:-2], 12)
+
+    out: list[np.ndarray] = []
+    for M in maps:
+        if not out or np.abs(key(np.array(out)) - key(M)).max(axis=1).min() > 1e-6:
+            out.append(M)
+    grew = True
+    while grew and len(out) < cap:
+        A = np.array(out)
+        P = np.einsum("aij,bjk->abik", A, A).reshape(-1, 4, 4)
+        d, _ = cKDTree(key(A)).query(key(P), distance_upper_bound=1e-5)
+        new = [P[i] for i in np.flatnonzero(~np.isfinite(d))]
+        grew = False
+        for M in new:
+            if len(out) >= cap:
+                break
+            if np.abs(key(np.array(out)) - key(M)).max(axis=1).min() > 1e-6:
+                out.append(M)
+                grew = True
+    return out
+
+
+def symmetries(mesh: Any, tol_m: float = 1e-4) -> list[np.ndarray]:
+    """The rigid maps ``T_obj_obj`` (4x4, identity first) that turn ``mesh`` onto itself (its vertices
+    onto its vertices within ``tol_m``): what no sensor can tell apart (a box's half turns, a
+    32-sided cylinder's quarter turns about its axis and half turns end over end). Whatever frame the
+    mesh is written in (a scan, a generated substitute in a random frame): the axis test (the 24
+    rotations that map the coordinate axes onto themselves, and for a solid of revolution its turns
+    by 2 pi / k, k <= 64, about the axis) is made in the mesh's own frame about its bounding box's
+    centre and in each frame of its geometry (:func:`geometry_frames`: principal axes, faces and
+    vertices about the hull's centre of mass), the maps found there carried back to the mesh's frame
+    (conjugated), and the whole closed under composition. ``[I]`` when ``mesh`` is None."""
+    if mesh is None:
+        return [np.eye(4)]
+    import hashlib
+
+    from scipy.spatial import cKDTree
+
+    v = np.ascontiguousarray(np.asarray(mesh.vertices, dtype=float))
+    key = (len(v), hashlib.sha1(np.round(v, 7).tobytes()).hexdigest(), float(tol_m))
+    if key in _SYMS:
+        return [S.copy() for S in _SYMS[key]]
+    tree = cKDTree(v)
+    c = np.asarray(mesh.bounds, dtype=float).mean(axis=0)
+    a = np.r_[v[:, :2].mean(axis=0), c[2]]  # the axis of a regular k-gon: its vertices' mean, not its box's centre
+    found = _axis_symmetries(v, tree, c, a, tol_m)
+    for T_g in geometry_frames(mesh):
+        vg = (v - T_g[:3, 3]) @ T_g[:3, :3]  # in the geometry frame
+        T_inv = se3.inv(T_g)
+        found += [T_g @ S @ T_inv for S in _axis_symmetries(vg, cKDTree(vg), np.zeros(3), np.zeros(3), tol_m)[1:]]
+    out = _group(found)
+    _SYMS[key] = out
+    return [S.copy() for S in out]
 
 
 def _rot_deg(Ra: np.ndarray, Rb: np.ndarray) -> float:
@@ -320,5 +423,5 @@ PERCEPTION_DETAILS = ("manipulandum_error_mm", "manipulandum_error_deg", "manipu
                       "manipulandum_score", "grasp_error_mm", "grasp_error_deg", "grasp_score")
 
 
-__all__ = ["GRASP_AGREE", "GRASP_PRIOR_GAIN", "GRASP_PRIOR_M", "GRASP_VIEWS", "LEVEL_DEG", "ON_TABLE_M", "PERCEPTION_DETAILS", "canonical_pose", "manipulandum_body", "perceive_trial",
+__all__ = ["GRASP_AGREE", "GRASP_PRIOR_GAIN", "GRASP_PRIOR_M", "GRASP_VIEWS", "LEVEL_DEG", "MOMENT_TIE", "geometry_frames", "ON_TABLE_M", "PERCEPTION_DETAILS", "canonical_pose", "manipulandum_body", "perceive_trial",
            "pose_errors", "resting_downs", "level_on_table", "symmetries", "unflip_by_grasps"]

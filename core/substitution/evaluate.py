@@ -277,7 +277,8 @@ def baseline_skill(sub: SubstituteResult, rng: np.random.Generator) -> Skill:
     return transform_skill(sub.source, A, M, sub.functional_scale, c_tool)
 
 
-def plan_config(cfg: TaskConfig, T_world_body: np.ndarray, T_conv_man_est: np.ndarray | None) -> TaskConfig:
+def plan_config(cfg: TaskConfig, T_world_body: np.ndarray, T_conv_man_est: np.ndarray | None,
+                symmetries: list[np.ndarray] | None = None) -> TaskConfig:
     """The configuration the method plans with, from the manipulandum's body as seen (``T_world_body``,
     its own frame) and the frame the method estimates for it, ``T_conv_man_est`` (its mesh frame in the
     task's convention frame).
@@ -290,6 +291,15 @@ def plan_config(cfg: TaskConfig, T_world_body: np.ndarray, T_conv_man_est: np.nd
       source's (a block against a cube): the goal's absolute orientation would then ask for a turn
       nobody wanted.
 
+    ``symmetries`` (the body's, ``T_obj_obj`` in its own frame, e.g.
+    :func:`~tooluse.core.evaluation.perception.symmetries`; given when the pose was perceived): a sensor
+    cannot tell a symmetric body from its equivalents ``T_world_body @ S`` (a block upside down), and
+    which one it reports is the fit's. The start is taken among them as
+    :func:`~tooluse.core.evaluation.perception.canonical_pose` takes it for a body in its convention
+    frame, but in the frame the method plans in: the equivalent whose estimated convention frame is the
+    most upright (ties keep the pose as seen). Without this, a random-frame block seen upside down is
+    planned for with its convention frame upside down.
+
     ``T_conv_man_est=None`` (before issue 14: the body's frame is the convention's): the start as seen,
     the task's goal unchanged (the start's for a task that does not move the object)."""
     start = cfg.manipulandum_start.matrix()
@@ -297,7 +307,12 @@ def plan_config(cfg: TaskConfig, T_world_body: np.ndarray, T_conv_man_est: np.nd
     stationary = goal is None or np.allclose(goal, start, atol=1e-9)
     T = np.asarray(T_world_body, dtype=float)
     if T_conv_man_est is not None:
-        T = T @ se3.inv(np.asarray(T_conv_man_est, dtype=float))
+        T_est = np.asarray(T_conv_man_est, dtype=float)
+        T = T @ se3.inv(T_est)
+        if symmetries is not None and len(symmetries) > 1:
+            from ..evaluation.perception import canonical_pose
+
+            T = canonical_pose(T, [T_est @ S @ se3.inv(T_est) for S in symmetries])
     update: dict[str, Any] = {"manipulandum_start": Pose.from_matrix(T)}
     if goal is not None and stationary:
         update["manipulandum_goal"] = Pose.from_matrix(T)
@@ -331,6 +346,11 @@ def evaluate_substitute(task: SubstituteTask, robot: Robot, skill: Skill | None,
 
     t_run = time.perf_counter()
     grasps = task.grasps()
+    syms = None
+    if perception is not None and T_conv_man_est is not None:
+        from ..evaluation.perception import symmetries
+
+        syms = symmetries(task.manipulandum_body({})[1]) if task.man_parts is not None else None
     out = RunResult(task.name, robot.name, condition, task.metric, task.unit, task.higher_is_better, seed, [])
     img = Path(image_dir) if image_dir is not None else None
     if img is not None:
@@ -354,7 +374,7 @@ def evaluate_substitute(task: SubstituteTask, robot: Robot, skill: Skill | None,
                     raise TaskFailed(f"{NOT_PERCEIVED}{got['error']}")
                 seen, plan_grasp, trial.perception = got
                 T_body = seen.manipulandum_start.matrix()
-            plan_cfg = plan_config(cfg, T_body, T_conv_man_est)
+            plan_cfg = plan_config(cfg, T_body, T_conv_man_est, syms if trial.perception is not None else None)
             sk = skill if condition == "method" else baseline(np.random.default_rng([seed, i, 7]))
             res = apply_skill(sk, plan_cfg)
             choice = choose_candidate(robot, [(c.poses, c.components) for c in res.candidates], plan_grasp)
