@@ -115,6 +115,10 @@ class Task(Protocol):
       mesh in the body's frame (None: the body's own shapes), for perception (``tooluse eval
       --perception``). Default (``tooluse.core.evaluation.manipulandum_body``): the body named like
       :attr:`manipulandum` when the scene dict names it, else the scene dict's only body name.
+    * ``for_manipulandum(mesh) -> Task`` -- a copy of the task whose scene and evaluator use another
+      manipulandum's geometry (``mesh`` in the convention frame its configurations give), for a
+      substitute manipulandum (``tooluse eval --manipulandum``; the stir's bowl: its floor for the
+      beads, its inside for the judging). Without it the task judges by its own manipulandum's.
     * ``tool_mesh() -> trimesh.Trimesh | None`` -- the tool's model mesh in the tool frame, for
       perceiving the grasp (default None: the tool body's own shapes).
     * ``goal_geometry(config) -> list[GoalShape]`` -- the goal in world coordinates (target pose,

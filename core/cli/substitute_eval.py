@@ -212,7 +212,11 @@ def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: 
     method looks at it resting in trial 0's configuration (``up_as_seen``, with ``perception``), estimates
     its frame from that and the two meshes (``estimate_frame``), aligns and plans in the estimate; the
     record of both is ``res.manipulandum_frame``. ``"convention"``: the mesh is already in the task's
-    convention frame (the source manipulandum's): placed and planned as given (before issue 14's stop 17)."""
+    convention frame (the source manipulandum's): placed and planned as given (before issue 14's stop 17).
+
+    A task with ``for_manipulandum(mesh)`` (the stir's: the bowl's floor, rim and inner wall) judges
+    the substitute manipulandum's mesh where physics puts it in the convention frame (``T_true``); a
+    task without it judges by its own source manipulandum's geometry."""
     import numpy as np
 
     from .. import se3
@@ -253,7 +257,11 @@ def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: 
 
     pts = trimesh.util.concatenate(parts).sample(4000) if len(parts) else np.zeros((0, 3))
     sub_contact = res.clouds["sub_tool"].points[res.tool.sub_contact] @ A[:3, :3].T + A[:3, 3]
-    meas = _SubstituteMeasure(tk, np.vstack([pts] + [m.vertices for m in parts]), sub_contact, mass)
+    judge = tk
+    own = getattr(tk, "for_manipulandum", None)  # the task judging the substitute manipulandum's own geometry
+    if sub_man is not None and callable(own):
+        judge = own(sub_man.copy().apply_transform(T_true))  # the mesh where physics puts it (the truth)
+    meas = _SubstituteMeasure(judge, np.vstack([pts] + [m.vertices for m in parts]), sub_contact, mass)
     wrapped = SubstituteTask(meas.task, parts, tk.grasps(), man_parts, tool_mass=mass,
                              monitor=meas.monitor if meas.tip is not None else None, T_conv_man=T_true)
     c_tool = res.clouds["src_tool"].points[res.src_tool_contact].mean(axis=0)

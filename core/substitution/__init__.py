@@ -7,6 +7,7 @@
 * :mod:`.partial` -- one simulated depth view of an object, for alignment from a partial cloud;
 * :mod:`.model` -- the ``Skill.substitution`` record;
 * :mod:`.evaluate` -- trials with substitutes in physics, and the random-contact baseline;
+* :mod:`.cavity` -- where a container opens, and the inside of one standing (floor, rim, wall);
 * :mod:`.frame` -- the convention frame of a substitute manipulandum that arrives in an arbitrary frame.
 
 Names are loaded on first use, so ``tooluse.core.documents`` can import :mod:`.model` cheaply.
@@ -24,6 +25,7 @@ _EXPORTS = {
     "SubstituteResult": ".skill", "substitute_skill": ".skill", "source_contact": ".skill",
     "depth_view": ".partial",
     "estimate_frame": ".frame",
+    "Container": ".cavity", "container": ".cavity",
     "Substitution": ".model", "ObjectAlignment": ".model",
 }
 

@@ -9,6 +9,10 @@ leave through the opening. Their mean is the opening's direction (object frame);
 surface points in a cavity says whether there is a cavity at all.
 
 Rays are cast as the segmentation casts its own (:func:`.segment.cast_rays`, open3d).
+
+:func:`container` measures the inside of a container standing open side up (a bowl, a square box, a
+mug; its mesh in the frame it stands in, z up): its floor, its rim and its inner wall all round, so a
+task can put things on its floor and judge what is inside it by the container's own geometry.
 """
 
 from __future__ import annotations
@@ -67,4 +71,87 @@ def cavity(mesh: trimesh.Trimesh, points: int = 500, rays: int = 32, enclosed: f
     return Cavity(float(inside.mean()), mean / norm if norm > 1e-9 else np.zeros(3), norm)
 
 
-__all__ = ["Cavity", "cavity"]
+#: directions (about the vertical) and heights (shares of floor to rim) at which :func:`container`
+#: measures the inner wall
+WALL_RAYS, WALL_LEVELS = 72, (0.1, 0.5, 0.9)
+
+
+@dataclass(frozen=True)
+class Container:
+    """The inside of a container standing open side up, in its mesh's frame (z up): ``centre`` (2,),
+    the x-y of its vertical axis; ``floor`` and ``rim`` (m), the heights of its floor's top and of
+    its highest point; ``radii`` (:data:`WALL_RAYS`,), the inner wall's distance from the axis at the
+    angles ``2 pi k / WALL_RAYS`` (the least over :data:`WALL_LEVELS`: a column that fits inside at
+    every height; 0 where a ray leaves without meeting a wall)."""
+
+    centre: np.ndarray
+    floor: float
+    rim: float
+    radii: np.ndarray
+
+    def wall_radius(self, angle: np.ndarray) -> np.ndarray:
+        """The inner wall's distance (m) from the axis at ``angle`` (rad, about the vertical from +x),
+        linear between the measured directions."""
+        k = len(self.radii)
+        step = 2 * np.pi / k
+        return np.interp(np.mod(angle, 2 * np.pi), np.arange(k + 1) * step, np.r_[self.radii, self.radii[:1]])
+
+    def inside(self, P: np.ndarray, below_floor_m: float = 0.0) -> np.ndarray:
+        """Whether points ``P`` (N, 3; this frame) are inside: closer to the axis than the inner wall,
+        below the rim, and above the floor less ``below_floor_m``."""
+        P = np.asarray(P, dtype=float).reshape(-1, 3)
+        d = P[:, :2] - self.centre
+        r, a = np.hypot(d[:, 0], d[:, 1]), np.arctan2(d[:, 1], d[:, 0])
+        return (r < self.wall_radius(a)) & (P[:, 2] < self.rim) & (P[:, 2] > self.floor - below_floor_m)
+
+    @classmethod
+    def cylinder(cls, radius: float, floor: float, rim: float) -> "Container":
+        """A round container of inner ``radius`` about the frame's z axis (a task's own bowl)."""
+        return cls(np.zeros(2), float(floor), float(rim), np.full(WALL_RAYS, float(radius)))
+
+
+def _wall(mesh: trimesh.Trimesh, c: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray]:
+    """Distances (:data:`WALL_RAYS`,) to the first wall met by horizontal rays from ``(c, z)`` (inf
+    where none), and the points met."""
+    from .segment import cast_rays
+
+    a = 2 * np.pi * np.arange(WALL_RAYS) / WALL_RAYS
+    dirs = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=1)
+    origin = np.repeat(np.r_[c, z][None], WALL_RAYS, axis=0)
+    t = cast_rays(mesh, origin, dirs)["t_hit"].numpy().astype(float)
+    return t, origin + dirs * np.where(np.isfinite(t), t, 0.0)[:, None]
+
+
+def container(mesh: trimesh.Trimesh) -> Container:
+    """The :class:`Container` of ``mesh`` standing open side up (its frame z up): from above the rim
+    at its centre of mass, a ray down finds the floor; horizontal rays at three heights between floor
+    and rim find the inner wall all round, the axis being moved (six times) to the middle of what the rays
+    met at mid-height (a mug's handle pulls its centre of mass off the axis). A mesh whose floor the
+    ray does not meet (no cavity there) has no inside: every radius 0."""
+    from .segment import cast_rays
+
+    lo, hi = np.asarray(mesh.bounds, dtype=float)
+    com = np.asarray(mesh.center_mass if mesh.is_volume else mesh.convex_hull.center_mass, dtype=float)
+    c, rim = com[:2].copy(), float(hi[2])
+
+    def floor_at(c: np.ndarray) -> float:
+        t = float(cast_rays(mesh, np.r_[c, rim + 0.01][None], np.array([[0.0, 0.0, -1.0]]))["t_hit"].numpy()[0])
+        return rim + 0.01 - t if np.isfinite(t) else np.inf
+
+    floor = floor_at(c)
+    if not np.isfinite(floor) or floor >= rim - 1e-3:
+        return Container(c, float(lo[2]), rim, np.zeros(WALL_RAYS))
+    for _ in range(6):
+        t, hits = _wall(mesh, c, (floor + rim) / 2)
+        if not np.isfinite(t).all():
+            break
+        c = hits[:, :2].mean(axis=0)
+        floor = floor_at(c)
+        if not np.isfinite(floor):
+            return Container(c, float(lo[2]), rim, np.zeros(WALL_RAYS))
+    radii = np.min([np.where(np.isfinite(t), t, 0.0) for t, _ in (_wall(mesh, c, floor + f * (rim - floor)) for f in WALL_LEVELS)],
+                   axis=0)
+    return Container(c, float(floor), rim, radii)
+
+
+__all__ = ["Cavity", "Container", "WALL_LEVELS", "WALL_RAYS", "cavity", "container"]

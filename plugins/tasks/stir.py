@@ -15,7 +15,13 @@ round together (a solid turn) does not count. Threshold :data:`MIX_SUCCESS` = 0.
 way from the sorted start to a random arrangement ((0.6 - 0.25) / (0.93 - 0.25) = 0.51).
 
 Metric: the share (%) of the functional part with the spatula's tip inside the bowl, below the
-rim. Success: 100 % inside, the circles made within 0.2 of those asked, every bead still in the
+rim.
+
+Another bowl (a substitute, ``tooluse eval --manipulandum``): :meth:`Stir.for_manipulandum` gives a
+copy judging that bowl's own inside (its floor, rim and inner wall measured from its mesh,
+``tooluse.core.substitution.container``): the beads are laid on its floor (the same grid, those that
+fit), and the tip, the beads and the circles are judged against its inside and about its axis, with
+the same thresholds. Success: 100 % inside, the circles made within 0.2 of those asked, every bead still in the
 bowl and the mixing index at least 0.6. Details: circles, mixing index, beads in the bowl, mean
 bead displacement (cm).
 """
@@ -110,6 +116,37 @@ class Stir(TaskBase):
     manipulandum_name = "bowl"
     _grasps = (grasp(0.0, 0.0), grasp(0.02, 90.0, 0.005), grasp(-0.015, -120.0, -0.005))
     sim_params = {"dt": 0.05, "solver_iterations": 20, "settle_s": 0.2}
+    #: the bowl judged (``tooluse.core.substitution.Container``, bowl frame); None: the task's own
+    bowl: Any = None
+
+    def container(self) -> Any:
+        """The inside judged: :attr:`bowl`, or the task's own bowl's (a cylinder of :data:`BOWL_R_IN`
+        from its floor to its rim)."""
+        from tooluse.core.substitution import Container
+
+        return self.bowl if self.bowl is not None else Container.cylinder(BOWL_R_IN, BOWL_FLOOR, BOWL_H)
+
+    def for_manipulandum(self, mesh: trimesh.Trimesh) -> "Stir":
+        """A copy of this task judging the bowl ``mesh`` (its frame the task's bowl frame: standing
+        on z = 0, the frame a configuration's start gives) by its own inside (see the module docstring)."""
+        import copy
+
+        from tooluse.core.substitution import container
+
+        task = copy.copy(self)
+        task.bowl = container(mesh)
+        return task
+
+    def bead_layout(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(centres (N, 3), labels (N,))`` of the beads in the bowl frame: :func:`tracer_layout` about
+        the judged bowl's axis, the beads that fit inside its wall (1 mm clear) on its floor; red (0) on
+        the -x half, blue (1) on the +x half."""
+        box = self.container()
+        xy = tracer_layout()
+        r, a = np.hypot(xy[:, 0], xy[:, 1]), np.arctan2(xy[:, 1], xy[:, 0])
+        xy = xy[r < box.wall_radius(a) - TRACER_R - 0.001]
+        P = np.c_[xy + box.centre, np.full(len(xy), box.floor + TRACER_R + 0.0005)]
+        return P, (xy[:, 0] >= 0.0).astype(int)
 
     def sample_config(self, rng: np.random.Generator, workspace: Any | None = None) -> TaskConfig:
         """The bowl inside ``workspace`` (x-y), any yaw; 2 or 3 circles."""
@@ -145,9 +182,9 @@ class Stir(TaskBase):
         colours = {0: [0.9, 0.2, 0.2, 1], 1: [0.15, 0.35, 0.9, 1]}
         vis = {k: c.createVisualShape(p.GEOM_SPHERE, radius=TRACER_R, rgbaColor=v) for k, v in colours.items()}
         starts, labels = [], []
-        for k, (x, y) in enumerate(tracer_layout()):
-            lab = int(x >= 0.0)  # red on the bowl's -x half, blue on its +x half
-            pos = (T_bowl @ np.array([x, y, BOWL_FLOOR + TRACER_R + 0.0005, 1.0]))[:3]
+        for k, (q, lab) in enumerate(zip(*self.bead_layout())):
+            lab = int(lab)
+            pos = (T_bowl @ np.append(q, 1.0))[:3]
             body = c.createMultiBody(0.004, col, vis[lab], pos.tolist())
             c.changeDynamics(body, -1, lateralFriction=0.2, rollingFriction=0.001)
             world.bodies[f"tracer{k}"] = body
@@ -175,7 +212,8 @@ class Stir(TaskBase):
         names = scene.get("tracers", [])
         ends = np.array([world.pose(n)[:3, 3] for n in names]).reshape(-1, 3)
         rel_b = (se3.inv(T_bowl) @ np.c_[ends, np.ones(len(ends))].T).T[:, :3] if len(ends) else np.zeros((0, 3))
-        in_bowl = (np.hypot(rel_b[:, 0], rel_b[:, 1]) < BOWL_R_IN) & (rel_b[:, 2] < BOWL_H)
+        box = self.container()
+        in_bowl = box.inside(rel_b, np.inf)
         labels = np.asarray(scene.get("tracer_labels", np.zeros(len(ends), int)))
         mix = mixing_index(rel_b[in_bowl, :2], labels[in_bowl]) if in_bowl.sum() > MIX_K + 1 else 0.0
         starts = scene.get("tracer_starts", ends)
@@ -185,10 +223,11 @@ class Stir(TaskBase):
         if len(tips) == 0:
             return TrialResult(0.0, False, True, {**base, "circles": 0.0})
         rel = (se3.inv(T_bowl) @ np.c_[tips, np.ones(len(tips))].T).T[:, :3]
-        r = np.hypot(rel[:, 0], rel[:, 1])
-        inside = (r < BOWL_R_IN) & (rel[:, 2] < BOWL_H) & (rel[:, 2] > BOWL_FLOOR - 0.002)
+        inside = box.inside(rel, 0.002)
         share = 100.0 * float(inside.mean())
-        ang = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
+        d = rel[:, :2] - box.centre  # about the bowl's axis
+        r = np.hypot(d[:, 0], d[:, 1])
+        ang = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
         circles = float(abs(ang[-1] - ang[0]) / (2 * np.pi)) if (r > 0.005).all() else 0.0
         ok = (share >= 100.0 - 1e-9 and abs(circles - asked) <= CIRCLES_TOL and mix >= MIX_SUCCESS
               and in_bowl.all())
