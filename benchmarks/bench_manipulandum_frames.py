@@ -12,6 +12,11 @@ tilted`` writes each object in its convention frame turned by ``--tilt`` degrees
 axis instead of a random frame: a body axis a few degrees off vertical while the object rests level
 (what the axis rule gets wrong).
 
+Also per task: how many were seen as a turned-over equivalent (the convention frame upside down, the
+frame known), how many the plan still gets upside down after
+:func:`~tooluse.core.substitution.evaluate.plan_config` takes the start among the symmetries found in the
+mesh's own frame, and how many meshes have the symmetries of their convention frame found in their own.
+
     nice -n 10 .venv/bin/python benchmarks/bench_manipulandum_frames.py --n 5 --seeds 0,1 [--frames tilted --tilt 4]
 """
 
@@ -84,7 +89,16 @@ def one(task: str, tool, man, perception, robot, seed: int) -> dict:
         u = T[:3, :3].T @ np.array([0.0, 0.0, 1.0])
         return min(float(np.degrees(np.arccos(np.clip(u @ w, -1, 1)))) for w in up_true)
 
+    # what the plan gets (the frame known, to isolate the choice among equivalents): the convention frame
+    # as seen, upside down when the fit is a turned-over equivalent, and as plan_config takes it among the
+    # symmetries found in the mesh's own frame (stop 18: in frames of its geometry; before, none in a random frame)
+    from tooluse.core.substitution.evaluate import plan_config
+
+    own = symmetries(mesh)
+    planned = plan_config(cfg, T_lev, man.T_conv_obj, own).manipulandum_start.matrix()
     return {"family": man.family, "raw": pose_errors(est, T_true, syms) + (up_err(est),),
+            "flip_seen": bool((T_lev @ se3.inv(man.T_conv_obj))[2, 2] < 0), "flip_planned": bool(planned[2, 2] < 0),
+            "own_symmetries": len(own), "conv_symmetries": len(syms),
             "level": pose_errors(T_lev, T_true, syms) + (up_err(T_lev),),
             "axis": pose_errors(T_old, T_true, syms) + (up_err(T_old),), "axis_deg": deg_old,
             "level_deg": deg}
@@ -121,6 +135,9 @@ def main() -> None:
                   f"  rotation deg median {np.median(E[:, 1]):.2f} max {E[:, 1].max():.2f}"
                   f"  position mm median {np.median(E[:, 0]):.2f} max {E[:, 0].max():.2f}"
                   + (f"  levelled {sum(r[key + '_deg'] > 0 for r in ok)}/{len(ok)}" if key != "raw" else ""))
+        print(f"{task:6s} seen upside down (frame known) {sum(r['flip_seen'] for r in ok)}/{len(ok)}, planned upside down "
+              f"{sum(r['flip_planned'] for r in ok)}/{len(ok)}; symmetries found in the mesh's frame equal to the "
+              f"convention frame's: {sum(r['own_symmetries'] == r['conv_symmetries'] for r in ok)}/{len(ok)}")
         for r in rows:
             if "raw" in r:
                 print(f"    {r['family']:14s} " + " | ".join(

@@ -215,8 +215,10 @@ def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: 
     convention frame (the source manipulandum's): placed and planned as given (before issue 14's stop 17).
 
     A task with ``for_manipulandum(mesh)`` (the stir's: the bowl's floor, rim and inner wall) judges
-    the substitute manipulandum's mesh where physics puts it in the convention frame (``T_true``); a
-    task without it judges by its own source manipulandum's geometry."""
+    the substitute manipulandum's body as physics has it (its convex parts: V-HACD puts a bowl's floor
+    0.6-1.1 mm above the mesh's, and beads laid on the mesh's floor started inside it) where physics
+    puts it in the convention frame (``T_true``); a task without it judges by its own source
+    manipulandum's geometry."""
     import numpy as np
 
     from .. import se3
@@ -259,8 +261,8 @@ def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: 
     sub_contact = res.clouds["sub_tool"].points[res.tool.sub_contact] @ A[:3, :3].T + A[:3, 3]
     judge = tk
     own = getattr(tk, "for_manipulandum", None)  # the task judging the substitute manipulandum's own geometry
-    if sub_man is not None and callable(own):
-        judge = own(sub_man.copy().apply_transform(T_true))  # the mesh where physics puts it (the truth)
+    if sub_man is not None and callable(own):  # its body as physics has it (the convex parts), where physics puts it
+        judge = own(trimesh.util.concatenate([m.copy().apply_transform(T_true) for m in man_parts]))
     meas = _SubstituteMeasure(judge, np.vstack([pts] + [m.vertices for m in parts]), sub_contact, mass)
     wrapped = SubstituteTask(meas.task, parts, tk.grasps(), man_parts, tool_mass=mass,
                              monitor=meas.monitor if meas.tip is not None else None, T_conv_man=T_true)
