@@ -76,3 +76,9 @@ def test_a_random_frame_block_seen_upside_down_is_planned_upright():
     assert np.allclose(up[:3, 3], start[:3, 3], atol=1e-6)
     # the same block taken as seen (no symmetries): planned upside down
     assert plan_config(cfg, seen, T_conv_obj).manipulandum_start.matrix()[2, 2] < -0.99
+
+
+def test_a_flat_mesh_keeps_the_axis_test_of_its_own_frame():
+    sheet = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], [[0, 1, 2], [1, 3, 2]])
+    assert E.geometry_frames(sheet) == []
+    assert len(E.symmetries(sheet)) == 8  # a square's quarter turns, each also turned over

@@ -64,13 +64,20 @@ def geometry_frames(mesh: Any) -> list[np.ndarray]:
     else the axis whose moment differs (a solid of revolution's, a prism's) or, all three equal (a
     cube), the normal of the hull's largest face as z, and as x each of: the normal of the largest
     face perpendicular to z and the horizontal direction of the vertex farthest from the z axis (a
-    block's face normal and its diagonal, a hexagon's edge and corner). Every symmetry of the mesh
+    block's face normal and its diagonal, a hexagon's edge and corner); none for a flat mesh (its hull
+    has no volume). Every symmetry of the mesh
     maps these features onto equivalent ones, so the rotations of a symmetric body are axis rotations
     in at least one of these frames."""
     v = np.asarray(mesh.vertices, dtype=float)
-    hull = mesh.convex_hull
-    com = np.asarray(hull.center_mass if hull.volume > 0 else v.mean(axis=0), dtype=float)
-    w, E = np.linalg.eigh(np.asarray(hull.moment_inertia, dtype=float))
+    try:
+        hull = mesh.convex_hull
+        J = np.asarray(hull.moment_inertia, dtype=float)
+    except Exception:  # noqa: BLE001 - qhull on flat or degenerate points: no frame of its own
+        return []
+    if not (hull.volume > 0 and np.isfinite(J).all()):
+        return []  # flat (a sheet, a sampled outline): the mesh's own frame's axis test alone
+    com = np.asarray(hull.center_mass, dtype=float)
+    w, E = np.linalg.eigh(J)
     tie = MOMENT_TIE * max(float(w.max()), 1e-30)
     distinct = [i for i in range(3) if all(abs(w[i] - w[j]) > tie for j in range(3) if j != i)]
     singles = np.setdiff1d(np.arange(len(hull.faces)), np.concatenate(list(hull.facets) + [np.zeros(0, int)]).astype(int))
