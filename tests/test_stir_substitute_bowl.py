@@ -50,7 +50,7 @@ def test_the_source_bowl_measured_is_the_source_cylinder():
     assert np.allclose(box.centre, 0.0, atol=1e-6)
     assert box.radii.min() > stir.BOWL_R_IN * np.cos(np.pi / 40) - 1e-6 and box.radii.max() < stir.BOWL_R_IN + 1e-6
     own = stir.TASK.container()
-    assert own.wall_radius(np.array([0.3])) == pytest.approx(stir.BOWL_R_IN) and stir.TASK.bead_layout()[0].shape == (50, 3)
+    assert own.wall_radius(np.array([0.3]), 0.02) == pytest.approx(stir.BOWL_R_IN) and stir.TASK.bead_layout()[0].shape == (50, 3)
 
 
 @pytest.mark.parametrize("family", ["bowl", "square box", "mug"])
@@ -110,3 +110,13 @@ def test_eval_manipulandum_stirs_in_a_generated_bowl(tmp_path):
     assert r.exit_code == 0, r.output
     trial = json.loads((tmp_path / "ev" / "stir" / "ur5e" / "method" / "results.json").read_text())["trials"][0]
     assert trial["success"] and trial["details"]["beads_in_bowl"] == 50.0
+
+
+def test_a_flared_bowl_is_judged_by_its_wall_at_each_height():
+    import trimesh
+
+    prof = [(0, 0), (0.05, 0), (0.075, 0.06), (0.07, 0.06), (0.045, 0.005), (0, 0.005)]  # 4.5 cm at the floor, 7 cm at the rim
+    box = container(trimesh.creation.revolve(np.array(prof), sections=48))
+    assert box.floor == pytest.approx(0.005, abs=1e-4) and box.rim == pytest.approx(0.06, abs=1e-4)
+    low, high = [[0.05, 0.0, 0.008]], [[0.05, 0.0, 0.055]]  # 5 cm out: outside near the floor, inside near the rim
+    assert not box.inside(np.array(low)).any() and box.inside(np.array(high)).all()

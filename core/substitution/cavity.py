@@ -73,41 +73,49 @@ def cavity(mesh: trimesh.Trimesh, points: int = 500, rays: int = 32, enclosed: f
 
 #: directions (about the vertical) and heights (shares of floor to rim) at which :func:`container`
 #: measures the inner wall
-WALL_RAYS, WALL_LEVELS = 72, (0.1, 0.5, 0.9)
+WALL_RAYS, WALL_LEVELS = 72, (0.05, 0.25, 0.5, 0.75, 0.95)
 
 
 @dataclass(frozen=True)
 class Container:
     """The inside of a container standing open side up, in its mesh's frame (z up): ``centre`` (2,),
     the x-y of its vertical axis; ``floor`` and ``rim`` (m), the heights of its floor's top and of
-    its highest point; ``radii`` (:data:`WALL_RAYS`,), the inner wall's distance from the axis at the
-    angles ``2 pi k / WALL_RAYS`` (the least over :data:`WALL_LEVELS`: a column that fits inside at
-    every height; 0 where a ray leaves without meeting a wall)."""
+    its highest point; ``radii`` (L, K), the inner wall's distance from the axis at the heights
+    ``levels`` (L,) and the angles ``2 pi k / K`` (0 where a ray leaves without meeting a wall)."""
 
     centre: np.ndarray
     floor: float
     rim: float
+    levels: np.ndarray
     radii: np.ndarray
 
-    def wall_radius(self, angle: np.ndarray) -> np.ndarray:
-        """The inner wall's distance (m) from the axis at ``angle`` (rad, about the vertical from +x),
-        linear between the measured directions."""
-        k = len(self.radii)
-        step = 2 * np.pi / k
-        return np.interp(np.mod(angle, 2 * np.pi), np.arange(k + 1) * step, np.r_[self.radii, self.radii[:1]])
+    def wall_radius(self, angle: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """The inner wall's distance (m) from the axis at ``angle`` (rad, about the vertical from +x)
+        and height ``z`` (m): linear between the measured directions, the nearer of the two measured
+        heights about ``z`` (the lowest below them, the highest above) taken where the wall comes
+        closer (a faceted or bumpy wall: never wider than measured)."""
+        angle, z = np.broadcast_arrays(np.asarray(angle, dtype=float), np.asarray(z, dtype=float))
+        L, K = self.radii.shape
+        grid = np.arange(K + 1) * 2 * np.pi / K
+        at = np.array([np.interp(np.mod(angle, 2 * np.pi), grid, np.r_[r, r[:1]]) for r in self.radii])  # (L, ...)
+        hi = np.clip(np.searchsorted(self.levels, z), 0, L - 1)
+        lo = np.clip(hi - 1, 0, L - 1)
+        pick = np.take_along_axis
+        return np.minimum(pick(at, lo[None], 0)[0], pick(at, hi[None], 0)[0])
 
     def inside(self, P: np.ndarray, below_floor_m: float = 0.0) -> np.ndarray:
-        """Whether points ``P`` (N, 3; this frame) are inside: closer to the axis than the inner wall,
-        below the rim, and above the floor less ``below_floor_m``."""
+        """Whether points ``P`` (N, 3; this frame) are inside: closer to the axis than the inner wall
+        at their height, below the rim, and above the floor less ``below_floor_m``."""
         P = np.asarray(P, dtype=float).reshape(-1, 3)
         d = P[:, :2] - self.centre
         r, a = np.hypot(d[:, 0], d[:, 1]), np.arctan2(d[:, 1], d[:, 0])
-        return (r < self.wall_radius(a)) & (P[:, 2] < self.rim) & (P[:, 2] > self.floor - below_floor_m)
+        return (r < self.wall_radius(a, P[:, 2])) & (P[:, 2] < self.rim) & (P[:, 2] > self.floor - below_floor_m)
 
     @classmethod
     def cylinder(cls, radius: float, floor: float, rim: float) -> "Container":
         """A round container of inner ``radius`` about the frame's z axis (a task's own bowl)."""
-        return cls(np.zeros(2), float(floor), float(rim), np.full(WALL_RAYS, float(radius)))
+        return cls(np.zeros(2), float(floor), float(rim), np.array([float(floor), float(rim)]),
+                   np.full((2, WALL_RAYS), float(radius)))
 
 
 def _wall(mesh: trimesh.Trimesh, c: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray]:
@@ -124,8 +132,8 @@ def _wall(mesh: trimesh.Trimesh, c: np.ndarray, z: float) -> tuple[np.ndarray, n
 
 def container(mesh: trimesh.Trimesh) -> Container:
     """The :class:`Container` of ``mesh`` standing open side up (its frame z up): from above the rim
-    at its centre of mass, a ray down finds the floor; horizontal rays at three heights between floor
-    and rim find the inner wall all round, the axis being moved (six times) to the middle of what the rays
+    at its centre of mass, a ray down finds the floor; horizontal rays at five heights between floor
+    and rim (:data:`WALL_LEVELS`) find the inner wall all round, the axis being moved (six times) to the middle of what the rays
     met at mid-height (a mug's handle pulls its centre of mass off the axis). A mesh whose floor the
     ray does not meet (no cavity there) has no inside: every radius 0."""
     from .segment import cast_rays
@@ -140,7 +148,7 @@ def container(mesh: trimesh.Trimesh) -> Container:
 
     floor = floor_at(c)
     if not np.isfinite(floor) or floor >= rim - 1e-3:
-        return Container(c, float(lo[2]), rim, np.zeros(WALL_RAYS))
+        return Container(c, float(lo[2]), rim, np.array([lo[2], rim]), np.zeros((2, WALL_RAYS)))
     for _ in range(6):
         t, hits = _wall(mesh, c, (floor + rim) / 2)
         if not np.isfinite(t).all():
@@ -148,10 +156,10 @@ def container(mesh: trimesh.Trimesh) -> Container:
         c = hits[:, :2].mean(axis=0)
         floor = floor_at(c)
         if not np.isfinite(floor):
-            return Container(c, float(lo[2]), rim, np.zeros(WALL_RAYS))
-    radii = np.min([np.where(np.isfinite(t), t, 0.0) for t, _ in (_wall(mesh, c, floor + f * (rim - floor)) for f in WALL_LEVELS)],
-                   axis=0)
-    return Container(c, float(floor), rim, radii)
+            return Container(c, float(lo[2]), rim, np.array([lo[2], rim]), np.zeros((2, WALL_RAYS)))
+    levels = floor + np.asarray(WALL_LEVELS) * (rim - floor)
+    radii = np.array([np.where(np.isfinite(t), t, 0.0) for t, _ in (_wall(mesh, c, z) for z in levels)])
+    return Container(c, float(floor), rim, levels, radii)
 
 
 __all__ = ["Cavity", "Container", "WALL_LEVELS", "WALL_RAYS", "cavity", "container"]

@@ -144,8 +144,9 @@ class Stir(TaskBase):
         box = self.container()
         xy = tracer_layout()
         r, a = np.hypot(xy[:, 0], xy[:, 1]), np.arctan2(xy[:, 1], xy[:, 0])
-        xy = xy[r < box.wall_radius(a) - TRACER_R - 0.001]
-        P = np.c_[xy + box.centre, np.full(len(xy), box.floor + TRACER_R + 0.0005)]
+        z = box.floor + TRACER_R + 0.0005
+        xy = xy[r < box.wall_radius(a, z) - TRACER_R - 0.001]
+        P = np.c_[xy + box.centre, np.full(len(xy), z)]
         return P, (xy[:, 0] >= 0.0).astype(int)
 
     def sample_config(self, rng: np.random.Generator, workspace: Any | None = None) -> TaskConfig:
