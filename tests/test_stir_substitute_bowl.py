@@ -120,3 +120,18 @@ def test_a_flared_bowl_is_judged_by_its_wall_at_each_height():
     assert box.floor == pytest.approx(0.005, abs=1e-4) and box.rim == pytest.approx(0.06, abs=1e-4)
     low, high = [[0.05, 0.0, 0.008]], [[0.05, 0.0, 0.055]]  # 5 cm out: outside near the floor, inside near the rim
     assert not box.inside(np.array(low)).any() and box.inside(np.array(high)).all()
+
+
+@pytest.mark.slow
+def test_the_wall_of_a_decomposed_box_is_met_along_its_parts_seams():
+    """The body physics has (V-HACD's convex parts) is what the CLI path judges: its walls meet on the
+    axes, where one ray slipped between two parts (a wall radius of 0 there: the tip judged out). Slow
+    (V-HACD, 13 s); covered by benchmarks/bench_own_frame.py --tasks stir (the square box)."""
+    import trimesh
+
+    from tooluse.core.cli.substitute_eval import convex_parts
+
+    obj, mesh = _conv("square box")
+    box = container(trimesh.util.concatenate(convex_parts(mesh)))
+    assert box.radii.min() > 0.97 * obj.truth["inner"]
+    assert box.floor == pytest.approx(obj.truth["floor"], abs=1.5e-3)

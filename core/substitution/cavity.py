@@ -120,14 +120,19 @@ class Container:
 
 def _wall(mesh: trimesh.Trimesh, c: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray]:
     """Distances (:data:`WALL_RAYS`,) to the first wall met by horizontal rays from ``(c, z)`` (inf
-    where none), and the points met."""
+    where none), and the points met. Each direction casts three rays, 0.25 degrees apart, and keeps the
+    nearest hit: a ray along the seam of two convex parts (V-HACD's walls meet on the axes) slips
+    between them."""
     from .segment import cast_rays
 
     a = 2 * np.pi * np.arange(WALL_RAYS) / WALL_RAYS
-    dirs = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=1)
-    origin = np.repeat(np.r_[c, z][None], WALL_RAYS, axis=0)
-    t = cast_rays(mesh, origin, dirs)["t_hit"].numpy().astype(float)
-    return t, origin + dirs * np.where(np.isfinite(t), t, 0.0)[:, None]
+    spread = np.deg2rad(np.array([0.0, 0.25, -0.25]))
+    aa = (a[:, None] + spread[None]).reshape(-1)
+    dirs = np.stack([np.cos(aa), np.sin(aa), np.zeros_like(aa)], axis=1)
+    origin = np.repeat(np.r_[c, z][None], len(aa), axis=0)
+    t = cast_rays(mesh, origin, dirs)["t_hit"].numpy().astype(float).reshape(WALL_RAYS, len(spread)).min(axis=1)
+    u = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=1)
+    return t, origin[:: len(spread)] + u * np.where(np.isfinite(t), t, 0.0)[:, None]
 
 
 def container(mesh: trimesh.Trimesh) -> Container:
