@@ -11,7 +11,8 @@ demonstrations and configurations), three ways through the CLI:
 * ``raw`` (``--raw``): the random-frame mesh given as ``--manipulandum-frame convention`` (its raw frame
   taken for the convention's: the bug the default removes).
 
-Prints per task and way the success rate over trials per seed, its mean and SD over seeds, the mean
+Prints per task and way the success rate over trials per seed (per mesh and seed also the stir's mixing
+index of each trial, which must reach 0.6), its mean and SD over seeds, the mean
 metric, and the CPU time. ``nice -n 10 .venv/bin/python benchmarks/bench_own_frame.py --trials 3 --seeds 3 --raw``
 """
 
@@ -84,8 +85,11 @@ def main() -> None:
                         run = json.loads((out / "summary.json").read_text())["runs"][0]
                         rows[w].setdefault(s, []).append((run["successes"], run["trials"], run["mean"]))
                         est = json.loads((out / "summary.json").read_text())["manipulandum_frame"]["estimate"]
+                        trials = json.loads(next(out.glob("*/*/method/results.json")).read_text())["trials"]
+                        mix = [t["details"]["mixing_index"] for t in trials if "mixing_index" in t.get("details", {})]
                         print(f"  {task} {fam:16s} seed {s} {w:10s} {run['successes']}/{run['trials']} "
                               f"metric {run['mean']:.3f} {run['unit']}"
+                              + (f" mixing {' '.join(f'{m:.2f}' for m in mix)}" if mix else "")
                               + (f" up error {est['up_error_deg']:.2f} deg, origin {est['origin_error_mm']:.2f} mm"
                                  if est else ""), flush=True)
             for w in ways:
