@@ -11,9 +11,10 @@ import pytest
 from tooluse.plugins.planners.affordance import plan_affordances, possible_axes
 from tooluse.plugins.planners.original import ORIGINAL_SCENES, make_original_scene
 from tooluse.plugins.planners.replay import replay
-from tooluse.plugins.planners.scenes import make_scene
+from tooluse.plugins.planners.scenes import make_scene, thing_region
 from tooluse.plugins.planners.search import run
 from tooluse.plugins.planners.skills import learn
+from tooluse.plugins.planners.streams import Streams
 from tooluse.plugins.planners.world import IIWA_HOME, SceneWorld
 
 
@@ -79,12 +80,9 @@ def test_geometry_is_the_scene_files(name, sink, stove, celery, radish):
     assert s.return_home and s.placements == "sampled"
 
 
-def test_scenes_it_does_not_build_are_refused():
-    assert set(ORIGINAL_SCENES) == {"unconstrained", "unconstrained-tool", "constrained1", "constrained2",
-                                    "infeasible", "infeasible-tool"}
-    for bad in ("constrained1-tool", "constrained2-tool"):
-        with pytest.raises(ValueError, match="not built on the original layout"):
-            make_scene(bad, "iiwa", "original")
+def test_all_eight_scenes_are_built_for_the_iiwa_only():
+    assert set(ORIGINAL_SCENES) == {"unconstrained", "unconstrained-tool", "constrained1", "constrained1-tool",
+                                    "constrained2", "constrained2-tool", "infeasible", "infeasible-tool"}
     with pytest.raises(ValueError, match="iiwa only"):
         make_scene("unconstrained", "youbot", "original")
     assert make_scene("unconstrained").layout_kind == "compact"  # the default stays the compact layout
@@ -201,5 +199,120 @@ def test_cli_layout_option():
     assert res.exit_code == 0, res.output
     out = json.loads(res.output.strip().splitlines()[-1])
     assert out["status"] == "infeasible" and out["reason"] == "the environment affords no pick of celery"
-    assert CliRunner().invoke(plan_app, ["constrained1-tool", "--layout", "original"]).exit_code == 2
+    assert CliRunner().invoke(plan_app, ["constrained1-tool", "--layout", "original", "--robot", "youbot"]).exit_code == 2
     assert CliRunner().invoke(plan_app, ["infeasible", "--layout", "sideways"]).exit_code == 2
+
+
+# ----------------------------------------------------------------------------- the tunnel scenes (4 and 6)
+
+# (scene, tunnel xy, tunnel height, celery xy, T-tool mesh origin xy, L-tool mesh origin xy) as the run.py
+# files of scenes 4 and 6 place them; tunnel and tool sizes from the meshes' vertices
+TUNNEL_FACTS = [("constrained1-tool", (0.1, 0.5), 0.255, (0.1, 0.5), (-0.1, 0.4), None),
+                ("constrained2-tool", (0.09, 0.4), 0.105, (-0.66, 0.66), (-0.25, 0.0), (-0.05, 0.4))]
+
+
+def _world_box(thing) -> tuple[np.ndarray, np.ndarray]:
+    """World axis-aligned box (lo, hi) of a thing's parts (its yaw a multiple of 90 degrees)."""
+    R, p = thing.T_world[:3, :3], thing.T_world[:3, 3]
+    lo = np.min([p + R @ c - np.abs(R) @ h for h, c in thing.parts], axis=0)
+    hi = np.max([p + R @ c + np.abs(R) @ h for h, c in thing.parts], axis=0)
+    return lo, hi
+
+
+@pytest.mark.parametrize("name,tunnel,height,celery,ttool,ltool", TUNNEL_FACTS)
+def test_tunnel_scene_geometry_is_the_scene_files(name, tunnel, height, celery, ttool, ltool):
+    s = make_scene(name, "iiwa", "original")
+    for body, xy in (("sink_body", (-0.5, -0.3)), ("stove_body", (0.5, -0.3))):
+        assert np.allclose(s.things[body].T_world[:2, 3], xy)
+    assert np.allclose(s.things["radish"].T_world[:2, 3], (0.0, -0.5))
+    c = s.things["celery"]  # the tool target, on the floor
+    assert c.shape == "cylinder" and np.allclose(_size(c), [0.079, 0.079, 0.199])
+    assert np.allclose(c.T_world[:3, 3], [*celery, 0.0995], atol=0.003)
+    tu = s.things["tunnel"]  # 0.2 long (x), 0.31 wide, walls 1 cm, a 1 cm roof
+    assert not tu.movable and np.allclose(tu.T_world[:2, 3], tunnel)
+    lo, hi = _world_box(tu)
+    assert np.allclose(lo, [tunnel[0] - 0.1, tunnel[1] - 0.155, 0.0]) and np.allclose(hi, [tunnel[0] + 0.1, tunnel[1] + 0.155, height])
+    roof = max(tu.parts, key=lambda p: p[1][2])
+    assert np.isclose(roof[1][2] - roof[0][2], height - 0.01)
+    walls = [p for p in tu.parts if p is not roof]
+    assert sorted(round(cc[1], 3) for _, cc in walls) == [-0.15, 0.15] and all(np.isclose(h[1], 0.005) for h, _ in walls)
+    T = s.things["ttool"]  # T push tool: head 0.049 x 0.249, handle to 0.3745 behind the head's front, 0.049 thick
+    lo, hi = _world_box(T)
+    assert np.allclose(lo, [ttool[0] - 0.3745, ttool[1] - 0.1245, 0.002], atol=1e-6)
+    assert np.allclose(hi, [ttool[0] - 0.0005, ttool[1] + 0.1245, 0.051], atol=1e-6)
+    g = (T.T_world @ T.T_thing_grasp)[:3, 3]  # tool_grasp_pose (-0.19, 0, 0): on the handle, at its mid-height
+    assert np.allclose(g, [ttool[0] - 0.19, ttool[1], 0.0265], atol=1e-6)
+    if ltool is None:
+        assert "ltool" not in s.things
+        assert thing_region(s, "celery", c.T_world) == "tunnel"
+    else:  # L pull tool: arm x -0.1495..0.1995 at y 0.0755..0.1245, hook bar x -0.1995..-0.1505, y +-0.1245
+        L = s.things["ltool"]
+        lo, hi = _world_box(L)
+        assert np.allclose(lo, [ltool[0] - 0.1995, ltool[1] - 0.1245, 0.002], atol=1e-6)
+        assert np.allclose(hi, [ltool[0] + 0.1995, ltool[1] + 0.1245, 0.051], atol=1e-6)
+        g = (L.T_world @ L.T_thing_grasp)[:3, 3]  # tool_grasp_pose (0.1, 0.1, 0)
+        assert np.allclose(g, [ltool[0] + 0.1, ltool[1] + 0.1, 0.0265], atol=1e-6)
+        assert thing_region(s, "ltool", L.T_world) == "tunnel" and thing_region(s, "celery", c.T_world) == "far"
+    assert s.return_home and s.placements == "sampled"
+
+
+def _pick_afforded(scene, thing: str) -> bool:
+    sw = SceneWorld(scene, with_robot=False)
+    try:
+        t = scene.things[thing]
+        env = sw.env_names({thing})
+        return plan_affordances(sw, thing, possible_axes("pick", learn("pick"), scene, thing, t.T_world, None),
+                                env, np.random.default_rng(0)).feasible
+    finally:
+        sw.close()
+
+
+@pytest.mark.parametrize("name,thing", [("constrained1-tool", "celery"), ("constrained2-tool", "ltool")])
+def test_the_tunnel_body_is_what_forbids_the_pick(name, thing):
+    """Under the roof the thing cannot be lifted; without the tunnel's collision body it can: the
+    tunnel is a body, and the plan must push first."""
+    assert not _pick_afforded(make_original_scene(name), thing)
+    free = make_original_scene(name, tunnel_body=False)
+    assert "tunnel" not in free.things and _pick_afforded(free, thing)
+
+
+@pytest.mark.parametrize("name", ["constrained1-tool", "constrained2-tool"])
+def test_tools_touch_the_target_resting_on_the_floor(name):
+    """The push and pull contacts learned for these tools: at the start of a push or pull along +x the
+    tool is 0-1 cm from the target without touching it, resting on the floor (bottom at z 0-5 mm)."""
+    s = make_original_scene(name)
+    s.things["celery"].T_world[:2, 3] = (0.0, 0.6)  # on the open floor
+    sw = SceneWorld(s, with_robot=False)
+    try:
+        st = Streams(sw, np.random.default_rng(0))
+        T0 = s.things["celery"].T_world
+        T1 = T0.copy()
+        T1[0, 3] += 0.1
+        for action, tool in (("push", "ttool"), ("pull", "ltool")):
+            if tool not in s.things:
+                continue
+            car = st.carried(action, tool, "celery", T0, T1)
+            P = T0 @ car.T_thing_body
+            d = sw.probe_clearance(tool, P, ["celery"])
+            assert 0.0 < d < 0.01, (action, d)
+            lo = min(P[2, 3] + c[2] - h[2] for h, c in s.things[tool].parts)
+            assert 0.0 <= lo < 0.005, (action, lo)
+    finally:
+        sw.close()
+
+
+@pytest.mark.slow  # covered by benchmarks/taamp.py --layout original
+@pytest.mark.parametrize("scene", ["constrained1-tool", "constrained2-tool"])
+def test_tunnel_scenes_solved_and_replayed(scene):
+    s = make_scene(scene, "iiwa", "original")
+    r = run(s, "taamp", timeout_s=150, seed=0)
+    assert r.status == "solved", r.reason
+    acts = [st.action for st in r.steps]
+    pushed = "celery" if scene == "constrained1-tool" else "ltool"
+    k = next(i for i, a in enumerate(acts) if a[0] == "push")
+    assert acts[k][1:4] == ("ttool", pushed, "tunnel")  # out of the tunnel first
+    if scene == "constrained2-tool":
+        assert any(a[:3] == ("pull", "ltool", "celery") for a in acts[k:])
+    assert acts[-1] == ("home", "arm")
+    rep = replay(s, r.steps)
+    assert rep.ok, rep.reason

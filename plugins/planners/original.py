@@ -19,12 +19,23 @@ Positions and sizes are facts read from the published scenes (``bhomaidan1990/TA
 * The goal also returns the arm home (the original's ``(AtConf conf0)``), and placements are drawn
   by a seeded uniform sampler over the target surface, not from a grid.
 
-The tools are the project's L and T tools (:mod:`.scenes`), placed where the original puts its
-tools; their meshes were not measured. The push and pull skills are learned (TRI-STAR, from
-demonstrations) for the tool target's size, so that the hook closes on an 8 cm target rather than on
-the compact layout's 4 cm block. The two tunnel scenes (``constrained1-tool``,
-``constrained2-tool``) are not built on this layout (the tunnel meshes were not measured either):
-asking for them is an error that says so.
+In scenes 2 and 8 the tool is the project's L-tool (:mod:`.scenes`), placed where the original puts
+its pull tool. The two tunnel scenes (``constrained1-tool`` and ``constrained2-tool``, the original's
+scenes 4 and 6) use the original's tools and tunnels, boxes measured from their meshes' vertices
+(``meiying_T_push_tool.obj``, ``meiying_L_chain_pull_tool.obj``, ``meiying_tunnel.obj``,
+``meiying_tunnel_chain_affordance.obj``):
+
+* the T push tool: a 0.35 m handle (0.049 m square) and at its end a head 0.049 x 0.249 m, 0.049 m
+  thick; grasped on the handle 0.19 m behind the head's front (the original's ``tool_grasp_pose``);
+* the L pull tool: a 0.35 m arm and at its end a hook bar 0.049 x 0.249 m across it, reaching 0.2 m
+  to one side; grasped on the arm 0.1 m from its free end (``tool_grasp_pose`` (0.1, 0.1));
+* scene 4's tunnel: 0.2 m long (open along x), 0.31 m wide with 1 cm walls, 0.255 m high, over the
+  target at (0.1, 0.5); scene 6's: the same plan, 0.105 m high, at (0.09, 0.4), with the L-tool
+  under it (its hook out of the tunnel's -x end) and the target out of reach at (-0.66, 0.66).
+
+The push and pull skills are learned (TRI-STAR, from demonstrations) for the tool target's size and
+these tools' contacts (``learn(..., block=, contact=)``): the target touched by the T's head front,
+or lying inside the L's hook, with both tools resting on the floor.
 
 The task abstraction keeps the compact layout's: a ``table`` region (the floor the arm reaches,
 ``REACH_LO_M`` to ``REACH_M`` from the base) and a ``far`` region beyond it.
@@ -62,12 +73,39 @@ POSITIONS = {
     "infeasible": (7, (-0.5, 0.0), (0.5, 0.0), (0.0, 0.5), (0.0, -0.5), None),
     "infeasible-tool": (8, (-0.5, -0.3), (0.5, -0.3), (-0.66, 0.66), (0.0, -0.5), (0.0, 0.3)),
 }
+# the tunnel scenes (run.py of scenes 4 and 6); tools and tunnels in their mesh frames (x, y of the mesh origin)
+TOOL_HALF_T = 0.0245  # both tools are 0.049 m thick: z -0.0245..0.0245 in their meshes
+#: meiying_T_push_tool.obj: (half extents, centre) of the head (x -0.0495..-0.0005, y +-0.1245) and the handle (x -0.3745..-0.0255)
+T_PUSH_PARTS = [((0.0245, 0.1245, TOOL_HALF_T), (-0.025, 0.0, 0.0)), ((0.1745, 0.0245, TOOL_HALF_T), (-0.2, 0.0, 0.0))]
+T_PUSH_GRASP = (-0.19, 0.0)  # run.py of scene 6: tool_grasp_pose of the push tool
+T_PUSH_FRONT = -0.0005  # the head's front face (x)
+#: meiying_L_chain_pull_tool.obj: the hook bar (x -0.1995..-0.1505, y +-0.1245) and the arm (x -0.1495..0.1995, y 0.0755..0.1245)
+L_PULL_PARTS = [((0.0245, 0.1245, TOOL_HALF_T), (-0.175, 0.0, 0.0)), ((0.1745, 0.0245, TOOL_HALF_T), (0.025, 0.1, 0.0))]
+L_PULL_GRASP = (0.1, 0.1)  # run.py of scene 6: tool_grasp_pose of the pull tool
+#: meiying_tunnel.obj (scene 4): walls at y +-0.145..0.155 from z 0 to 0.25, a 1 cm roof at z 0.245..0.255, x +-0.1
+TUNNEL4_PARTS = [((0.1, 0.005, 0.125), (0.0, -0.15, 0.125)), ((0.1, 0.005, 0.125), (0.0, 0.15, 0.125)),
+                 ((0.1, 0.15, 0.005), (0.0, 0.0, 0.25))]
+#: meiying_tunnel_chain_affordance.obj (scene 6): the same walls 0.1 m high, the roof at z 0.095..0.105
+TUNNEL6_PARTS = [((0.1, 0.005, 0.05), (0.0, -0.15, 0.05)), ((0.1, 0.005, 0.05), (0.0, 0.15, 0.05)),
+                 ((0.1, 0.15, 0.005), (0.0, 0.0, 0.1))]
+#: per tunnel scene: (run.py number, tunnel parts, tunnel (x, y), celery (x, y), T-tool (x, y), L-tool (x, y) or None)
+TUNNEL_POSITIONS = {
+    "constrained1-tool": (4, TUNNEL4_PARTS, (0.1, 0.5), (0.1, 0.5), (-0.1, 0.4), None),
+    "constrained2-tool": (6, TUNNEL6_PARTS, (0.09, 0.4), (-0.66, 0.66), (-0.25, 0.0), (-0.05, 0.4)),
+}
+TUNNEL_SINK, TUNNEL_STOVE, TUNNEL_RADISH = (-0.5, -0.3), (0.5, -0.3), (0.0, -0.5)
 #: the scenes built on this layout
-ORIGINAL_SCENES = tuple(sc for sc in SCENES if sc in POSITIONS)
+ORIGINAL_SCENES = tuple(sc for sc in SCENES if sc in POSITIONS or sc in TUNNEL_POSITIONS)
 
 # ----------------------------------------------------------------------------- this project's choices
 REACH_M = 0.8  # the iiwa 7 reaches a top-down grasp out to about 0.8 m from its base axis
 REACH_LO_M = 0.4  # and not nearer than about 0.35 m
+#: the grasp stream slides the tools' grasps along their handles, from the original's grasp back to
+#: 3 cm from the handle's end (thing-frame x offsets): the T to x = -0.3445, the L to 3 cm from its arm's free end
+T_PUSH_SLIDE, L_PULL_SLIDE = (-0.1545, 0.0), (-0.07, 0.0)
+#: the tunnel region reaches this far out of each open end (the tool target's radius): a target whose
+#: centre is nearer the opening than that is still under the roof's edge
+TUNNEL_MOUTH_M = TARGET_HALF[0]
 GRASP_BELOW_TOP_M = 0.03  # a tall block is grasped 3 cm below its top
 BLUE, RED = (0.2, 0.35, 0.95, 1.0), (0.9, 0.15, 0.1, 1.0)
 GREEN, CYAN, WHITE = (0.1, 0.8, 0.2, 1.0), (0.1, 0.8, 0.85, 1.0), (0.85, 0.85, 0.9, 1.0)
@@ -108,21 +146,87 @@ def _ltool(xy) -> Thing:
                  (0.55, 0.3, 0.1, 1.0), "ltool", grasp, L_HALF_T + GAP_M)
 
 
+def _mesh_tool(name: str, kind: str, xy, parts, grasp_xy, T_mesh_thing: np.ndarray, rgba, push_y: float = 0.0,
+               slide: tuple[float, float] | None = None) -> Thing:
+    """A tool of the original resting on the floor with its mesh origin at ``xy`` (yaw 0), in the
+    thing frame ``T_mesh_thing`` (mesh frame -> thing frame) that the project's tool contacts use:
+    the motion of a push along +x, of a pull along -x."""
+    inv = se3.inv(T_mesh_thing)
+    out = []
+    for half, c in parts:  # boxes about z, rotated by a multiple of 90 degrees: swap the half extents if needed
+        R = inv[:3, :3]
+        h = tuple(float(v) for v in np.abs(R) @ np.array(half))
+        out.append((h, tuple(float(v) for v in (inv @ np.array([*c, 1.0]))[:3])))
+    g = inv @ np.array([grasp_xy[0], grasp_xy[1], 0.0, 1.0])
+    grasp = se3.transform_from(p=[g[0], g[1], 0.0])  # at the handle's mid-height, as the original's grasp pose
+    T = _pose(xy[0], xy[1], TOOL_HALF_T + GAP_M) @ T_mesh_thing
+    return Thing(name, out, T, True, rgba, kind, grasp, TOOL_HALF_T + GAP_M, push_y=push_y, grasp_slide=slide)
+
+
+#: the L pull tool's thing frame in its mesh: at the arm's free end (0.2, 0.1), turned half a turn,
+#: so that the arm runs along +x to the hook and the hook reaches towards +y (the project's L)
+L_MESH_THING = se3.transform_from(se3.so3_exp([0.0, 0.0, np.pi]), [0.2, 0.1, 0.0])
+
+
+def _tunnel_contacts() -> dict:
+    """Where these tools touch the tool target (its centre in the tool's thing frame), both tools
+    resting on the floor: in front of the T's head; inside the L's hook, beside its arm."""
+    r, hz, clear = TARGET_HALF[0], TARGET_HALF[2], 0.003
+    push = (T_PUSH_FRONT + r + clear, 0.0, hz - TOOL_HALF_T)
+    hook_inner = float((se3.inv(L_MESH_THING) @ np.array([-0.1505, 0.0, 0.0, 1.0]))[0])  # the hook bar's inner face
+    pull = (hook_inner - r - clear, TOOL_HALF_T + 0.006 + r, hz - TOOL_HALF_T)
+    return {"push": push, "pull": pull}
+
+
+def _tunnel_scene(name: str, sink_body: bool, tunnel_body: bool, slide: bool) -> Scene:
+    """Scenes 4 and 6 (see the module docstring)."""
+    _, parts, tunnel, celery, ttool, ltool = TUNNEL_POSITIONS[name]
+    things: dict[str, Thing] = {}
+    if sink_body:
+        things["sink_body"] = _surface("sink_body", TUNNEL_SINK, BLUE)
+    things["stove_body"] = _surface("stove_body", TUNNEL_STOVE, RED)
+    things["celery"] = _block("celery", celery, TARGET_HALF, 0.0, GREEN)
+    things["celery"].shape = "cylinder"
+    things["radish"] = _block("radish", TUNNEL_RADISH, RADISH_HALF, 0.0, CYAN)
+    if tunnel_body:
+        things["tunnel"] = Thing("tunnel", [(tuple(h), tuple(c)) for h, c in parts], _pose(*tunnel, 0.0), False,
+                                 (1.0, 0.55, 0.1, 1.0), "static")
+    things["ttool"] = _mesh_tool("ttool", "ttool", ttool, T_PUSH_PARTS, T_PUSH_GRASP, np.eye(4), (0.5, 0.2, 0.6, 1.0),
+                                 slide=T_PUSH_SLIDE if slide else None)
+    if ltool is not None:  # pushed at the middle of its hook's span, so that the T's head fits in the tunnel
+        things["ltool"] = _mesh_tool("ltool", "ltool", ltool, L_PULL_PARTS, L_PULL_GRASP, L_MESH_THING,
+                                     (0.55, 0.3, 0.1, 1.0), push_y=0.1, slide=L_PULL_SLIDE if slide else None)
+    hx, hy = SURFACE_HALF[:2]
+    top = 2 * SURFACE_HALF[2]
+    (lx, _, _), _ = parts[2]  # the roof: half length along the open axis x, half width to the walls' outside
+    inner = parts[1][1][1] - parts[1][0][1]
+    regions = [_rect("sink", TUNNEL_SINK, (hx, hy), BLUE, top), _rect("stove", TUNNEL_STOVE, (hx, hy), RED, top),
+               Region("tunnel", (tunnel[0] - lx - TUNNEL_MOUTH_M, tunnel[1] - inner),
+                      (tunnel[0] + lx + TUNNEL_MOUTH_M, tunnel[1] + inner), probe=tunnel)]
+    floor = ((-FLOOR_HALF[0], -FLOOR_HALF[1]), FLOOR_HALF)
+    regions += [Region("table", *floor, r_lo=REACH_LO_M, r_hi=REACH_M, probe=(0.0, 0.6)),
+                Region("far", *floor, r_lo=REACH_M, probe=(-0.66, 0.66))]
+    return Scene(name, ORIGINAL_LAYOUT, things, regions, layout_kind="original", return_home=True,
+                 placements="sampled", floor=(FLOOR_HALF, (0.0, 0.0)), tool_block=TARGET_HALF[0],
+                 tool_block_h=TARGET_HALF[2], contacts=_tunnel_contacts())
+
+
 def _rect(name: str, xy, half, rgba=None, z: float = 0.0) -> Region:
     return Region(name, (xy[0] - half[0], xy[1] - half[1]), (xy[0] + half[0], xy[1] + half[1]), rgba, z=z)
 
 
-def make_original_scene(name: str, robot: str = "iiwa", sink_body: bool = True) -> Scene:
+def make_original_scene(name: str, robot: str = "iiwa", sink_body: bool = True, tunnel_body: bool = True,
+                        grasp_slide: bool = True) -> Scene:
     """Scene ``name`` on the original's layout (the iiwa only). ``sink_body=False`` leaves the sink
-    without its collision body (a region drawn on the floor, as the compact layout has it): the
-    check that the body matters."""
+    without its collision body (a region drawn on the floor, as the compact layout has it), and
+    ``tunnel_body=False`` the tunnel scenes without their tunnel: the checks that the bodies matter.
+    ``grasp_slide=False`` grasps the tunnel scenes' tools only where the original does."""
     if robot != "iiwa":
         raise ValueError(f"robot: the original layout is built for the iiwa only, got {robot!r}")
     if name not in SCENES:
         raise ValueError(f"scene: expected one of {', '.join(SCENES)}, got {name!r}")
-    if name not in POSITIONS:
-        raise ValueError(f"scene {name!r} is not built on the original layout (its tunnel was not measured); "
-                         f"built: {', '.join(ORIGINAL_SCENES)}")
+    if name in TUNNEL_POSITIONS:
+        return _tunnel_scene(name, sink_body, tunnel_body, grasp_slide)
     _, sink, stove, celery, radish, ltool = POSITIONS[name]
     things: dict[str, Thing] = {}
     if sink_body:

@@ -59,6 +59,13 @@ class Thing:
     rest_h: float | None = None
     #: ``boxes`` (its parts) or ``cylinder`` (one part, the cylinder's bounding box: radius x, half height z)
     shape: str = "boxes"
+    #: where a tool pushing this (non-block) thing touches it across the motion: the point (0, y) of
+    #: its frame (the original's L-tool is pushed off its own axis, so that the push tool's head fits
+    #: inside the tunnel); 0 touches it on its frame's line
+    push_y: float = 0.0
+    #: a tool whose grasp the grasp stream slides along its handle: offsets (lo, hi) along the thing's
+    #: x from ``T_thing_grasp`` (None: grasped at ``T_thing_grasp`` only)
+    grasp_slide: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -118,6 +125,12 @@ class Scene:
     floor: tuple[tuple[float, float], tuple[float, float]] | None = None
     #: half size (scene units) of the block the push and pull skills' contacts are learned for
     tool_block: float = BLOCK
+    #: its half height (None: ``tool_block``, a cube); a tool pushing a thing that is not a block
+    #: touches a virtual block of this size resting on the floor
+    tool_block_h: float | None = None
+    #: per tool action (``push``, ``pull``) the contact (block position in the tool frame, metres)
+    #: of this scene's tools, when they are not the project's T and L (None: theirs)
+    contacts: dict[str, tuple[float, float, float]] | None = None
 
     def region_of(self, p: np.ndarray) -> str | None:
         """The first region containing point ``p`` (x, y), or None."""

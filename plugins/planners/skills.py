@@ -65,20 +65,22 @@ def _planar_frame(S: np.ndarray, m: np.ndarray) -> np.ndarray:
     return se3.transform_from(np.column_stack([m, np.cross(z, m), z]), S[:3, 3])
 
 
-def _slide_demo(rng: np.random.Generator, s: float, pull: bool, block: float = BLOCK) -> tuple:
+def _slide_demo(rng: np.random.Generator, s: float, pull: bool, block: float = BLOCK,
+                contact: tuple[float, float, float] | None = None) -> tuple:
     S = _start(rng, s, block)
+    T_contact = None if contact is None else _T(*contact)
     a = rng.uniform(-np.pi, np.pi)
     m = np.array([np.cos(a), np.sin(a), 0.0])
     d = rng.uniform(0.05, 0.32) * s
     G = _T(*(d * m)) @ S
     if pull:  # frame x against the motion: the hook trails behind the block
         F = _planar_frame(S, -m)
-        fs = F @ se3.inv(l_contact(s, block))
+        fs = F @ se3.inv(l_contact(s, block) if T_contact is None else T_contact)
         prep = [_T(0, 0, 0.08 * s) @ fs, _T(0, 0, 0.03 * s) @ fs]
         fin = [_T(0, 0, 0.06 * s) @ _T(*(d * m)) @ fs]
     else:
         F = _planar_frame(S, m)
-        fs = F @ se3.inv(t_contact(s, block))
+        fs = F @ se3.inv(t_contact(s, block) if T_contact is None else T_contact)
         prep = [_T(*(-0.2 * s * m + [0, 0, 0.03 * s])) @ fs, _T(*(-0.12 * s * m)) @ fs]
         fin = [_T(*((d - 0.3 * s) * m)) @ fs]  # back out along the line: out of a tunnel before lifting
     n = max(2, int(np.ceil(d / (0.05 * s))))
@@ -89,18 +91,21 @@ def _slide_demo(rng: np.random.Generator, s: float, pull: bool, block: float = B
     return S, G, prep + func + fin
 
 
-_MAKERS = {"pick": lambda r, s, b: _pick_demo(r, s), "place": lambda r, s, b: _place_demo(r, s),
-           "push": lambda r, s, b: _slide_demo(r, s, False, b), "pull": lambda r, s, b: _slide_demo(r, s, True, b)}
+_MAKERS = {"pick": lambda r, s, b, c: _pick_demo(r, s), "place": lambda r, s, b, c: _place_demo(r, s),
+           "push": lambda r, s, b, c: _slide_demo(r, s, False, b, c), "pull": lambda r, s, b, c: _slide_demo(r, s, True, b, c)}
 _TOOLS = {"pick": "gripper", "place": "gripper", "push": "ttool", "pull": "ltool"}
 
 
-def demonstrations(action: str, scale: float = 1.0, n: int = 20, seed: int = 0, block: float = BLOCK) -> Demonstrations:
+def demonstrations(action: str, scale: float = 1.0, n: int = 20, seed: int = 0, block: float = BLOCK,
+                   contact: tuple[float, float, float] | None = None) -> Demonstrations:
     """``n`` demonstrations of ``action`` at ``scale`` (scene units to metres), with 0.3 mm / 0.2 degree
-    noise; push and pull move a block of half size ``block`` (scene units)."""
+    noise; push and pull move a block of half size ``block`` (scene units), touched by the tool at
+    ``contact`` (the block's position in the tool frame, metres: another tool's shape) or, when None,
+    as the project's T- and L-tools touch it (:func:`.scenes.t_contact`, :func:`.scenes.l_contact`)."""
     rng = np.random.default_rng(seed)
     demos = []
     for _ in range(n):
-        S, G, keys = _MAKERS[action](rng, scale, block)
+        S, G, keys = _MAKERS[action](rng, scale, block, contact)
         keys = [add_noise(K, rng, 0.0003, 0.2) for K in keys]
         demos.append(Demonstration(manipulandum_start=Pose.from_matrix(S), manipulandum_goal=Pose.from_matrix(G),
                                    tool_keyframes=[Pose.from_matrix(K) for K in keys]))
@@ -109,9 +114,10 @@ def demonstrations(action: str, scale: float = 1.0, n: int = 20, seed: int = 0, 
 
 
 @lru_cache(maxsize=16)
-def learn(action: str, scale: float = 1.0, seed: int = 0, block: float = BLOCK) -> Skill:
+def learn(action: str, scale: float = 1.0, seed: int = 0, block: float = BLOCK,
+          contact: tuple[float, float, float] | None = None) -> Skill:
     """The skill of ``action`` learned with TRI-STAR from :func:`demonstrations` (cached); push and
-    pull for a block of half size ``block``."""
+    pull for a block of half size ``block``, touched at ``contact`` (None: the project's tools)."""
     if action not in ACTIONS:
         raise ValueError(f"action: expected one of {', '.join(ACTIONS)}, got {action!r}")
-    return learn_skill(demonstrations(action, scale, seed=seed, block=block), name=action)
+    return learn_skill(demonstrations(action, scale, seed=seed, block=block, contact=contact), name=action)

@@ -103,8 +103,9 @@ class Streams:
 
     def skill(self, action: str):
         """The learned skill of an action at this scene's scale."""
-        if action in ("push", "pull") and self.scene.tool_block != BLOCK:
-            return learn(action, self.scene.s, block=self.scene.tool_block)
+        contact = (self.scene.contacts or {}).get(action)
+        if action in ("push", "pull") and (self.scene.tool_block != BLOCK or contact is not None):
+            return learn(action, self.scene.s, block=self.scene.tool_block, contact=contact)
         return learn(action, self.scene.s)
 
     def axes(self, action: tuple[str, ...], st: GeoState):
@@ -132,7 +133,10 @@ class Streams:
         thing = action[2] if name in ("push", "pull") else action[1]
         G = self.scene.things[thing].T_thing_grasp
         if name == "pick":  # the grasp stream: a block is grasped at any quarter turn, a tool either way round
-            turns = 4 if self.scene.things[thing].kind == "block" else 2
+            th = self.scene.things[thing]
+            turns = 4 if th.kind == "block" else 2
+            if th.grasp_slide is not None:  # and along its handle
+                G = se3.transform_from(p=[float(self.rng.uniform(*th.grasp_slide)), 0.0, 0.0]) @ G
             G = G @ se3.transform_from(se3.so3_exp([0.0, 0.0, 2 * np.pi * int(self.rng.integers(turns)) / turns]))
         elif name == "place":  # the grasp the thing is held by
             G = se3.inv(st.held[1]) @ self.F_g @ se3.inv(T_GRASP_GRIPPER)
@@ -193,7 +197,8 @@ class Streams:
 
         The push and pull contacts were learned on blocks; for another thing (the L-tool pushed by
         the T-tool) the skill is applied to a virtual block resting on the table, its back face on
-        the thing's back face along the motion. The identity for blocks.
+        the thing's back face along the motion (the block's size: the one the skill was learned for),
+        across the motion at the thing's point ``(0, push_y)``. The identity for blocks.
         """
         t = self.scene.things[thing]
         if t.kind == "block":
@@ -204,9 +209,13 @@ class Streams:
         R = T_start[:3, :3]
         signs = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], float)
         back = min(float(np.min((np.asarray(c) + signs * np.asarray(h)) @ R.T @ m)) for h, c in t.parts)
-        half = BLOCK * self.scene.s
+        half = self.scene.tool_block * self.scene.s
+        half_h = half if self.scene.tool_block_h is None else self.scene.tool_block_h * self.scene.s
         off = (back + half) * m
-        off[2] = half + GAP_M - T_start[2, 3]
+        if t.push_y:
+            side = R @ np.array([0.0, t.push_y, 0.0])
+            off += side - (side @ m) * m
+        off[2] = half_h + GAP_M - T_start[2, 3]
         return se3.transform_from(p=off)
 
     def _trajectory(self, name: str, T_start: np.ndarray, T_goal: np.ndarray):
