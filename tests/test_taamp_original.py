@@ -316,3 +316,42 @@ def test_tunnel_scenes_solved_and_replayed(scene):
     assert acts[-1] == ("home", "arm")
     rep = replay(s, r.steps)
     assert rep.ok, rep.reason
+
+
+def test_the_original_grasp_alone_cannot_push_the_target_out():
+    """Scene 4: with the T grasped only where the original grasps it (0.19 m behind the head), the
+    iiwa's forearm meets the tunnel's roof before the target is out, at either grasp turn; grasped 3 cm
+    from the handle's end, the same push (the shortest that gets it out, along the tunnel) goes through
+    (at one turn at least: the other's IK may fail from where the grasp left the joints)."""
+    from tooluse.core import se3
+    from tooluse.plugins.planners.search import Planner
+    from tooluse.plugins.planners.skills import T_GRASP_GRIPPER
+    from tooluse.plugins.planners.streams import Failure, GeoState
+
+    s = make_original_scene("constrained1-tool")
+    assert s.things["ttool"].grasp_shifts == (0.0, -0.1545)  # the grasps the scene's grasp stream offers
+    assert make_original_scene("constrained1-tool", grasp_shifts=False).things["ttool"].grasp_shifts == ()
+    p = Planner(s, True, 0)
+    try:
+        T_tool = s.things["ttool"].T_world
+        push = ("push", "ttool", "celery", "tunnel", "table")
+        out = {}
+        for shift in (0.0, -0.1545):
+            for turn in (0.0, np.pi):  # the tool held as the pick stream holds it, at the grasp's joints
+                G = se3.transform_from(p=[shift, 0.0, 0.0]) @ s.things["ttool"].T_thing_grasp @ se3.transform_from(se3.so3_exp([0, 0, turn]))
+                held = p.streams.F_g @ se3.inv(T_GRASP_GRIPPER) @ se3.inv(G)
+                ik = p.sw.robot.ik_world(T_tool @ se3.inv(held), p.sw.robot.home)
+                assert ik.success
+                gs = GeoState({n: t.T_world.copy() for n, t in s.things.items() if t.movable}, ("ttool", held), ik.q)
+                ares, _ = p.affordance_test(push, gs)
+                ax, iv = next((a, i) for a, i in zip(ares.axes, ares.intervals) if i and a.S[3] > 0.999)
+                p.streams._restore(gs)
+                try:
+                    p.streams.sample(push, gs, lambda: (ax, iv[0][0]))
+                    out[shift, turn] = "ok"
+                except Failure as f:
+                    out[shift, turn] = (f.kind, tuple(sorted(f.hits)))
+        assert out[0.0, 0.0] == out[0.0, np.pi] == ("collision", ("tunnel",)), out
+        assert "ok" in (out[-0.1545, 0.0], out[-0.1545, np.pi]), out
+    finally:
+        p.close()

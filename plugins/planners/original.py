@@ -26,9 +26,12 @@ scenes 4 and 6) use the original's tools and tunnels, boxes measured from their 
 ``meiying_tunnel_chain_affordance.obj``):
 
 * the T push tool: a 0.35 m handle (0.049 m square) and at its end a head 0.049 x 0.249 m, 0.049 m
-  thick; grasped on the handle 0.19 m behind the head's front (the original's ``tool_grasp_pose``);
+  thick; grasped on the handle 0.19 m behind the head's front (the original's ``tool_grasp_pose``,
+  at the handle's mid-height) or 3 cm from the handle's end (:data:`T_PUSH_SHIFTS`);
 * the L pull tool: a 0.35 m arm and at its end a hook bar 0.049 x 0.249 m across it, reaching 0.2 m
-  to one side; grasped on the arm 0.1 m from its free end (``tool_grasp_pose`` (0.1, 0.1));
+  to one side; grasped on the arm 0.1 m from its free end (``tool_grasp_pose`` (0.1, 0.1)) or 3 cm
+  from it (:data:`L_PULL_SHIFTS`): with the original's grasps alone the iiwa meets the tunnel's roof
+  before the target (scene 4) or the L-tool (scene 6) is out;
 * scene 4's tunnel: 0.2 m long (open along x), 0.31 m wide with 1 cm walls, 0.255 m high, over the
   target at (0.1, 0.5); scene 6's: the same plan, 0.105 m high, at (0.09, 0.4), with the L-tool
   under it (its hook out of the tunnel's -x end) and the target out of reach at (-0.66, 0.66).
@@ -100,12 +103,14 @@ ORIGINAL_SCENES = tuple(sc for sc in SCENES if sc in POSITIONS or sc in TUNNEL_P
 # ----------------------------------------------------------------------------- this project's choices
 REACH_M = 0.8  # the iiwa 7 reaches a top-down grasp out to about 0.8 m from its base axis
 REACH_LO_M = 0.4  # and not nearer than about 0.35 m
-#: the grasp stream slides the tools' grasps along their handles, from the original's grasp back to
-#: 3 cm from the handle's end (thing-frame x offsets): the T to x = -0.3445, the L to 3 cm from its arm's free end
-T_PUSH_SLIDE, L_PULL_SLIDE = (-0.1545, 0.0), (-0.07, 0.0)
-#: the tunnel region reaches this far out of each open end (the tool target's radius): a target whose
-#: centre is nearer the opening than that is still under the roof's edge
-TUNNEL_MOUTH_M = TARGET_HALF[0]
+#: the grasp stream grasps the tunnel scenes' tools where the original does or, as the project's own
+#: tools are grasped, 3 cm from the handle's end (thing-frame x offsets from the original's grasp): the
+#: T at x = -0.3445 of its mesh, the L 3 cm from its arm's free end. With the original's grasp alone the
+#: iiwa's forearm or wrist meets the roof before the target (scene 4) or the L-tool (scene 6) is out
+T_PUSH_SHIFTS, L_PULL_SHIFTS = (0.0, -0.1545), (0.0, -0.07)
+#: the tunnel region reaches this far out of each open end: the target's top grasp clears the roof from
+#: 0.06 m past the end (measured: 0 of 12 picks at 0.045 m, 12 of 12 at 0.06 m)
+TUNNEL_MOUTH_M = 0.06
 GRASP_BELOW_TOP_M = 0.03  # a tall block is grasped 3 cm below its top
 BLUE, RED = (0.2, 0.35, 0.95, 1.0), (0.9, 0.15, 0.1, 1.0)
 GREEN, CYAN, WHITE = (0.1, 0.8, 0.2, 1.0), (0.1, 0.8, 0.85, 1.0), (0.85, 0.85, 0.9, 1.0)
@@ -115,10 +120,12 @@ def _pose(x: float, y: float, z: float, yaw: float = 0.0) -> np.ndarray:
     return se3.transform_from(se3.so3_exp([0.0, 0.0, yaw]), [x, y, z])
 
 
-def _block(name: str, xy, half, on_z: float, rgba, kind: str = "block", movable: bool = True) -> Thing:
-    """A box of half extents ``half`` resting on a surface at height ``on_z``."""
+def _block(name: str, xy, half, on_z: float, rgba, kind: str = "block", movable: bool = True,
+           below_top: float = GRASP_BELOW_TOP_M) -> Thing:
+    """A box of half extents ``half`` resting on a surface at height ``on_z``, grasped ``below_top``
+    under its top."""
     rest = half[2] + GAP_M
-    grasp = se3.transform_from(p=[0.0, 0.0, half[2] - GRASP_BELOW_TOP_M])
+    grasp = se3.transform_from(p=[0.0, 0.0, half[2] - below_top])
     return Thing(name, [(tuple(half), (0.0, 0.0, 0.0))], _pose(xy[0], xy[1], on_z + rest), movable, rgba, kind,
                  grasp if movable else np.eye(4), rest if movable else None)
 
@@ -147,7 +154,7 @@ def _ltool(xy) -> Thing:
 
 
 def _mesh_tool(name: str, kind: str, xy, parts, grasp_xy, T_mesh_thing: np.ndarray, rgba, push_y: float = 0.0,
-               slide: tuple[float, float] | None = None) -> Thing:
+               shifts: tuple[float, ...] = ()) -> Thing:
     """A tool of the original resting on the floor with its mesh origin at ``xy`` (yaw 0), in the
     thing frame ``T_mesh_thing`` (mesh frame -> thing frame) that the project's tool contacts use:
     the motion of a push along +x, of a pull along -x."""
@@ -160,7 +167,7 @@ def _mesh_tool(name: str, kind: str, xy, parts, grasp_xy, T_mesh_thing: np.ndarr
     g = inv @ np.array([grasp_xy[0], grasp_xy[1], 0.0, 1.0])
     grasp = se3.transform_from(p=[g[0], g[1], 0.0])  # at the handle's mid-height, as the original's grasp pose
     T = _pose(xy[0], xy[1], TOOL_HALF_T + GAP_M) @ T_mesh_thing
-    return Thing(name, out, T, True, rgba, kind, grasp, TOOL_HALF_T + GAP_M, push_y=push_y, grasp_slide=slide)
+    return Thing(name, out, T, True, rgba, kind, grasp, TOOL_HALF_T + GAP_M, push_y=push_y, grasp_shifts=shifts)
 
 
 #: the L pull tool's thing frame in its mesh: at the arm's free end (0.2, 0.1), turned half a turn,
@@ -178,24 +185,26 @@ def _tunnel_contacts() -> dict:
     return {"push": push, "pull": pull}
 
 
-def _tunnel_scene(name: str, sink_body: bool, tunnel_body: bool, slide: bool) -> Scene:
+def _tunnel_scene(name: str, sink_body: bool, tunnel_body: bool, shifts: bool) -> Scene:
     """Scenes 4 and 6 (see the module docstring)."""
     _, parts, tunnel, celery, ttool, ltool = TUNNEL_POSITIONS[name]
     things: dict[str, Thing] = {}
     if sink_body:
         things["sink_body"] = _surface("sink_body", TUNNEL_SINK, BLUE)
     things["stove_body"] = _surface("stove_body", TUNNEL_STOVE, RED)
-    things["celery"] = _block("celery", celery, TARGET_HALF, 0.0, GREEN)
+    # the target is grasped at its top, as the original's top grasps are (pybullet_tools' GRASP_LENGTH 0):
+    # just out of the tunnel the arm's wrist then stays above the roof
+    things["celery"] = _block("celery", celery, TARGET_HALF, 0.0, GREEN, below_top=0.0)
     things["celery"].shape = "cylinder"
     things["radish"] = _block("radish", TUNNEL_RADISH, RADISH_HALF, 0.0, CYAN)
     if tunnel_body:
         things["tunnel"] = Thing("tunnel", [(tuple(h), tuple(c)) for h, c in parts], _pose(*tunnel, 0.0), False,
                                  (1.0, 0.55, 0.1, 1.0), "static")
     things["ttool"] = _mesh_tool("ttool", "ttool", ttool, T_PUSH_PARTS, T_PUSH_GRASP, np.eye(4), (0.5, 0.2, 0.6, 1.0),
-                                 slide=T_PUSH_SLIDE if slide else None)
+                                 shifts=T_PUSH_SHIFTS if shifts else ())
     if ltool is not None:  # pushed at the middle of its hook's span, so that the T's head fits in the tunnel
         things["ltool"] = _mesh_tool("ltool", "ltool", ltool, L_PULL_PARTS, L_PULL_GRASP, L_MESH_THING,
-                                     (0.55, 0.3, 0.1, 1.0), push_y=0.1, slide=L_PULL_SLIDE if slide else None)
+                                     (0.55, 0.3, 0.1, 1.0), push_y=0.1, shifts=L_PULL_SHIFTS if shifts else ())
     hx, hy = SURFACE_HALF[:2]
     top = 2 * SURFACE_HALF[2]
     (lx, _, _), _ = parts[2]  # the roof: half length along the open axis x, half width to the walls' outside
@@ -216,17 +225,17 @@ def _rect(name: str, xy, half, rgba=None, z: float = 0.0) -> Region:
 
 
 def make_original_scene(name: str, robot: str = "iiwa", sink_body: bool = True, tunnel_body: bool = True,
-                        grasp_slide: bool = True) -> Scene:
+                        grasp_shifts: bool = True) -> Scene:
     """Scene ``name`` on the original's layout (the iiwa only). ``sink_body=False`` leaves the sink
     without its collision body (a region drawn on the floor, as the compact layout has it), and
     ``tunnel_body=False`` the tunnel scenes without their tunnel: the checks that the bodies matter.
-    ``grasp_slide=False`` grasps the tunnel scenes' tools only where the original does."""
+    ``grasp_shifts=False`` grasps the tunnel scenes' tools only where the original does."""
     if robot != "iiwa":
         raise ValueError(f"robot: the original layout is built for the iiwa only, got {robot!r}")
     if name not in SCENES:
         raise ValueError(f"scene: expected one of {', '.join(SCENES)}, got {name!r}")
     if name in TUNNEL_POSITIONS:
-        return _tunnel_scene(name, sink_body, tunnel_body, grasp_slide)
+        return _tunnel_scene(name, sink_body, tunnel_body, grasp_shifts)
     _, sink, stove, celery, radish, ltool = POSITIONS[name]
     things: dict[str, Thing] = {}
     if sink_body:

@@ -63,9 +63,9 @@ class Thing:
     #: its frame (the original's L-tool is pushed off its own axis, so that the push tool's head fits
     #: inside the tunnel); 0 touches it on its frame's line
     push_y: float = 0.0
-    #: a tool whose grasp the grasp stream slides along its handle: offsets (lo, hi) along the thing's
-    #: x from ``T_thing_grasp`` (None: grasped at ``T_thing_grasp`` only)
-    grasp_slide: tuple[float, float] | None = None
+    #: a tool the grasp stream grasps at other points of its handle too: offsets along the thing's x
+    #: from ``T_thing_grasp``, one drawn per grasp (empty: at ``T_thing_grasp`` only)
+    grasp_shifts: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -135,8 +135,8 @@ class Streams:
         if name == "pick":  # the grasp stream: a block is grasped at any quarter turn, a tool either way round
             th = self.scene.things[thing]
             turns = 4 if th.kind == "block" else 2
-            if th.grasp_slide is not None:  # and along its handle
-                G = se3.transform_from(p=[float(self.rng.uniform(*th.grasp_slide)), 0.0, 0.0]) @ G
+            if th.grasp_shifts:  # and at one of the points of its handle it may be grasped at
+                G = se3.transform_from(p=[th.grasp_shifts[int(self.rng.integers(len(th.grasp_shifts)))], 0.0, 0.0]) @ G
             G = G @ se3.transform_from(se3.so3_exp([0.0, 0.0, 2 * np.pi * int(self.rng.integers(turns)) / turns]))
         elif name == "place":  # the grasp the thing is held by
             G = se3.inv(st.held[1]) @ self.F_g @ se3.inv(T_GRASP_GRIPPER)
