@@ -355,3 +355,24 @@ def test_the_original_grasp_alone_cannot_push_the_target_out():
         assert "ok" in (out[-0.1545, 0.0], out[-0.1545, np.pi]), out
     finally:
         p.close()
+
+
+def test_the_push_tool_fits_the_tunnel_touching_the_l_off_its_axis():
+    """Scene 6: the T's 0.249 m head touches the L-tool's arm end inside the 0.29 m tunnel only off the
+    arm's axis (at the middle of the hook's span, ``push_y``); on the axis it overlaps a wall."""
+    hits = {}
+    for push_y in (0.1, 0.0):
+        s = make_original_scene("constrained2-tool")
+        s.things["ltool"].push_y = push_y
+        sw = SceneWorld(s, with_robot=False)
+        try:
+            T0 = s.things["ltool"].T_world
+            T1 = T0.copy()
+            T1[0, 3] -= 0.12  # out of the tunnel's -x end
+            car = Streams(sw, np.random.default_rng(0)).carried("push", "ttool", "ltool", T0, T1)
+            P = T0 @ car.T_thing_body
+            hits[push_y] = sw.colliders("ttool", P, ["tunnel"])
+            assert 0.0 < sw.probe_clearance("ttool", P, ["ltool"]) < 0.01  # touching the arm's end
+        finally:
+            sw.close()
+    assert hits == {0.1: set(), 0.0: {"tunnel"}}
