@@ -179,13 +179,20 @@ def test_tool_scene_solved_with_a_pull_and_replayed(scene):
 
 
 @pytest.mark.slow  # covered by benchmarks/taamp.py --layout original
-@pytest.mark.parametrize("scene", ["constrained1", "constrained2"])
+@pytest.mark.parametrize("scene", ["constrained1", "constrained2", "constrained1-tool", "constrained2-tool"])
 def test_constrained_scenes_solved_and_replayed(scene):
     s = make_scene(scene, "iiwa", "original")
-    r = run(s, "taamp", timeout_s=120, seed=0)
+    r = run(s, "taamp", timeout_s=150, seed=0)
     assert r.status == "solved", r.reason
+    acts = [st.action for st in r.steps]
     if scene == "constrained2":  # the radish in the sink's one free spot goes first
-        assert r.steps[0].action[:2] == ("pick", "radish")
+        assert acts[0][:2] == ("pick", "radish")
+    if scene.endswith("-tool"):  # out of the tunnel first: the target (scene 4) or the L-tool (scene 6)
+        k = next(i for i, a in enumerate(acts) if a[0] == "push")
+        assert acts[k][1:4] == ("ttool", "celery" if scene == "constrained1-tool" else "ltool", "tunnel")
+        if scene == "constrained2-tool":
+            assert any(a[:3] == ("pull", "ltool", "celery") for a in acts[k:])
+    assert acts[-1] == ("home", "arm")
     rep = replay(s, r.steps)
     assert rep.ok, rep.reason
 
@@ -299,23 +306,6 @@ def test_tools_touch_the_target_resting_on_the_floor(name):
             assert 0.0 <= lo < 0.005, (action, lo)
     finally:
         sw.close()
-
-
-@pytest.mark.slow  # covered by benchmarks/taamp.py --layout original
-@pytest.mark.parametrize("scene", ["constrained1-tool", "constrained2-tool"])
-def test_tunnel_scenes_solved_and_replayed(scene):
-    s = make_scene(scene, "iiwa", "original")
-    r = run(s, "taamp", timeout_s=150, seed=0)
-    assert r.status == "solved", r.reason
-    acts = [st.action for st in r.steps]
-    pushed = "celery" if scene == "constrained1-tool" else "ltool"
-    k = next(i for i, a in enumerate(acts) if a[0] == "push")
-    assert acts[k][1:4] == ("ttool", pushed, "tunnel")  # out of the tunnel first
-    if scene == "constrained2-tool":
-        assert any(a[:3] == ("pull", "ltool", "celery") for a in acts[k:])
-    assert acts[-1] == ("home", "arm")
-    rep = replay(s, r.steps)
-    assert rep.ok, rep.reason
 
 
 def test_the_original_grasp_alone_cannot_push_the_target_out():
