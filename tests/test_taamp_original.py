@@ -392,3 +392,37 @@ def test_task_plans_are_kept_per_problem():
     # a different problem is planned anew: the L-tool cannot be picked under the roof, so push it out first
     c = task.solve(things, regions, facts - {("can-pick", "ltool", "tunnel")}, goal)
     assert task._solve.cache_info().misses == 2 and c[:2] == [("pick", "ttool", "table"), ("push", "ttool", "ltool", "tunnel", "table")]
+
+
+def test_a_tool_action_failing_on_the_robot_draws_the_tools_grasp_anew():
+    """The grasp of a tool decides where the arm is while it pushes or pulls: a push that the robot
+    cannot do after the tool's pick drops that pick, so the next plan draws a grasp anew (instead
+    of keeping it for ``REUSE`` more failures at a doubling budget)."""
+    import time
+
+    from tooluse.plugins.planners.search import Planner
+    from tooluse.plugins.planners.streams import Failure, GeoState
+
+    s = make_original_scene("constrained1-tool")
+    p = Planner(s, True, 0)
+    try:
+        plan = [("pick", "ttool", "table"), ("push", "ttool", "celery", "tunnel", "table")]
+        real = p.streams.sample
+
+        def sample(action, gs, draw):
+            if action[0] == "push":  # as the roof does to the arm
+                raise Failure("collision", {"tunnel"})
+            return real(action, gs, draw)
+
+        p.streams.sample = sample
+        gs0 = GeoState({n: t.T_world.copy() for n, t in s.things.items() if t.movable}, None, p.sw.robot.home.copy())
+        out = p.instantiate(plan, gs0, budget=2, deadline=time.monotonic() + 60)
+        assert out[0] is None and out[1] == plan[1]
+        assert tuple(plan[:1]) not in p.prefixes  # the pick is sampled anew
+        # a place after a pick is not a tool action: its failure keeps the pick for REUSE failures
+        plan2 = [("pick", "radish", "table"), ("place", "radish", "sink")]
+        p.streams.sample = lambda a, gs, d: (_ for _ in ()).throw(Failure("ik")) if a[0] == "place" else real(a, gs, d)
+        p.instantiate(plan2, gs0, budget=2, deadline=time.monotonic() + 60)
+        assert tuple(plan2[:1]) in p.prefixes
+    finally:
+        p.close()

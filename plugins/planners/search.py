@@ -226,6 +226,8 @@ class Planner:
                         hits[h] = hits.get(h, 0) + 1
             if done is None:
                 self._blame(tuple(plan[:i]))
+                if action[0] in ("push", "pull") and i > 0 and plan[i - 1][:2] == ("pick", action[1]):
+                    self._forget(tuple(plan[:i]))  # the tool's grasp decides the arm's reach: draw it anew first
                 movable_hits = sum(v for k, v in hits.items() if k in self.scene.things and self.scene.things[k].movable)
                 return None, action, False, movable_hits > 0.5 * max(1, kinds.get("collision", 0)), kinds
             steps.append(done)
@@ -241,6 +243,13 @@ class Planner:
         target = action[2] if action[0] == "place" else action[4]
         mine = {self._thing(action), action[1], gs.held[0] if gs.held else None}
         return any(thing_region(self.scene, n, T) == target for n, T in gs.poses.items() if n not in mine)
+
+    def _forget(self, prefix: tuple) -> None:
+        """Drop the instantiated ``prefix`` and everything built on it (it is sampled anew)."""
+        for k in [k for k in self.prefixes if k[:len(prefix)] == prefix]:
+            del self.prefixes[k]
+        for k in [k for k in self.prefix_failures if k[:len(prefix)] == prefix]:
+            del self.prefix_failures[k]
 
     def _blame(self, prefix: tuple) -> None:
         """An action failed after the instantiated ``prefix``. Every step of it is charged; the step
