@@ -368,30 +368,36 @@ def test_the_push_tool_fits_the_tunnel_touching_the_l_off_its_axis():
     assert hits == {0.1: set(), 0.0: {"tunnel"}}
 
 
-def test_task_plans_are_kept_per_problem():
+def test_task_plans_are_kept_per_problem_and_planner(monkeypatch):
     """The search asks pyperplan the same problem again after restoring its uncertain facts: the
-    answer is kept, equal to a fresh one, and the caller's copy is its own."""
-    from tooluse.plugins.planners import task
+    answer is kept, equal to a fresh one, the caller's copy is its own, and another planner (another
+    run, in the same process) plans anew."""
+    from tooluse.plugins.planners import search, task
+    from tooluse.plugins.planners.search import Planner
 
+    calls = []
+    monkeypatch.setattr(search, "solve", lambda *a: calls.append(1) or task.solve(*a))
     s = make_scene("constrained2-tool", "iiwa", "original")
-    sw = SceneWorld(s)
+    p = Planner(s, True, 0)
     try:
-        from tooluse.plugins.planners.search import _facts
-
-        things, regions, init, certified = _facts(s, sw, Streams(sw, np.random.default_rng(0)))
+        things, regions, init, certified = p.problem
+        facts, goal = init | certified, {("cooked", "celery")}
+        a = p.task_plan(things, regions, facts, goal)
+        a.append(("mutated",))
+        b = p.task_plan(things, regions, set(facts), goal)
+        assert len(calls) == 1 and ("mutated",) not in b
+        assert b == task.solve(things, regions, facts, goal) and b[0] == ("pick", "ltool", "tunnel")  # optimistic
+        # a different problem is planned anew: the L-tool cannot be picked under the roof, so push it out first
+        c = p.task_plan(things, regions, facts - {("can-pick", "ltool", "tunnel")}, goal)
+        assert len(calls) == 2 and c[:2] == [("pick", "ttool", "table"), ("push", "ttool", "ltool", "tunnel", "table")]
     finally:
-        sw.close()
-    facts, goal = init | certified, {("cooked", "celery")}
-    task._solve.cache_clear()
-    a = task.solve(things, regions, facts, goal)
-    a.append(("mutated",))
-    b = task.solve(things, regions, set(facts), goal)
-    assert task._solve.cache_info().hits == 1 and ("mutated",) not in b
-    fresh = task._solve.__wrapped__(tuple(things), tuple(regions), frozenset(facts), frozenset(goal))
-    assert b == list(fresh) and b[0] == ("pick", "ltool", "tunnel")  # optimistic: the roof is not known yet
-    # a different problem is planned anew: the L-tool cannot be picked under the roof, so push it out first
-    c = task.solve(things, regions, facts - {("can-pick", "ltool", "tunnel")}, goal)
-    assert task._solve.cache_info().misses == 2 and c[:2] == [("pick", "ttool", "table"), ("push", "ttool", "ltool", "tunnel", "table")]
+        p.close()
+    q = Planner(s, False, 0)
+    try:
+        q.task_plan(things, regions, facts, goal)
+        assert len(calls) == 3  # nothing kept from the other planner
+    finally:
+        q.close()
 
 
 def test_a_tool_action_failing_on_the_robot_draws_the_tools_grasp_anew():

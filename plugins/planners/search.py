@@ -108,6 +108,10 @@ class Planner:
         self.prefix_failures: dict[tuple, int] = {}
         self.initial = {n: t.T_world.copy() for n, t in scene.things.items() if t.movable}
         self.stats = {"samples": 0, "affordance_queries": 0, "task_plans": 0}
+        #: task plans by their problem (the search asks the same one again each time it restores its
+        #: uncertain facts; grounding and A* cost up to a second on the tunnel scenes). Per planner,
+        #: so that no run is served by an earlier one's answers
+        self.task_plans: dict[frozenset, tuple | None] = {}
         # posing the problem, before the clock of solve() starts: skills are learned from their
         # demonstrations beforehand (as in the paper), and the initial facts (with which regions the
         # robot reaches, a static fact of the layout) are built once
@@ -287,7 +291,7 @@ class Planner:
         while time.monotonic() < deadline:
             facts = (init | certified) - certain - uncertain - {("free", r) for r in unfree}
             self.stats["task_plans"] += 1
-            plan = solve(things, regions, facts, goal)
+            plan = self.task_plan(things, regions, facts, goal)
             if plan is None:
                 if not uncertain and not unfree:
                     return PlanResult("infeasible", time.monotonic() - t0, reason=self._reason(certain), stats=self.stats)
@@ -321,6 +325,15 @@ class Planner:
                     robot_reason = (f"the environment affords {action[0]} of {self._thing(action)}, but the robot "
                                     f"found no way to do it ({', '.join(f'{k} x{v}' for k, v in kinds.items())})")
         return PlanResult("timeout", time.monotonic() - t0, reason=robot_reason or "timeout", stats=self.stats)
+
+    def task_plan(self, things: list[str], regions: list[str], facts: set, goal: set) -> list | None:
+        """:func:`.task.solve`, once per problem of this planner (a copy of the kept answer)."""
+        key = frozenset(facts) | {("goal",) + g for g in goal}
+        if key not in self.task_plans:
+            plan = solve(things, regions, facts, goal)
+            self.task_plans[key] = None if plan is None else tuple(plan)
+        plan = self.task_plans[key]
+        return None if plan is None else list(plan)
 
     def _go_home(self, st: GeoState) -> StepResult | None:
         """The goal's last part on a layout whose goal returns the arm home: a motion from the

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import logging
 import tempfile
-from functools import lru_cache
 from pathlib import Path
 
 from pyperplan.heuristics.lm_cut import LmCutHeuristic
@@ -33,16 +32,7 @@ def problem_text(things: list[str], regions: list[str], init: set[Fact], goal: s
 
 
 def solve(things: list[str], regions: list[str], init: set[Fact], goal: set[Fact]) -> list[Fact] | None:
-    """The shortest plan (list of ground actions) from ``init`` to ``goal``, or None when none exists.
-
-    Answers are kept per problem (the search asks the same one again each time it restores its
-    uncertain facts; grounding and A* cost up to a second on the tunnel scenes)."""
-    plan = _solve(tuple(things), tuple(regions), frozenset(init), frozenset(goal))
-    return None if plan is None else list(plan)
-
-
-@lru_cache(maxsize=512)
-def _solve(things: tuple, regions: tuple, init: frozenset, goal: frozenset) -> tuple | None:
+    """The shortest plan (list of ground actions) from ``init`` to ``goal``, or None when none exists."""
     with tempfile.TemporaryDirectory() as tmp:
         prob = Path(tmp) / "problem.pddl"
         prob.write_text(problem_text(things, regions, init, goal))
@@ -50,4 +40,4 @@ def _solve(things: tuple, regions: tuple, init: frozenset, goal: frozenset) -> t
         plan = astar_search(task, LmCutHeuristic(task))
     if plan is None:
         return None
-    return tuple(tuple(op.name.strip("()").split()) for op in plan)
+    return [tuple(op.name.strip("()").split()) for op in plan]
