@@ -432,3 +432,29 @@ def test_a_tool_action_failing_on_the_robot_draws_the_tools_grasp_anew():
         assert tuple(plan2[:1]) in p.prefixes
     finally:
         p.close()
+
+
+def test_a_thing_left_where_the_statics_forbid_its_next_action_is_moved_anew():
+    """Scene 6: a push that leaves the L-tool still under the roof (its pick is not afforded there)
+    drops that push, so the next plan pushes anew, instead of resampling the steps after it first."""
+    import time
+
+    from tooluse.plugins.planners.search import Planner
+    from tooluse.plugins.planners.streams import GeoState, StepResult
+
+    s = make_original_scene("constrained2-tool")
+    p = Planner(s, True, 0)
+    try:
+        plan = [("pick", "ttool", "table"), ("push", "ttool", "ltool", "tunnel", "table"),
+                ("place", "ttool", "table"), ("pick", "ltool", "table")]
+        gs0 = GeoState({n: t.T_world.copy() for n, t in s.things.items() if t.movable}, None, p.sw.robot.home.copy())
+        pushed = gs0.copy()
+        pushed.poses["ltool"][0, 3] -= 0.02  # 2 cm: its arm's end still under the roof
+        for k in range(3):  # instantiated steps, as an earlier plan left them
+            p.prefixes[tuple(plan[:k + 1])] = StepResult(plan[k], {}, [], gs0 if k == 0 else pushed)
+        out = p.instantiate(plan, gs0, budget=2, deadline=time.monotonic() + 30)
+        assert out[0] is None and out[1] == plan[3] and out[4] == {"affordance": 1}
+        assert tuple(plan[:2]) not in p.prefixes and tuple(plan[:3]) not in p.prefixes  # the push is drawn anew
+        assert tuple(plan[:1]) in p.prefixes  # the pick before it is kept
+    finally:
+        p.close()

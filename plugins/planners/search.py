@@ -203,6 +203,9 @@ class Planner:
                 if not res.feasible:  # certain when statics alone forbid it and the thing is where it began
                     self._blame(tuple(plan[:i]))
                     thing = self._thing(action)
+                    moved = [j for j in range(i) if plan[j][0] in ("push", "pull") and plan[j][2] == thing]
+                    if moved and not movables:  # the statics forbid it where a tool left the thing: move it anew
+                        self._forget(tuple(plan[:moved[-1] + 1]))
                     same = action[0] == "place" or np.allclose(gs.poses[thing], self.initial[thing])
                     same = same and not self._sampled(action)
                     return None, action, same and not movables, movables and self._occupied(action, gs), {"affordance": 1}
