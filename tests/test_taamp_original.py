@@ -402,11 +402,12 @@ def test_task_plans_are_kept_per_problem_and_planner(monkeypatch):
 
 def test_a_tool_action_failing_on_the_robot_draws_the_tools_grasp_anew():
     """The grasp of a tool decides where the arm is while it pushes or pulls: a push that the robot
-    cannot do after the tool's pick drops that pick, so the next plan draws a grasp anew (instead
-    of keeping it for ``REUSE`` more failures at a doubling budget)."""
+    cannot do after the tool's pick gets at most ``GRASP_BUDGET`` samples with that grasp and then
+    drops the pick, so the next plan draws a grasp anew (instead of keeping it for ``REUSE`` more
+    failures at a doubling budget)."""
     import time
 
-    from tooluse.plugins.planners.search import Planner
+    from tooluse.plugins.planners.search import GRASP_BUDGET, Planner
     from tooluse.plugins.planners.streams import Failure, GeoState
 
     s = make_original_scene("constrained1-tool")
@@ -415,16 +416,20 @@ def test_a_tool_action_failing_on_the_robot_draws_the_tools_grasp_anew():
         plan = [("pick", "ttool", "table"), ("push", "ttool", "celery", "tunnel", "table")]
         real = p.streams.sample
 
+        pushes = []
+
         def sample(action, gs, draw):
             if action[0] == "push":  # as the roof does to the arm
+                pushes.append(1)
                 raise Failure("collision", {"tunnel"})
             return real(action, gs, draw)
 
         p.streams.sample = sample
         gs0 = GeoState({n: t.T_world.copy() for n, t in s.things.items() if t.movable}, None, p.sw.robot.home.copy())
-        out = p.instantiate(plan, gs0, budget=2, deadline=time.monotonic() + 60)
+        out = p.instantiate(plan, gs0, budget=64, deadline=time.monotonic() + 60)
         assert out[0] is None and out[1] == plan[1]
         assert tuple(plan[:1]) not in p.prefixes  # the pick is sampled anew
+        assert len(pushes) == GRASP_BUDGET == 8  # after 8 pushes with that grasp, not the budget's 64
         # a place after a pick is not a tool action: its failure keeps the pick for REUSE failures
         plan2 = [("pick", "radish", "table"), ("place", "radish", "sink")]
         p.streams.sample = lambda a, gs, d: (_ for _ in ()).throw(Failure("ik")) if a[0] == "place" else real(a, gs, d)

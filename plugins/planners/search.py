@@ -33,6 +33,7 @@ log = logging.getLogger(__name__)
 PLACE_TARGETS = ("table", "sink", "stove")
 CHEAP = 8  # samples failing a test before IK allowed per sample of the budget
 REUSE = 2  # failures after an instantiated prefix before its last step is resampled
+GRASP_BUDGET = 8  # samples of a push or pull per grasp of its tool
 
 
 @dataclass
@@ -216,8 +217,12 @@ class Planner:
             hits: dict[str, int] = {}
             done = None
             costly = 0
-            for _ in range(CHEAP * budget):  # tests that fail before IK cost little: they count 1/CHEAP
-                if costly >= budget:
+            # a push or pull right after its tool's pick tries at most GRASP_BUDGET samples with that
+            # grasp: when they fail, the grasp is drawn anew (see below), not the budget doubled on it
+            after_pick = action[0] in ("push", "pull") and i > 0 and plan[i - 1][:2] == ("pick", action[1])
+            cap = min(budget, GRASP_BUDGET) if after_pick else budget
+            for _ in range(CHEAP * cap):  # tests that fail before IK cost little: they count 1/CHEAP
+                if costly >= cap:
                     break
                 if time.monotonic() > deadline:
                     return None, action, False, False, {"timeout": 1}
@@ -233,7 +238,7 @@ class Planner:
                         hits[h] = hits.get(h, 0) + 1
             if done is None:
                 self._blame(tuple(plan[:i]))
-                if action[0] in ("push", "pull") and i > 0 and plan[i - 1][:2] == ("pick", action[1]):
+                if after_pick:
                     self._forget(tuple(plan[:i]))  # the tool's grasp decides the arm's reach: draw it anew first
                 movable_hits = sum(v for k, v in hits.items() if k in self.scene.things and self.scene.things[k].movable)
                 return None, action, False, movable_hits > 0.5 * max(1, kinds.get("collision", 0)), kinds
