@@ -11,9 +11,10 @@ import pytest
 from tooluse.plugins.planners.affordance import plan_affordances, possible_axes
 from tooluse.plugins.planners.original import ORIGINAL_SCENES, make_original_scene
 from tooluse.plugins.planners.replay import replay
-from tooluse.plugins.planners.scenes import make_scene
+from tooluse.plugins.planners.scenes import make_scene, thing_region
 from tooluse.plugins.planners.search import run
 from tooluse.plugins.planners.skills import learn
+from tooluse.plugins.planners.streams import Streams
 from tooluse.plugins.planners.world import IIWA_HOME, SceneWorld
 
 
@@ -79,12 +80,9 @@ def test_geometry_is_the_scene_files(name, sink, stove, celery, radish):
     assert s.return_home and s.placements == "sampled"
 
 
-def test_scenes_it_does_not_build_are_refused():
-    assert set(ORIGINAL_SCENES) == {"unconstrained", "unconstrained-tool", "constrained1", "constrained2",
-                                    "infeasible", "infeasible-tool"}
-    for bad in ("constrained1-tool", "constrained2-tool"):
-        with pytest.raises(ValueError, match="not built on the original layout"):
-            make_scene(bad, "iiwa", "original")
+def test_all_eight_scenes_are_built_for_the_iiwa_only():
+    assert set(ORIGINAL_SCENES) == {"unconstrained", "unconstrained-tool", "constrained1", "constrained1-tool",
+                                    "constrained2", "constrained2-tool", "infeasible", "infeasible-tool"}
     with pytest.raises(ValueError, match="iiwa only"):
         make_scene("unconstrained", "youbot", "original")
     assert make_scene("unconstrained").layout_kind == "compact"  # the default stays the compact layout
@@ -181,13 +179,20 @@ def test_tool_scene_solved_with_a_pull_and_replayed(scene):
 
 
 @pytest.mark.slow  # covered by benchmarks/taamp.py --layout original
-@pytest.mark.parametrize("scene", ["constrained1", "constrained2"])
+@pytest.mark.parametrize("scene", ["constrained1", "constrained2", "constrained1-tool", "constrained2-tool"])
 def test_constrained_scenes_solved_and_replayed(scene):
     s = make_scene(scene, "iiwa", "original")
-    r = run(s, "taamp", timeout_s=120, seed=0)
+    r = run(s, "taamp", timeout_s=150, seed=0)
     assert r.status == "solved", r.reason
+    acts = [st.action for st in r.steps]
     if scene == "constrained2":  # the radish in the sink's one free spot goes first
-        assert r.steps[0].action[:2] == ("pick", "radish")
+        assert acts[0][:2] == ("pick", "radish")
+    if scene.endswith("-tool"):  # out of the tunnel first: the target (scene 4) or the L-tool (scene 6)
+        k = next(i for i, a in enumerate(acts) if a[0] == "push")
+        assert acts[k][1:4] == ("ttool", "celery" if scene == "constrained1-tool" else "ltool", "tunnel")
+        if scene == "constrained2-tool":
+            assert any(a[:3] == ("pull", "ltool", "celery") for a in acts[k:])
+    assert acts[-1] == ("home", "arm")
     rep = replay(s, r.steps)
     assert rep.ok, rep.reason
 
@@ -201,5 +206,260 @@ def test_cli_layout_option():
     assert res.exit_code == 0, res.output
     out = json.loads(res.output.strip().splitlines()[-1])
     assert out["status"] == "infeasible" and out["reason"] == "the environment affords no pick of celery"
-    assert CliRunner().invoke(plan_app, ["constrained1-tool", "--layout", "original"]).exit_code == 2
+    assert CliRunner().invoke(plan_app, ["constrained1-tool", "--layout", "original", "--robot", "youbot"]).exit_code == 2
     assert CliRunner().invoke(plan_app, ["infeasible", "--layout", "sideways"]).exit_code == 2
+
+
+# ----------------------------------------------------------------------------- the tunnel scenes (4 and 6)
+
+# (scene, tunnel xy, tunnel height, celery xy, T-tool mesh origin xy, L-tool mesh origin xy) as the run.py
+# files of scenes 4 and 6 place them; tunnel and tool sizes from the meshes' vertices
+TUNNEL_FACTS = [("constrained1-tool", (0.1, 0.5), 0.255, (0.1, 0.5), (-0.1, 0.4), None),
+                ("constrained2-tool", (0.09, 0.4), 0.105, (-0.66, 0.66), (-0.25, 0.0), (-0.05, 0.4))]
+
+
+def _world_box(thing) -> tuple[np.ndarray, np.ndarray]:
+    """World axis-aligned box (lo, hi) of a thing's parts (its yaw a multiple of 90 degrees)."""
+    R, p = thing.T_world[:3, :3], thing.T_world[:3, 3]
+    lo = np.min([p + R @ c - np.abs(R) @ h for h, c in thing.parts], axis=0)
+    hi = np.max([p + R @ c + np.abs(R) @ h for h, c in thing.parts], axis=0)
+    return lo, hi
+
+
+@pytest.mark.parametrize("name,tunnel,height,celery,ttool,ltool", TUNNEL_FACTS)
+def test_tunnel_scene_geometry_is_the_scene_files(name, tunnel, height, celery, ttool, ltool):
+    s = make_scene(name, "iiwa", "original")
+    for body, xy in (("sink_body", (-0.5, -0.3)), ("stove_body", (0.5, -0.3))):
+        assert np.allclose(s.things[body].T_world[:2, 3], xy)
+    assert np.allclose(s.things["radish"].T_world[:2, 3], (0.0, -0.5))
+    c = s.things["celery"]  # the tool target, on the floor
+    assert c.shape == "cylinder" and np.allclose(_size(c), [0.079, 0.079, 0.199])
+    assert np.allclose(c.T_world[:3, 3], [*celery, 0.0995], atol=0.003)
+    tu = s.things["tunnel"]  # 0.2 long (x), 0.31 wide, walls 1 cm, a 1 cm roof
+    assert not tu.movable and np.allclose(tu.T_world[:2, 3], tunnel)
+    lo, hi = _world_box(tu)
+    assert np.allclose(lo, [tunnel[0] - 0.1, tunnel[1] - 0.155, 0.0]) and np.allclose(hi, [tunnel[0] + 0.1, tunnel[1] + 0.155, height])
+    roof = max(tu.parts, key=lambda p: p[1][2])
+    assert np.isclose(roof[1][2] - roof[0][2], height - 0.01)
+    walls = [p for p in tu.parts if p is not roof]
+    assert sorted(round(cc[1], 3) for _, cc in walls) == [-0.15, 0.15] and all(np.isclose(h[1], 0.005) for h, _ in walls)
+    T = s.things["ttool"]  # T push tool: head 0.049 x 0.249, handle to 0.3745 behind the head's front, 0.049 thick
+    lo, hi = _world_box(T)
+    assert np.allclose(lo, [ttool[0] - 0.3745, ttool[1] - 0.1245, 0.002], atol=1e-6)
+    assert np.allclose(hi, [ttool[0] - 0.0005, ttool[1] + 0.1245, 0.051], atol=1e-6)
+    g = (T.T_world @ T.T_thing_grasp)[:3, 3]  # tool_grasp_pose (-0.19, 0, 0): on the handle, at its mid-height
+    assert np.allclose(g, [ttool[0] - 0.19, ttool[1], 0.0265], atol=1e-6)
+    if ltool is None:
+        assert "ltool" not in s.things
+        assert thing_region(s, "celery", c.T_world) == "tunnel"
+    else:  # L pull tool: arm x -0.1495..0.1995 at y 0.0755..0.1245, hook bar x -0.1995..-0.1505, y +-0.1245
+        L = s.things["ltool"]
+        lo, hi = _world_box(L)
+        assert np.allclose(lo, [ltool[0] - 0.1995, ltool[1] - 0.1245, 0.002], atol=1e-6)
+        assert np.allclose(hi, [ltool[0] + 0.1995, ltool[1] + 0.1245, 0.051], atol=1e-6)
+        g = (L.T_world @ L.T_thing_grasp)[:3, 3]  # tool_grasp_pose (0.1, 0.1, 0)
+        assert np.allclose(g, [ltool[0] + 0.1, ltool[1] + 0.1, 0.0265], atol=1e-6)
+        assert thing_region(s, "ltool", L.T_world) == "tunnel" and thing_region(s, "celery", c.T_world) == "far"
+    assert s.return_home and s.placements == "sampled"
+
+
+def _pick_afforded(scene, thing: str) -> bool:
+    sw = SceneWorld(scene, with_robot=False)
+    try:
+        t = scene.things[thing]
+        env = sw.env_names({thing})
+        return plan_affordances(sw, thing, possible_axes("pick", learn("pick"), scene, thing, t.T_world, None),
+                                env, np.random.default_rng(0)).feasible
+    finally:
+        sw.close()
+
+
+@pytest.mark.parametrize("name,thing", [("constrained1-tool", "celery"), ("constrained2-tool", "ltool")])
+def test_the_tunnel_body_is_what_forbids_the_pick(name, thing):
+    """Under the roof the thing cannot be lifted; without the tunnel's collision body it can: the
+    tunnel is a body, and the plan must push first."""
+    assert not _pick_afforded(make_original_scene(name), thing)
+    free = make_original_scene(name, tunnel_body=False)
+    assert "tunnel" not in free.things and _pick_afforded(free, thing)
+
+
+@pytest.mark.parametrize("name", ["constrained1-tool", "constrained2-tool"])
+def test_tools_touch_the_target_resting_on_the_floor(name):
+    """The push and pull contacts learned for these tools: at the start of a push or pull along +x the
+    tool is 0-1 cm from the target without touching it, resting on the floor (bottom at z 0-5 mm)."""
+    s = make_original_scene(name)
+    s.things["celery"].T_world[:2, 3] = (0.0, 0.6)  # on the open floor
+    sw = SceneWorld(s, with_robot=False)
+    try:
+        st = Streams(sw, np.random.default_rng(0))
+        T0 = s.things["celery"].T_world
+        T1 = T0.copy()
+        T1[0, 3] += 0.1
+        for action, tool in (("push", "ttool"), ("pull", "ltool")):
+            if tool not in s.things:
+                continue
+            car = st.carried(action, tool, "celery", T0, T1)
+            P = T0 @ car.T_thing_body
+            d = sw.probe_clearance(tool, P, ["celery"])
+            assert 0.0 < d < 0.01, (action, d)
+            lo = min(P[2, 3] + c[2] - h[2] for h, c in s.things[tool].parts)
+            assert 0.0 <= lo < 0.005, (action, lo)
+    finally:
+        sw.close()
+
+
+def test_the_original_grasp_alone_cannot_push_the_target_out():
+    """Scene 4: with the T grasped only where the original grasps it (0.19 m behind the head), the
+    iiwa's forearm meets the tunnel's roof before the target is out, at either grasp turn; grasped 3 cm
+    from the handle's end, the same push (the shortest that gets it out, along the tunnel) goes through
+    (at one turn at least: the other's IK may fail from where the grasp left the joints)."""
+    from tooluse.core import se3
+    from tooluse.plugins.planners.search import Planner
+    from tooluse.plugins.planners.skills import T_GRASP_GRIPPER
+    from tooluse.plugins.planners.streams import Failure, GeoState
+
+    s = make_original_scene("constrained1-tool")
+    assert s.things["ttool"].grasp_shifts == (0.0, -0.1545)  # the grasps the scene's grasp stream offers
+    assert make_original_scene("constrained1-tool", grasp_shifts=False).things["ttool"].grasp_shifts == ()
+    p = Planner(s, True, 0)
+    try:
+        T_tool = s.things["ttool"].T_world
+        push = ("push", "ttool", "celery", "tunnel", "table")
+        out = {}
+        for shift in (0.0, -0.1545):
+            for turn in (0.0, np.pi):  # the tool held as the pick stream holds it, at the grasp's joints
+                G = se3.transform_from(p=[shift, 0.0, 0.0]) @ s.things["ttool"].T_thing_grasp @ se3.transform_from(se3.so3_exp([0, 0, turn]))
+                held = p.streams.F_g @ se3.inv(T_GRASP_GRIPPER) @ se3.inv(G)
+                ik = p.sw.robot.ik_world(T_tool @ se3.inv(held), p.sw.robot.home)
+                assert ik.success
+                gs = GeoState({n: t.T_world.copy() for n, t in s.things.items() if t.movable}, ("ttool", held), ik.q)
+                ares, _ = p.affordance_test(push, gs)
+                ax, iv = next((a, i) for a, i in zip(ares.axes, ares.intervals) if i and a.S[3] > 0.999)
+                p.streams._restore(gs)
+                try:
+                    p.streams.sample(push, gs, lambda: (ax, iv[0][0]))
+                    out[shift, turn] = "ok"
+                except Failure as f:
+                    out[shift, turn] = (f.kind, tuple(sorted(f.hits)))
+        assert out[0.0, 0.0] == out[0.0, np.pi] == ("collision", ("tunnel",)), out
+        assert "ok" in (out[-0.1545, 0.0], out[-0.1545, np.pi]), out
+    finally:
+        p.close()
+
+
+def test_the_push_tool_fits_the_tunnel_touching_the_l_off_its_axis():
+    """Scene 6: the T's 0.249 m head touches the L-tool's arm end inside the 0.29 m tunnel only off the
+    arm's axis (at the middle of the hook's span, ``push_y``); on the axis it overlaps a wall."""
+    hits = {}
+    for push_y in (0.1, 0.0):
+        s = make_original_scene("constrained2-tool")
+        s.things["ltool"].push_y = push_y
+        sw = SceneWorld(s, with_robot=False)
+        try:
+            T0 = s.things["ltool"].T_world
+            T1 = T0.copy()
+            T1[0, 3] -= 0.12  # out of the tunnel's -x end
+            car = Streams(sw, np.random.default_rng(0)).carried("push", "ttool", "ltool", T0, T1)
+            P = T0 @ car.T_thing_body
+            hits[push_y] = sw.colliders("ttool", P, ["tunnel"])
+            assert 0.0 < sw.probe_clearance("ttool", P, ["ltool"]) < 0.01  # touching the arm's end
+        finally:
+            sw.close()
+    assert hits == {0.1: set(), 0.0: {"tunnel"}}
+
+
+def test_task_plans_are_kept_per_problem_and_planner(monkeypatch):
+    """The search asks pyperplan the same problem again after restoring its uncertain facts: the
+    answer is kept, equal to a fresh one, the caller's copy is its own, and another planner (another
+    run, in the same process) plans anew."""
+    from tooluse.plugins.planners import search, task
+    from tooluse.plugins.planners.search import Planner
+
+    calls = []
+    monkeypatch.setattr(search, "solve", lambda *a: calls.append(1) or task.solve(*a))
+    s = make_scene("constrained2-tool", "iiwa", "original")
+    p = Planner(s, True, 0)
+    try:
+        things, regions, init, certified = p.problem
+        facts, goal = init | certified, {("cooked", "celery")}
+        a = p.task_plan(things, regions, facts, goal)
+        a.append(("mutated",))
+        b = p.task_plan(things, regions, set(facts), goal)
+        assert len(calls) == 1 and ("mutated",) not in b
+        assert b == task.solve(things, regions, facts, goal) and b[0] == ("pick", "ltool", "tunnel")  # optimistic
+        # a different problem is planned anew: the L-tool cannot be picked under the roof, so push it out first
+        c = p.task_plan(things, regions, facts - {("can-pick", "ltool", "tunnel")}, goal)
+        assert len(calls) == 2 and c[:2] == [("pick", "ttool", "table"), ("push", "ttool", "ltool", "tunnel", "table")]
+    finally:
+        p.close()
+    q = Planner(s, False, 0)
+    try:
+        q.task_plan(things, regions, facts, goal)
+        assert len(calls) == 3  # nothing kept from the other planner
+    finally:
+        q.close()
+
+
+def test_a_tool_action_failing_on_the_robot_draws_the_tools_grasp_anew():
+    """The grasp of a tool decides where the arm is while it pushes or pulls: a push that the robot
+    cannot do after the tool's pick gets at most ``GRASP_BUDGET`` samples with that grasp and then
+    drops the pick, so the next plan draws a grasp anew (instead of keeping it for ``REUSE`` more
+    failures at a doubling budget)."""
+    import time
+
+    from tooluse.plugins.planners.search import GRASP_BUDGET, Planner
+    from tooluse.plugins.planners.streams import Failure, GeoState
+
+    s = make_original_scene("constrained1-tool")
+    p = Planner(s, True, 0)
+    try:
+        plan = [("pick", "ttool", "table"), ("push", "ttool", "celery", "tunnel", "table")]
+        real = p.streams.sample
+
+        pushes = []
+
+        def sample(action, gs, draw):
+            if action[0] == "push":  # as the roof does to the arm
+                pushes.append(1)
+                raise Failure("collision", {"tunnel"})
+            return real(action, gs, draw)
+
+        p.streams.sample = sample
+        gs0 = GeoState({n: t.T_world.copy() for n, t in s.things.items() if t.movable}, None, p.sw.robot.home.copy())
+        out = p.instantiate(plan, gs0, budget=64, deadline=time.monotonic() + 60)
+        assert out[0] is None and out[1] == plan[1]
+        assert tuple(plan[:1]) not in p.prefixes  # the pick is sampled anew
+        assert len(pushes) == GRASP_BUDGET == 8  # after 8 pushes with that grasp, not the budget's 64
+        # a place after a pick is not a tool action: its failure keeps the pick for REUSE failures
+        plan2 = [("pick", "radish", "table"), ("place", "radish", "sink")]
+        p.streams.sample = lambda a, gs, d: (_ for _ in ()).throw(Failure("ik")) if a[0] == "place" else real(a, gs, d)
+        p.instantiate(plan2, gs0, budget=2, deadline=time.monotonic() + 60)
+        assert tuple(plan2[:1]) in p.prefixes
+    finally:
+        p.close()
+
+
+def test_a_thing_left_where_the_statics_forbid_its_next_action_is_moved_anew():
+    """Scene 6: a push that leaves the L-tool still under the roof (its pick is not afforded there)
+    drops that push, so the next plan pushes anew, instead of resampling the steps after it first."""
+    import time
+
+    from tooluse.plugins.planners.search import Planner
+    from tooluse.plugins.planners.streams import GeoState, StepResult
+
+    s = make_original_scene("constrained2-tool")
+    p = Planner(s, True, 0)
+    try:
+        plan = [("pick", "ttool", "table"), ("push", "ttool", "ltool", "tunnel", "table"),
+                ("place", "ttool", "table"), ("pick", "ltool", "table")]
+        gs0 = GeoState({n: t.T_world.copy() for n, t in s.things.items() if t.movable}, None, p.sw.robot.home.copy())
+        pushed = gs0.copy()
+        pushed.poses["ltool"][0, 3] -= 0.02  # 2 cm: its arm's end still under the roof
+        for k in range(3):  # instantiated steps, as an earlier plan left them
+            p.prefixes[tuple(plan[:k + 1])] = StepResult(plan[k], {}, [], gs0 if k == 0 else pushed)
+        out = p.instantiate(plan, gs0, budget=2, deadline=time.monotonic() + 30)
+        assert out[0] is None and out[1] == plan[3] and out[4] == {"affordance": 1}
+        assert tuple(plan[:2]) not in p.prefixes and tuple(plan[:3]) not in p.prefixes  # the push is drawn anew
+        assert tuple(plan[:1]) in p.prefixes  # the pick before it is kept
+    finally:
+        p.close()

@@ -33,6 +33,7 @@ log = logging.getLogger(__name__)
 PLACE_TARGETS = ("table", "sink", "stove")
 CHEAP = 8  # samples failing a test before IK allowed per sample of the budget
 REUSE = 2  # failures after an instantiated prefix before its last step is resampled
+GRASP_BUDGET = 8  # samples of a push or pull per grasp of its tool
 
 
 @dataclass
@@ -108,6 +109,10 @@ class Planner:
         self.prefix_failures: dict[tuple, int] = {}
         self.initial = {n: t.T_world.copy() for n, t in scene.things.items() if t.movable}
         self.stats = {"samples": 0, "affordance_queries": 0, "task_plans": 0}
+        #: task plans by their problem (the search asks the same one again each time it restores its
+        #: uncertain facts; grounding and A* cost up to a second on the tunnel scenes). Per planner,
+        #: so that no run is served by an earlier one's answers
+        self.task_plans: dict[frozenset, tuple | None] = {}
         # posing the problem, before the clock of solve() starts: skills are learned from their
         # demonstrations beforehand (as in the paper), and the initial facts (with which regions the
         # robot reaches, a static fact of the layout) are built once
@@ -199,6 +204,9 @@ class Planner:
                 if not res.feasible:  # certain when statics alone forbid it and the thing is where it began
                     self._blame(tuple(plan[:i]))
                     thing = self._thing(action)
+                    moved = [j for j in range(i) if plan[j][0] in ("push", "pull") and plan[j][2] == thing]
+                    if moved and not movables:  # the statics forbid it where a tool left the thing: move it anew
+                        self._forget(tuple(plan[:moved[-1] + 1]))
                     same = action[0] == "place" or np.allclose(gs.poses[thing], self.initial[thing])
                     same = same and not self._sampled(action)
                     return None, action, same and not movables, movables and self._occupied(action, gs), {"affordance": 1}
@@ -209,8 +217,12 @@ class Planner:
             hits: dict[str, int] = {}
             done = None
             costly = 0
-            for _ in range(CHEAP * budget):  # tests that fail before IK cost little: they count 1/CHEAP
-                if costly >= budget:
+            # a push or pull right after its tool's pick tries at most GRASP_BUDGET samples with that
+            # grasp: when they fail, the grasp is drawn anew (see below), not the budget doubled on it
+            after_pick = action[0] in ("push", "pull") and i > 0 and plan[i - 1][:2] == ("pick", action[1])
+            cap = min(budget, GRASP_BUDGET) if after_pick else budget
+            for _ in range(CHEAP * cap):  # tests that fail before IK cost little: they count 1/CHEAP
+                if costly >= cap:
                     break
                 if time.monotonic() > deadline:
                     return None, action, False, False, {"timeout": 1}
@@ -226,6 +238,8 @@ class Planner:
                         hits[h] = hits.get(h, 0) + 1
             if done is None:
                 self._blame(tuple(plan[:i]))
+                if after_pick:
+                    self._forget(tuple(plan[:i]))  # the tool's grasp decides the arm's reach: draw it anew first
                 movable_hits = sum(v for k, v in hits.items() if k in self.scene.things and self.scene.things[k].movable)
                 return None, action, False, movable_hits > 0.5 * max(1, kinds.get("collision", 0)), kinds
             steps.append(done)
@@ -241,6 +255,13 @@ class Planner:
         target = action[2] if action[0] == "place" else action[4]
         mine = {self._thing(action), action[1], gs.held[0] if gs.held else None}
         return any(thing_region(self.scene, n, T) == target for n, T in gs.poses.items() if n not in mine)
+
+    def _forget(self, prefix: tuple) -> None:
+        """Drop the instantiated ``prefix`` and everything built on it (it is sampled anew)."""
+        for k in [k for k in self.prefixes if k[:len(prefix)] == prefix]:
+            del self.prefixes[k]
+        for k in [k for k in self.prefix_failures if k[:len(prefix)] == prefix]:
+            del self.prefix_failures[k]
 
     def _blame(self, prefix: tuple) -> None:
         """An action failed after the instantiated ``prefix``. Every step of it is charged; the step
@@ -278,7 +299,7 @@ class Planner:
         while time.monotonic() < deadline:
             facts = (init | certified) - certain - uncertain - {("free", r) for r in unfree}
             self.stats["task_plans"] += 1
-            plan = solve(things, regions, facts, goal)
+            plan = self.task_plan(things, regions, facts, goal)
             if plan is None:
                 if not uncertain and not unfree:
                     return PlanResult("infeasible", time.monotonic() - t0, reason=self._reason(certain), stats=self.stats)
@@ -312,6 +333,15 @@ class Planner:
                     robot_reason = (f"the environment affords {action[0]} of {self._thing(action)}, but the robot "
                                     f"found no way to do it ({', '.join(f'{k} x{v}' for k, v in kinds.items())})")
         return PlanResult("timeout", time.monotonic() - t0, reason=robot_reason or "timeout", stats=self.stats)
+
+    def task_plan(self, things: list[str], regions: list[str], facts: set, goal: set) -> list | None:
+        """:func:`.task.solve`, once per problem of this planner (a copy of the kept answer)."""
+        key = frozenset(facts) | {("goal",) + g for g in goal}
+        if key not in self.task_plans:
+            plan = solve(things, regions, facts, goal)
+            self.task_plans[key] = None if plan is None else tuple(plan)
+        plan = self.task_plans[key]
+        return None if plan is None else list(plan)
 
     def _go_home(self, st: GeoState) -> StepResult | None:
         """The goal's last part on a layout whose goal returns the arm home: a motion from the
