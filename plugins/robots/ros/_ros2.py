@@ -627,6 +627,11 @@ class Ros2Transport(JointStateCache):
         self._pose_readers = []
 
 
+#: how long a client waits, once it sees the server matched, for the server to see it (see
+#: :meth:`_ActionClient.wait_for_server`)
+SERVER_SEES_US_S = 0.5
+
+
 class _ActionClient:
     """A FollowJointTrajectory action client on DDS: one goal at a time (see the module docstring)."""
 
@@ -663,10 +668,18 @@ class _ActionClient:
 
     def wait_for_server(self, timeout: float) -> bool:
         """True once the three request writers are matched by a server's readers (and its reply
-        writers by ours), within ``timeout`` s."""
+        writers by ours), within ``timeout`` s, and then :data:`SERVER_SEES_US_S` more.
+
+        What is seen here is our side of each match only. A server (rmw_cyclonedds' or the
+        stand-in's) answers a request only once *it* has matched our reply reader, and drops the reply
+        after 100 ms otherwise; its side of the match comes from our reader's discovery message, sent
+        when the reader was made but processed on the server's time. A client made just before its
+        first goal (a test's) lost the reply on a loaded machine (``reply_dropped`` in the stand-in's
+        log), so the match is given time to reach the server too."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             if all(w.get_matched_subscriptions() for w in self._w.values()) and all(r.get_matched_publications() for r in self._r):
+                time.sleep(SERVER_SEES_US_S)
                 return True
             time.sleep(0.02)
         return False
