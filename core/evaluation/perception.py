@@ -48,6 +48,14 @@ MOMENT_TIE = 1e-4
 _SYMS: dict[tuple, list[np.ndarray]] = {}  # symmetries of a mesh, by its vertices' digest and the tolerance
 
 
+def _vertices_key(v: np.ndarray) -> tuple[int, str]:
+    """A mesh's vertices (n, 3), as a key of the caches here: their count and the digest of their
+    coordinates rounded to 0.1 um."""
+    import hashlib
+
+    return len(v), hashlib.sha1(np.round(np.ascontiguousarray(v), 7).tobytes()).hexdigest()
+
+
 def _largest_facet_normal(hull: Any, normals: np.ndarray, areas: np.ndarray, perp_to: np.ndarray | None) -> np.ndarray | None:
     """The outward normal of the hull's largest plane face (coplanar triangles merged), of those
     perpendicular to ``perp_to`` (within 1e-3) when given; None when there is none."""
@@ -132,22 +140,26 @@ def _group(maps: list[np.ndarray], cap: int = 512) -> list[np.ndarray]:
         return M[..., :3, :].reshape(*M.shape[:-2], 12)
 
     out: list[np.ndarray] = []
+
+    def add(M: np.ndarray) -> bool:
+        """Append ``M`` unless it repeats one already kept (within 1e-6); whether it was appended."""
+        if out and np.abs(key(np.array(out)) - key(M)).max(axis=1).min() <= 1e-6:
+            return False
+        out.append(M)
+        return True
+
     for M in maps:
-        if not out or np.abs(key(np.array(out)) - key(M)).max(axis=1).min() > 1e-6:
-            out.append(M)
+        add(M)
     grew = True
     while grew and len(out) < cap:
         A = np.array(out)
         P = np.einsum("aij,bjk->abik", A, A).reshape(-1, 4, 4)
         d, _ = cKDTree(key(A)).query(key(P), distance_upper_bound=1e-5)
-        new = [P[i] for i in np.flatnonzero(~np.isfinite(d))]
         grew = False
-        for M in new:
+        for i in np.flatnonzero(~np.isfinite(d)):
             if len(out) >= cap:
                 break
-            if np.abs(key(np.array(out)) - key(M)).max(axis=1).min() > 1e-6:
-                out.append(M)
-                grew = True
+            grew = add(P[i]) or grew
     return out
 
 
@@ -163,12 +175,10 @@ def symmetries(mesh: Any, tol_m: float = 1e-4) -> list[np.ndarray]:
     (conjugated), and the whole closed under composition. ``[I]`` when ``mesh`` is None."""
     if mesh is None:
         return [np.eye(4)]
-    import hashlib
-
     from scipy.spatial import cKDTree
 
     v = np.ascontiguousarray(np.asarray(mesh.vertices, dtype=float))
-    key = (len(v), hashlib.sha1(np.round(v, 7).tobytes()).hexdigest(), float(tol_m))
+    key = (*_vertices_key(v), float(tol_m))
     if key in _SYMS:
         return [S.copy() for S in _SYMS[key]]
     tree = cKDTree(v)
@@ -225,12 +235,10 @@ def resting_downs(mesh: Any) -> tuple[np.ndarray, np.ndarray]:
     rests on a plane in one of its stable poses (the convex hull's faces its centre of mass projects into,
     ``trimesh.poses.compute_stable_poses`` without sampling: deterministic), most probable first, and the
     centre of mass the rests are taken about. They are the mesh's geometry, whatever frame it is written in."""
-    import hashlib
-
     import trimesh
 
     v = np.ascontiguousarray(np.asarray(mesh.vertices, dtype=float))
-    key = (len(v), hashlib.sha1(np.round(v, 7).tobytes()).hexdigest())
+    key = _vertices_key(v)
     if key not in _RESTS:
         m = trimesh.Trimesh(v, np.asarray(mesh.faces), process=False)
         hull = m.convex_hull
