@@ -302,7 +302,7 @@ def learn_skill(
         screws = np.array([p.effect[0] for p in parsed])
         # the effects' distances, once: for the clusters here and the affordances' manipulandum frame
         D_effects = screw_distance_matrix(screws, s)
-        effect_clusters = complete_linkage_count(D_effects) if len(screws) > 1 else len(screws)
+        effect_clusters = complete_linkage_count(D_effects)
         task_type = "finite_effects" if effect_clusters == 1 else "infinite_effects"
         if task_type == "finite_effects":
             th_e = np.array([p.effect[1] for p in parsed])
