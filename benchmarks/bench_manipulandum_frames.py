@@ -79,8 +79,9 @@ def one(task: str, tool, man, perception, robot, seed: int) -> dict:
         est = perception.estimate_object_pose(world, name, mesh).T_world_obj
     finally:
         world.close()
-    # the model's symmetries found in its convention frame (a random frame hides them from the axis test),
-    # carried into its own: the errors count an equivalent pose of a symmetric object as right
+    # the model's symmetries found in its convention frame (the truth the generator knows, not the search in
+    # the mesh's own frame that the method uses), carried into its own: the errors count an equivalent pose
+    # of a symmetric object as right
     syms = [se3.inv(man.T_conv_obj) @ S @ man.T_conv_obj for S in symmetries(mesh.copy().apply_transform(man.T_conv_obj))]
     T_lev, deg = level_on_table(est, mesh, 0.0)
     T_old, deg_old = level_by_axis(est, mesh)
