@@ -15,12 +15,11 @@ installed distributions' metadata, so ``tooluse robots`` can say which body each
 """
 
 #: the makers' descriptions the built-in robots can use: robot -> (distribution, import name, what it
-#: is, modules the loader needs besides trimesh, why it is opt-in or None when it is the default body
-#: where installed), and their figure-built fallbacks
+#: is, modules the loader needs besides trimesh, why it is opt-in (a string shown by ``tooluse robots``)
+#: or None when it is the default body where installed), and their figure-built fallbacks
 MAKERS = {
     "ur5e": ("airo-models", "airo_models", "Universal Robots ur_description (UR5e)", (), None),
-    "baxter": ("example-robot-data", "example_robot_data", "Rethink Robotics baxter_description", ("collada",),
-               "opt in: TOOLUSE_ROBOT_MODELS=maker (docs/robots.md)"),
+    "baxter": ("example-robot-data", "example_robot_data", "Rethink Robotics baxter_description", ("collada",), None),
 }
 FIGURES = {
     "ur5e": "Universal Robots DH parameters (UR5e) and data sheet",

@@ -280,6 +280,42 @@ def test_inertias_placeholder_by_default_or_the_makers(tmp_path):
         makers.build(makers.UR5E, cache=tmp_path, inertia="heavy")
 
 
+def _physics_inertias(robot) -> dict[str, tuple]:
+    """Link name -> (mass, local inertia diagonal) as the physics holds them for ``robot``'s body."""
+    from tooluse.core.sim import World
+
+    with World() as w:
+        arm = w.add_robot(robot)
+        c = w.client
+        return {c.getJointInfo(arm.body, i)[12].decode(): (c.getDynamicsInfo(arm.body, i)[0],
+                                                            tuple(round(x, 9) for x in c.getDynamicsInfo(arm.body, i)[2]))
+                for i in range(c.getNumJoints(arm.body))}
+
+
+def test_physics_takes_the_files_inertias():
+    """The simulated arm's links have the masses and inertias its URDF states. pybullet otherwise
+    recomputes each link's inertia from its collision shapes (a link without one, such as the flange,
+    gets none), so a body swap would also change the arm's dynamics: that is what made one Baxter
+    scoop and one cut differ between the figure-built and the maker's body (stop 19)."""
+    for robot in (ur5e.create(model="figure"), baxter.create(model="figure")):
+        links = {l.get("name"): l.find("inertial") for l in ET.parse(robot.urdf_path).getroot().findall("link")}
+        got = _physics_inertias(robot)
+        for name, (mass, diag) in got.items():
+            inertial = links[name].find("inertia")
+            assert mass == pytest.approx(float(links[name].find("mass").get("value")))
+            assert diag == pytest.approx([float(inertial.get(k)) for k in ("ixx", "iyy", "izz")], abs=1e-9), name
+
+
+@needs_baxter
+def test_a_body_swap_changes_the_shapes_not_the_dynamics():
+    """The maker's and the figure-built Baxter arm carry the same placeholder masses and inertias in
+    the physics (link for link), though their collision shapes differ."""
+    fig, mak = _physics_inertias(baxter.create(model="figure")), _physics_inertias(baxter.create(model="maker"))
+    shared = sorted(set(fig) & set(mak))
+    assert {"left_upper_shoulder", "left_wrist", "left_hand"} <= set(shared)
+    assert [fig[n] for n in shared] == [mak[n] for n in shared]
+
+
 # ---------------------------------------------------------------------------------- listing, cache
 
 def _robots_json(**env: str) -> dict:
@@ -300,10 +336,10 @@ def test_tooluse_robots_says_which_body():
         assert rows["ur5e"].startswith("maker's description") and "airo-models" in rows["ur5e"]
         off = _robots_json(TOOLUSE_ROBOT_MODELS="figure")
         assert off["ur5e"].startswith("figure-built") and "TOOLUSE_ROBOT_MODELS=figure" in off["ur5e"]
-    if maker_installed("baxter"):  # opt-in: installed but not the default body
-        assert rows["baxter"].startswith("figure-built") and "opt in" in rows["baxter"]
-        on = _robots_json(TOOLUSE_ROBOT_MODELS="maker")
-        assert on["baxter"].startswith("maker's description") and "example-robot-data" in on["baxter"]
+    if maker_installed("baxter"):  # the default body where installed (it was opt-in before stop 19)
+        assert rows["baxter"].startswith("maker's description") and "example-robot-data" in rows["baxter"]
+        off = _robots_json(TOOLUSE_ROBOT_MODELS="figure")
+        assert off["baxter"].startswith("figure-built") and "TOOLUSE_ROBOT_MODELS=figure" in off["baxter"]
 
 
 @needs_ur

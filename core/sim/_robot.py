@@ -48,7 +48,11 @@ class SimRobot:
         self.world, self.robot, self.name = world, robot, name
         c = world.client
         pos, quat = _pq(robot.T_world_base)
-        self.body = c.loadURDF(str(robot.urdf_path), pos, quat, useFixedBase=True)
+        # the file's masses and inertias, as written: without the flag pybullet recomputes every link's
+        # inertia from its collision shapes (a link without one, such as a flange, gets none), so a
+        # swap of collision shapes would also change the arm's dynamics
+        self.body = c.loadURDF(str(robot.urdf_path), pos, quat, useFixedBase=True,
+                               flags=c.URDF_USE_INERTIA_FROM_FILE)
         world._register(name, self.body)
         by_joint, by_link = {}, {}
         for i in range(c.getNumJoints(self.body)):
