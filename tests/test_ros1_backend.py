@@ -62,6 +62,21 @@ def test_contract_through_roscore_youbot(core, youbot):
     _contract(youbot, resolve("ros1:youbot", master_uri=core.uri, **NS("shared")).connect(10))
 
 
+def test_the_youbot_stand_in_counts_its_joints_as_the_driver_does(core, youbot):
+    """Its joint states are in the driver's counting (zero at each stop, joints 1 and 5 about -z), not
+    the model's: read raw, the arm (near home, wherever the tests before left it) is at the driver's
+    numbers, which only the back-end's map (tests/test_ros_youbot_joints.py) turns back into the model's."""
+    r = resolve("ros1:youbot", master_uri=core.uri, **NS("shared")).connect(10)
+    try:
+        raw, _ = r.transport.latest()
+        q = r.joint_state()
+        np.testing.assert_allclose(raw, r.config.to_driver(q), atol=1e-9)
+        assert np.abs(q - r.home).max() < 0.2 and np.abs(raw - q).max() > 1.0
+        assert np.all(raw[[0, 1, 3, 4]] >= 0.0) and raw[2] <= 0.0  # joints 1, 2, 4, 5 count up from a stop, 3 down
+    finally:
+        r.disconnect()
+
+
 def _contract(s, r):
     """The arm's joints from its joint states, one trajectory through its action, read back."""
     before = len(s.events())

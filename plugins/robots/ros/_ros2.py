@@ -911,7 +911,7 @@ def serve_ros2(ctl: Any, model: Any, joint_states: str, action: str, names: tupl
     from tooluse.core.documents import Pose
 
     while not ctl.stop_event.is_set():
-        q, qd = ctl.state()
+        q, qd = ctl.driver_state()
         pub.write(JointState(Header(stamp()), list(names), q.tolist(), qd.tolist(), []))
         k += 1
         if k % max(1, int(rate / 10)) == 0:

@@ -37,15 +37,33 @@ class MotionStopped(TaskFailed):
 @dataclass(frozen=True)
 class DriverConfig:
     """Where the driver listens: the joint-state topic, the FollowJointTrajectory action (or the
-    controller's trajectory topic), the driver's joint names in the model's joint order, and the
-    ``joint_offsets`` (dof,) to add to the model's joints to get the driver's (default zero), and
-    ``tf_base``, the tf frame of the model's base link (what cameras' poses are looked up in)."""
+    controller's trajectory topic), the driver's joint names in the model's joint order, how the
+    driver counts each joint: ``driver = joint_signs * model + joint_offsets`` ((dof,) each; signs +1
+    or -1, default +1; offsets in rad, default zero), and ``tf_base``, the tf frame of the model's
+    base link (what cameras' poses are looked up in)."""
 
     joint_states: str
     action: str
     joint_names: tuple[str, ...]
     joint_offsets: tuple[float, ...] | None = None
     tf_base: str = ""
+    joint_signs: tuple[float, ...] | None = None
+
+    def _map(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        signs = np.ones(n) if self.joint_signs is None else np.asarray(self.joint_signs, float)
+        return signs, (np.zeros(n) if self.joint_offsets is None else np.asarray(self.joint_offsets, float))
+
+    def to_driver(self, q: ArrayLike, velocity: bool = False) -> np.ndarray:
+        """Model joints (..., dof) as the driver counts them (a velocity: signs only)."""
+        q = np.asarray(q, dtype=float)
+        signs, offsets = self._map(q.shape[-1])
+        return signs * q if velocity else signs * q + offsets
+
+    def to_model(self, q: ArrayLike, velocity: bool = False) -> np.ndarray:
+        """Driver joints (..., dof) as the model counts them (a velocity: signs only)."""
+        q = np.asarray(q, dtype=float)
+        signs, offsets = self._map(q.shape[-1])
+        return signs * q if velocity else signs * (q - offsets)
 
 
 class Transport(Protocol):
@@ -117,7 +135,6 @@ class RosRobot(Robot):
                      "workspace", "urdf_path", "base_link"):
             setattr(self, attr, getattr(model, attr))
         self.acceleration_limits = np.broadcast_to(np.asarray(acceleration_limits, dtype=float), (model.dof,)).copy()
-        self.offsets = np.zeros(model.dof) if config.joint_offsets is None else np.asarray(config.joint_offsets, float)
         self.source = f"{middleware} driver ({config.joint_states}, {config.action}); model: {model.source}"
         self._factory = transport_factory
         self.transport: Transport | None = None
@@ -176,7 +193,7 @@ class RosRobot(Robot):
         if time.monotonic() - at > max_age:
             raise RobotConnectionError(f"the last joint state on {self.config.joint_states} is "
                                        f"{time.monotonic() - at:.2f} s old")
-        return q - self.offsets
+        return self.config.to_model(q)
 
     def stop(self) -> float:
         """Cancel the running goal (the driver holds position); returns the wall time it was sent."""
@@ -204,7 +221,7 @@ class RosRobot(Robot):
             j = int(np.argmax(off))
             raise MotionStopped(f"the arm is not at the trajectory's start: joint {self.joint_names[j]} is "
                                 f"{np.rad2deg(off[j]):.1f} deg away (tolerance {np.rad2deg(start_tolerance):.1f} deg)")
-        driver = Timed(traj.t, traj.q + self.offsets, traj.qd)
+        driver = Timed(traj.t, self.config.to_driver(traj.q), self.config.to_driver(traj.qd, velocity=True))
         sent = time.time()
         t0 = time.monotonic()
         tr.send(driver, 0.0)
@@ -216,7 +233,7 @@ class RosRobot(Robot):
             now = time.monotonic()
             got = tr.latest()
             if got is not None and got[1] > last_at:
-                q, last_at = got[0] - self.offsets, got[1]
+                q, last_at = self.config.to_model(got[0]), got[1]
                 t = last_at - t0
                 rep.samples.append((t, q))
                 if rep.first_motion_at is None and np.abs(q - q0).max() > 1e-3:

@@ -109,6 +109,8 @@ class Controller:
         self._first_start: float | None = None
         self.stop_event = threading.Event()
         self._state = sim.joints()
+        #: how the driver counts the joints (a backend.DriverConfig; None: as the model)
+        self.driver: Any = None
         self.camera: Any = None  # a camera.SimCamera, rendered in the physics thread every camera_period s
         self.camera_tf: list[Any] = []  # its tf chain [(parent, child, T)], published on /tf_static
         self.camera_period = 0.5
@@ -152,6 +154,13 @@ class Controller:
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         with self.lock:
             return self._state
+
+    def driver_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`state` as the driver publishes it (its signs and zeros)."""
+        q, qd = self.state()
+        if self.driver is None:
+            return q, qd
+        return self.driver.to_driver(q), self.driver.to_driver(qd, velocity=True)
 
     def run(self) -> None:
         """Step physics in real time (``time_step`` per step) until :attr:`stop_event` is set."""
@@ -250,6 +259,8 @@ def plan_from_goal(msg_names: Any, points: list[tuple[float, Any, Any]], stamp: 
     t = np.array([p[0] for p in points])
     q = np.array([[p[1][i] for i in order] for p in points])
     qd = np.array([[p[2][i] for i in order] if len(p[2]) == len(names) else [0.0] * len(names) for p in points])
+    if ctl.driver is not None:  # the goal counts the joints as the driver does
+        q, qd = ctl.driver.to_model(q), ctl.driver.to_model(qd, velocity=True)
     if np.any(np.diff(t) <= 0) or not np.all(np.isfinite(q)) or np.any(q < model.lower - 1e-6) or np.any(q > model.upper + 1e-6):
         raise GoalRefused("goal", "times not increasing or positions outside the joint limits")
     if t[0] > 0:  # the controller starts from where the arm is
@@ -328,7 +339,7 @@ def serve_ros1(ctl: Controller, model: Any, joint_states: str, action: str, name
     ctl.event("ready", **ctl.camera_info())
     period, k = 1.0 / rate, 0
     while not ctl.stop_event.is_set():
-        q, qd = ctl.state()
+        q, qd = ctl.driver_state()
         msg = R.sensor_msgs.JointState(name=all_names, position=extra + q.tolist(), velocity=extra + qd.tolist(),
                                        effort=[])
         msg.header.stamp = rospy.Time.now()
@@ -400,6 +411,7 @@ def main(argv: list[str] | None = None) -> None:
     scene = json.loads(args.scene.read_text()) if args.scene else None
     sim = SimArm(model, scene)
     ctl = Controller(sim, args.log, args.jolt_at)
+    ctl.driver = backend.config
     if args.camera or args.camera_eye or args.camera_target or args.camera_size:
         from .camera import SimCamera
 
