@@ -900,19 +900,24 @@ def serve_ros2(ctl: Any, model: Any, joint_states: str, action: str, names: tupl
         from .camera import DEPTH_TOPIC, INFO_TOPIC
 
         cam_pubs = (writer(domain_id, DEPTH_TOPIC, Image), writer(domain_id, INFO_TOPIC, CameraInfo, transient_local=True))
-    tf_pub = None
-    if ctl.camera_tf:  # as tf2_ros' static broadcaster: transient local, all transforms in one message
-        from .tf import ros2_message
+    from .tf import ros2_message
 
-        tf_pub = writer(domain_id, "/tf_static", TFMessage, transient_local=True)
-        tf_pub.write(ros2_message(ctl.camera_tf))
+    tf_pub = None
+    if ctl.static_tf():  # as tf2_ros' static broadcaster: transient local, all transforms in one message
+        static_pub = writer(domain_id, "/tf_static", TFMessage, transient_local=True)
+        static_pub.write(ros2_message(ctl.static_tf()))
+    if ctl.links is not None:
+        tf_pub = writer(domain_id, "/tf", TFMessage, reliable=True)
     ctl.event("ready", **ctl.camera_info())
-    period, k = 1.0 / rate, 0
+    period, k, sent_stamp = 1.0 / rate, 0, None
     from tooluse.core.documents import Pose
 
     while not ctl.stop_event.is_set():
-        q, qd = ctl.state()
-        pub.write(JointState(Header(stamp()), list(names), q.tolist(), qd.tolist(), []))
+        t, q, qd = ctl.stamped_state()
+        pub.write(JointState(Header(stamp(t)), list(names), q.tolist(), qd.tolist(), []))  # the step's time
+        if tf_pub is not None and t != sent_stamp:  # robot_state_publisher: the links at the joint state's stamp
+            sent_stamp = t
+            tf_pub.write(ros2_message(ctl.moving_tf(q), t))
         k += 1
         if k % max(1, int(rate / 10)) == 0:
             T = ctl.sim.manipulandum_pose()
@@ -922,8 +927,8 @@ def serve_ros2(ctl: Any, model: Any, joint_states: str, action: str, names: tupl
         if cam_pubs is not None and ctl.depth is not None and ctl.depth[0] != sent_frame:
             from .camera import ros2_messages
 
-            sent_frame, depth = ctl.depth
-            img, info = ros2_messages(ctl.camera, depth)
+            sent_frame, depth, shot = ctl.depth
+            img, info = ros2_messages(ctl.camera, depth, shot)
             cam_pubs[1].write(info)
             cam_pubs[0].write(img)
         time.sleep(period)

@@ -157,11 +157,17 @@ class SimCamera:
         e = self.principal_error_px
         return [self.fx, 0.0, self.cx + e, 0.0, self.fy, self.cy + e, 0.0, 0.0, 1.0]
 
-    def render(self, client: Any) -> np.ndarray:
-        """Metric depth (H, W) along the optical axis (with the noise), NaN where nothing."""
+    def render(self, client: Any, T_world_cam: np.ndarray | None = None) -> np.ndarray:
+        """Metric depth (H, W) along the optical axis (with the noise), NaN where nothing; from
+        ``T_world_cam`` (an optical frame, 4 x 4) when given (a camera on a moving link), else from
+        the eye and target."""
         import pybullet as p
 
-        view = client.computeViewMatrix(self.eye.tolist(), self.target.tolist(), [0, 0, 1])
+        if T_world_cam is None:
+            view = client.computeViewMatrix(self.eye.tolist(), self.target.tolist(), [0, 0, 1])
+        else:  # the optical frame looks along its z, its y points down the image
+            T = np.asarray(T_world_cam, float)
+            view = client.computeViewMatrix(T[:3, 3].tolist(), (T[:3, 3] + T[:3, 2]).tolist(), (-T[:3, 1]).tolist())
         proj = client.computeProjectionMatrixFOV(self.fov_deg, self.width / self.height, self.near, self.far)
         img = client.getCameraImage(self.width, self.height, view, proj, renderer=p.ER_TINY_RENDERER,
                                     flags=p.ER_NO_SEGMENTATION_MASK)
@@ -174,9 +180,10 @@ class SimCamera:
         return z
 
 
-def ros1_messages(cam: SimCamera, depth: np.ndarray, R: Any, rospy: Any) -> tuple[Any, Any]:
-    """``(Image, CameraInfo)`` ROS 1 messages of a depth image (32FC1, metres)."""
-    now = rospy.Time.now()
+def ros1_messages(cam: SimCamera, depth: np.ndarray, R: Any, rospy: Any, stamp: float | None = None) -> tuple[Any, Any]:
+    """``(Image, CameraInfo)`` ROS 1 messages of a depth image (32FC1, metres) taken at ``stamp``
+    (wall-clock s; None: now)."""
+    now = rospy.Time.now() if stamp is None else rospy.Time.from_sec(stamp)
     img = R.sensor_msgs.Image(height=cam.height, width=cam.width, encoding="32FC1", is_bigendian=0,
                               step=cam.width * 4, data=np.nan_to_num(depth, nan=0.0).astype("<f4").tobytes())
     img.header.stamp, img.header.frame_id = now, OPTICAL_FRAME
@@ -187,11 +194,11 @@ def ros1_messages(cam: SimCamera, depth: np.ndarray, R: Any, rospy: Any) -> tupl
     return img, info
 
 
-def ros2_messages(cam: SimCamera, depth: np.ndarray) -> tuple[Any, Any]:
+def ros2_messages(cam: SimCamera, depth: np.ndarray, stamp: float | None = None) -> tuple[Any, Any]:
     """``(Image, CameraInfo)`` ROS 2 messages (Cyclone DDS structs) of a depth image (32FC1, metres)."""
     from . import _ros2
 
-    h = _ros2.Header(_ros2.stamp(), OPTICAL_FRAME)
+    h = _ros2.Header(_ros2.stamp(stamp), OPTICAL_FRAME)
     img = _ros2.Image(h, cam.height, cam.width, "32FC1", 0, cam.width * 4,
                       np.nan_to_num(depth, nan=0.0).astype("<f4").tobytes())
     K = cam.K

@@ -70,10 +70,12 @@ def parse_camera(item: str) -> CameraSpec:
 
 
 def camera_poses(robot: Any, cameras: list[CameraSpec], frames: list[DepthFrame], tree: Any,
-                 timeout: float) -> tuple[list[CameraSpec], list[dict[str, Any]]]:
+                 timeout: float, at_image_time: bool = True) -> tuple[list[CameraSpec], list[dict[str, Any]]]:
     """``cameras`` with every pose given (those from tf chained from ``robot``'s ``tf_base`` to the
-    optical frame in ``tree``, a :class:`~.tf.TransformTree`, waiting up to ``timeout`` s), and a
-    record per camera (where its pose came from, the tf chain, ``T_world_cam``)."""
+    optical frame in ``tree``, a :class:`~.tf.TransformTree`, at the frame's stamp, waiting up to
+    ``timeout`` s for transforms that recent), and a record per camera (where its pose came from, the
+    tf chain, the lookup's time, ``T_world_cam``). ``at_image_time`` False chains the newest
+    transforms instead (wrong for a camera on a moving link; kept to show it)."""
     from tooluse.core.documents import Pose
 
     out, rec = [], []
@@ -86,9 +88,10 @@ def camera_poses(robot: Any, cameras: list[CameraSpec], frames: list[DepthFrame]
                 raise PerceptionFailed(f"{cam.namespace}: the CameraInfo names no frame (header.frame_id); "
                                        f"give it: --camera {cam.namespace}=tf:FRAME", robot=robot.name)
             base = robot.config.tf_base
-            T_base_cam, path = tree.wait_chain(base, optical, timeout)
+            at = f.stamp if at_image_time else None
+            T_base_cam, path = tree.wait_chain(base, optical, timeout, at)
             T = robot.T_world_base @ T_base_cam
-            r |= {"pose_from": "tf", "tf_base": base, "frame": optical, "tf_chain": path}
+            r |= {"pose_from": "tf", "tf_base": base, "frame": optical, "tf_chain": path, "tf_time": at}
         r["T_world_cam"] = Pose.from_matrix(T).model_dump(mode="json")
         out.append(CameraSpec(cam.namespace, T, cam.frame))
         rec.append(r)

@@ -3,13 +3,17 @@ interfaces (joint states out, FollowJointTrajectory in), for tests and for tryin
 hardware.
 
 ``python -m tooluse.plugins.robots.ros.standin ros1 baxter [--arm left] [--scene SCENE.json]
-[--log EVENTS.jsonl] [--jolt-at S]`` runs until SIGTERM/SIGINT. The arm is simulated with physics
+[--log EVENTS.jsonl] [--jolt-at S] [--camera ...] [--camera-link LINK]`` runs until SIGTERM/SIGINT. The arm is simulated with physics
 in real time (position motors following the received trajectory's cubic Hermite spline with its
 velocities as feed-forward, like a joint trajectory controller); joint states are published at
 ``--rate`` Hz. ``SCENE.json`` (optional) is ``{"task": NAME, "config": TASK-CONFIG, "grasp": POSE,
 "q0": [...]}``: the task's scene is built, the tool held at the grasp, and the manipulandum's pose
 is published as ``geometry_msgs/PoseStamped`` on ``/tooluse_standin/manipulandum`` (standing in for
-a tracker). ``--jolt-at S`` knocks joint 1 by 0.2 rad S seconds after the first trajectory starts
+a tracker). As robot_state_publisher does, the arm's description is published on tf: its fixed
+joints once on ``/tf_static``, its moving joints on ``/tf`` with each joint state, stamped as the
+joint state is (the physics step's time; :mod:`.robot_state`). ``--camera-link LINK`` mounts the
+simulated depth camera on a link (a wrist camera): its images are stamped with the step they show
+and a ``frame`` event logs each one's true pose. ``--jolt-at S`` knocks joint 1 by 0.2 rad S seconds after the first trajectory starts
 (a tracking fault). Events (wall-clock ``time.time()``) go to ``--log`` as JSON lines: ready,
 goal, first_motion, done, cancel, jolt, and final (with the manipulandum's pose) on exit.
 """
@@ -69,6 +73,8 @@ class SimArm:
                 self.world.client.setCollisionFilterPair(tb, self.arm.body, -1, link, 0)
         self.hold = q0.copy()
         self.dof = model.dof
+        c = self.world.client
+        self._link_index = {c.getJointInfo(self.arm.body, i)[12].decode(): i for i in range(c.getNumJoints(self.arm.body))}
 
     def drive(self, q: np.ndarray, qd: np.ndarray) -> None:
         c, n = self.world.client, self.dof
@@ -87,6 +93,18 @@ class SimArm:
     def jolt(self, joint: int, by: float) -> None:
         q, _ = self.joints()
         self.world.client.resetJointState(self.arm.body, self.arm.joint_indices[joint], float(q[joint] + by), 0.0)
+
+    def link_pose(self, link: str) -> np.ndarray:
+        """``T_world_link`` (4, 4) of a link of the arm as the physics has it (pybullet's forward
+        kinematics, not the description's maths that the published tf uses)."""
+        from tooluse.core import se3
+
+        if link == self.model.base_link:
+            return np.asarray(self.model.T_world_base, float)
+        if link not in self._link_index:
+            raise ValueError(f"the arm has no link {link!r} (links: {', '.join(sorted(self._link_index))})")
+        st = self.world.client.getLinkState(self.arm.body, self._link_index[link], computeForwardKinematics=True)
+        return se3.transform_from_pq(st[4], st[5])
 
     def manipulandum_pose(self) -> np.ndarray | None:
         return None if self.manipulandum is None else self.world.pose(self.manipulandum)
@@ -108,19 +126,27 @@ class Controller:
         self._jolted = False
         self._first_start: float | None = None
         self.stop_event = threading.Event()
+        #: wall-clock time of a monotonic one: the stamps of joint states and images (the tick's time)
+        self.clock_offset = time.time() - time.monotonic()
         self._state = sim.joints()
+        self._stamp = time.time()
         self.camera: Any = None  # a camera.SimCamera, rendered in the physics thread every camera_period s
         self.camera_tf: list[Any] = []  # its tf chain [(parent, child, T)], published on /tf_static
         self.camera_period = 0.5
-        self.depth: tuple[int, Any] | None = None  # (frame number, depth (H, W))
+        #: a wrist camera: (link, T_link_cam): its pose follows the link; it renders while the arm moves
+        self.camera_mount: tuple[str, np.ndarray] | None = None
+        self.depth: tuple[int, Any, float] | None = None  # (frame number, depth (H, W), stamp: wall s)
         self._last_render = 0.0
+        #: robot_state_publisher's part: a robot_state.LinkTransforms of the arm's description
+        self.links: Any = None
 
     def camera_info(self) -> dict[str, Any]:
         """The camera's true pose ``T_world_cam`` (what an extrinsic calibration gives), for the log."""
         if self.camera is None:
             return {}
         return {"camera_T_world_cam": np.round(self.camera.T_world_cam, 9).tolist(),
-                "camera_tf": [[parent, child] for parent, child, _ in self.camera_tf]}
+                "camera_tf": [[parent, child] for parent, child, _ in self.camera_tf],
+                "camera_link": None if self.camera_mount is None else self.camera_mount[0]}
 
     def event(self, kind: str, **data: Any) -> None:
         if self.log_path is not None:
@@ -152,6 +178,21 @@ class Controller:
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         with self.lock:
             return self._state
+
+    def stamped_state(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """``(stamp, q, qd)``: the joints and the wall-clock time (s) of the physics step they are from."""
+        with self.lock:
+            return (self._stamp, *self._state)
+
+    def static_tf(self) -> list[Any]:
+        """What goes on /tf_static: the description's fixed joints and the camera's chain."""
+        return (self.links.fixed() if self.links is not None else []) + list(self.camera_tf)
+
+    def moving_tf(self, q: np.ndarray) -> list[Any]:
+        """What goes on /tf for joints ``q`` (model order): the description's moving joints."""
+        if self.links is None:
+            return []
+        return self.links.moving(dict(zip(self.sim.model.joint_names, (float(v) for v in q))))
 
     def run(self) -> None:
         """Step physics in real time (``time_step`` per step) until :attr:`stop_event` is set."""
@@ -204,15 +245,26 @@ class Controller:
             self.sim.jolt(0, 0.2)
             self.event("jolt", joint=0, by_rad=0.2)
         self.sim.step()
-        # the camera renders while no trajectory runs (TinyRenderer would hold up the real-time physics)
-        if self.camera is not None and goal is None and now - self._last_render >= self.camera_period:
+        # a fixed camera renders while no trajectory runs (TinyRenderer would hold up the real-time
+        # physics); a wrist camera while the arm moves too (the steps it holds up run after it, each
+        # with its own time)
+        stamp = now + self.clock_offset
+        if (self.camera is not None and (goal is None or self.camera_mount is not None)
+                and now - self._last_render >= self.camera_period):
             self._last_render = now
-            d = self.camera.render(self.sim.world.client)
+            T_cam = None
+            if self.camera_mount is not None:
+                T_cam = self.sim.link_pose(self.camera_mount[0]) @ self.camera_mount[1]
+            d = self.camera.render(self.sim.world.client, T_cam)
             with self.lock:
-                self.depth = (0 if self.depth is None else self.depth[0] + 1, d)
+                n = 0 if self.depth is None else self.depth[0] + 1
+                self.depth = (n, d, stamp)
+            if T_cam is not None:
+                self.event("frame", n=n, stamp=stamp, T_world_cam=np.round(T_cam, 9).tolist())
         st = self.sim.joints()
         with self.lock:
             self._state = st
+            self._stamp = stamp
             if goal is not None and not self._moved and np.abs(st[0] - self._q_at_goal).max() > 1e-4:
                 self._moved = True
                 moved = True
@@ -316,23 +368,29 @@ def serve_ros1(ctl: Controller, model: Any, joint_states: str, action: str, name
         cam_pubs = (rospy.Publisher(DEPTH_TOPIC, R.sensor_msgs.Image, queue_size=1),
                     rospy.Publisher(INFO_TOPIC, R.sensor_msgs.CameraInfo, queue_size=1, latch=True))
     sent_frame = -1
-    if ctl.camera_tf:  # latched, all in one message (one latched message per topic and node)
-        from .tf import ros1_message, tf2_msgs_ros1
+    from .tf import ros1_message, tf2_msgs_ros1
 
-        tf_pub = rospy.Publisher("/tf_static", tf2_msgs_ros1().TFMessage, queue_size=1, latch=True)
-        tf_pub.publish(ros1_message(ctl.camera_tf, R, rospy))
+    tf_pub = None
+    if ctl.static_tf():  # latched, all in one message (one latched message per topic and node)
+        static_pub = rospy.Publisher("/tf_static", tf2_msgs_ros1().TFMessage, queue_size=1, latch=True)
+        static_pub.publish(ros1_message(ctl.static_tf(), R, rospy))
+    if ctl.links is not None:
+        tf_pub = rospy.Publisher("/tf", tf2_msgs_ros1().TFMessage, queue_size=100, tcp_nodelay=True)
     server = R.actionlib.ActionServer(action, cm.FollowJointTrajectoryAction, on_goal, on_cancel, auto_start=False)
     server.start()
     all_names = list(stamp_names) + list(names)
     extra = [0.0] * len(stamp_names)
     ctl.event("ready", **ctl.camera_info())
-    period, k = 1.0 / rate, 0
+    period, k, sent_stamp = 1.0 / rate, 0, None
     while not ctl.stop_event.is_set():
-        q, qd = ctl.state()
+        t, q, qd = ctl.stamped_state()
         msg = R.sensor_msgs.JointState(name=all_names, position=extra + q.tolist(), velocity=extra + qd.tolist(),
                                        effort=[])
-        msg.header.stamp = rospy.Time.now()
+        msg.header.stamp = rospy.Time.from_sec(t)  # when the joints were measured (the physics step's time)
         pub.publish(msg)
+        if tf_pub is not None and t != sent_stamp:  # robot_state_publisher: the links at the joint state's stamp
+            sent_stamp = t
+            tf_pub.publish(ros1_message(ctl.moving_tf(q), R, rospy, t))
         k += 1
         if k % max(1, int(rate / 10)) == 0:
             T = ctl.sim.manipulandum_pose()
@@ -341,8 +399,8 @@ def serve_ros1(ctl: Controller, model: Any, joint_states: str, action: str, name
         if cam_pubs is not None and ctl.depth is not None and ctl.depth[0] != sent_frame:
             from .camera import ros1_messages
 
-            sent_frame, depth = ctl.depth
-            img, info = ros1_messages(ctl.camera, depth, R, rospy)
+            sent_frame, depth, shot = ctl.depth
+            img, info = ros1_messages(ctl.camera, depth, R, rospy, shot)
             cam_pubs[1].publish(info)
             cam_pubs[0].publish(img)
         time.sleep(period)
@@ -388,6 +446,11 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--camera-tf-error-deg", type=float, default=0.0,
                     help="publish the camera's mount on /tf_static turned this much about camera_link's z "
                          "(a wrong extrinsic calibration; the camera renders from its true pose)")
+    ap.add_argument("--camera-link", default=None,
+                    help="mount the camera on this link of the arm (a wrist camera): where the eye and target "
+                         "put it at the start, fixed to the link; its mount is published from the link's tf frame "
+                         "and it renders while the arm moves")
+    ap.add_argument("--camera-period", type=float, default=0.5, help="seconds between rendered frames")
     args = ap.parse_args(argv)
 
     from .cli import parse_params
@@ -400,7 +463,12 @@ def main(argv: list[str] | None = None) -> None:
     scene = json.loads(args.scene.read_text()) if args.scene else None
     sim = SimArm(model, scene)
     ctl = Controller(sim, args.log, args.jolt_at)
-    if args.camera or args.camera_eye or args.camera_target or args.camera_size:
+    from .robot_state import LinkTransforms
+
+    # robot_state_publisher's part: the description's links, its base link named as the driver's tf does
+    rename = {model.base_link: backend.config.tf_base}
+    ctl.links = LinkTransforms(model.urdf_path, rename)
+    if args.camera or args.camera_eye or args.camera_target or args.camera_size or args.camera_link:
         from .camera import SimCamera
 
         kw: dict[str, Any] = {}
@@ -410,14 +478,21 @@ def main(argv: list[str] | None = None) -> None:
         if args.camera_size:
             kw["width"], kw["height"] = (int(v) for v in args.camera_size.split(","))
         ctl.camera = SimCamera(noise_m=args.camera_noise, principal_error_px=args.camera_principal_error, **kw)
+        ctl.camera_period = args.camera_period
         from tooluse.core import se3
 
         from .camera import OPTICAL_FRAME
         from .tf import camera_chain
 
         # what robot_state_publisher (the mount) and the camera driver (its own frames) publish
-        ctl.camera_tf = camera_chain(backend.config.tf_base, se3.inv(model.T_world_base) @ ctl.camera.T_world_cam,
-                                     OPTICAL_FRAME, args.camera_tf_error_deg)
+        if args.camera_link:
+            T_link_cam = se3.inv(sim.link_pose(args.camera_link)) @ ctl.camera.T_world_cam
+            ctl.camera_mount = (args.camera_link, T_link_cam)
+            ctl.camera_tf = camera_chain(rename.get(args.camera_link, args.camera_link), T_link_cam, OPTICAL_FRAME,
+                                         args.camera_tf_error_deg)
+        else:
+            ctl.camera_tf = camera_chain(backend.config.tf_base, se3.inv(model.T_world_base) @ ctl.camera.T_world_cam,
+                                         OPTICAL_FRAME, args.camera_tf_error_deg)
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: ctl.stop_event.set())
     worker = threading.Thread(target=ctl.run, daemon=True)

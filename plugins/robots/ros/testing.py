@@ -446,3 +446,93 @@ class ContractBackend:
         rep = r.follow(time_trajectory(q, r.limits, self.speed), state_timeout=1.0)
         time.sleep(0.2)
         return [s[1] for s in rep.samples] + [r.joint_state()]
+
+
+# ----------------------------------------------------------------------------- a wrist camera on a moving arm
+
+
+def wrist_link(model: Any) -> str:
+    """The link the flange is fixed to (the last moving joint's child): where a wrist camera sits."""
+    from tooluse.core.kinematics import parse_urdf
+
+    joints, link = parse_urdf(model.urdf_path), model.flange_link
+    while link in joints and joints[link].type == "fixed":
+        link = joints[link].parent
+    return link
+
+
+def wrist_camera_args(model: Any, q: Any = None, period: float = 0.1, size: tuple[int, int] = (160, 120),
+                      look: Any = None) -> list[str]:
+    """Stand-in arguments for a depth camera on ``model``'s wrist link: at joints ``q`` (default
+    home) 8 cm above the flange, looking at ``look`` (world, m; default the table under the flange,
+    10 cm further out), rendering every ``period`` s."""
+    import numpy as np
+
+    q = model.home if q is None else np.asarray(q, float)
+    p = model.fk_world(q)[:3, 3]
+    eye = p + np.array([0.0, 0.0, 0.08])
+    target = np.array([p[0] + 0.1, p[1], 0.0]) if look is None else np.asarray(look, float)
+    return ["--camera-link", wrist_link(model), "--camera-period", str(period), "--camera-size", f"{size[0]},{size[1]}",
+            "--camera-eye", ",".join(f"{v:.6f}" for v in eye), "--camera-target", ",".join(f"{v:.6f}" for v in target)]
+
+
+def pose_error(T: Any, T_true: Any) -> tuple[float, float]:
+    """``(position error m, rotation error deg)`` of a pose against the true one."""
+    import numpy as np
+
+    from tooluse.core import se3
+
+    T, T_true = np.asarray(T, float), np.asarray(T_true, float)
+    return float(np.linalg.norm(T[:3, 3] - T_true[:3, 3])), float(np.rad2deg(se3.rotation_angle(T[:3, :3].T @ T_true[:3, :3])))
+
+
+def record_wrist_swing(standin: StandIn, robot: Any, tree: Any, latest_frame: Any, swing_rad: float = 0.5,
+                       speed: float = 0.5, joint: int = 0) -> list[dict[str, Any]]:
+    """Swing ``joint`` of a connected back-end ``robot`` out by ``swing_rad`` and back (at ``speed``
+    of its limits) while a wrist camera (a stand-in started with :func:`wrist_camera_args`) streams,
+    and for every frame that arrives: its stamp, the camera pose ``T_world_cam`` from ``tree`` (a
+    listening :class:`~.tf.TransformTree`) at the image's stamp (looked up once the swing is over)
+    and the newest one at the frame's arrival (the old lookup), and the stand-in's true pose.
+    ``latest_frame()`` gives the newest :class:`~.camera.DepthFrame` or None."""
+    import threading
+
+    import numpy as np
+
+    from .motion import concatenate, joint_move
+
+    q0 = robot.joint_state()
+    q1 = q0.copy()
+    q1[joint] += swing_rad
+    lim = robot.limits
+    traj = concatenate(joint_move(q0, q1, lim, speed), joint_move(q1, q0, lim, speed))
+    base, T_wb = robot.config.tf_base, robot.T_world_base
+    seen: list[dict[str, Any]] = []
+    done = threading.Event()
+
+    def watch() -> None:
+        last = None
+        while not done.is_set():
+            f = latest_frame()
+            if f is not None and f.stamp != last:
+                last = f.stamp
+                try:
+                    T_new, t_new = tree.lookup(base, f.frame_id), tree.latest_time(base, f.frame_id)
+                except Exception as exc:  # reported, not hidden: the test sees a frame without a pose
+                    T_new, t_new = None, repr(exc)
+                seen.append({"stamp": f.stamp, "arrived": time.time(), "frame_id": f.frame_id,
+                             "T_newest": None if T_new is None else T_wb @ T_new, "newest_time": t_new})
+            time.sleep(0.005)
+
+    w = threading.Thread(target=watch, daemon=True)
+    w.start()
+    try:
+        robot.follow(traj, state_timeout=1.0)
+        time.sleep(0.3)
+    finally:
+        done.set()
+        w.join(2.0)
+    truth = {round(e["stamp"], 6): np.array(e["T_world_cam"]) for e in standin.events() if e["event"] == "frame"}
+    for r in seen:
+        r["T_true"] = truth.get(round(r["stamp"], 6))
+        r["T_at_stamp"] = T_wb @ tree.lookup(base, r["frame_id"], r["stamp"])
+    return [r for r in seen if r["T_true"] is not None]
