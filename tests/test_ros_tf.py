@@ -1,7 +1,10 @@
 """A camera's pose from tf (issue 16): ``tf2_msgs/TFMessage`` on /tf_static and /tf chained from the
 robot's base frame to the optical frame its CameraInfo names. The chain itself (pure), the stand-in's
 chain over a real roscore equal to its true camera pose, a missing link named, and a wrong (turned)
-mount making the perceived start worse. (ROS 2: tests/test_ros2_backend.py::test_depth_camera_topics_over_dds;
+mount making the perceived start worse. The buffer (pure, hypothesis): interpolation at a time,
+errors outside the samples; the stand-ins' /tf (robot_state_publisher's part) and a wrist camera on
+a moving arm over roscore and DDS: the pose at the image's stamp is the true one, the newest is off
+by the arm's motion since. (ROS 2: tests/test_ros2_backend.py::test_depth_camera_topics_over_dds;
 end to end with the pose from tf: the slow pushes here and benchmarks/bench_ros.py --perceive --tf.)"""
 
 from __future__ import annotations
@@ -11,7 +14,11 @@ import pytest
 from _ros import ros1_core, ros2_env
 
 from tooluse.core import se3
-from tooluse.plugins.robots.ros.tf import R_BODY_OPTICAL, TfError, TransformTree, camera_chain
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tooluse.plugins.robots.ros.tf import (CACHE_S, R_BODY_OPTICAL, TfError, TfExtrapolation, TransformTree,
+                                           camera_chain, interpolate)
 
 
 def _random_T(rng):
@@ -71,6 +78,107 @@ def test_the_camera_chain_is_a_mount_and_the_drivers_optical_frame():
     turned = camera_chain("base", T_base_opt, mount_error_deg=2.0)
     T_t = turned[0][2] @ turned[1][2] @ turned[2][2]
     assert np.isclose(np.rad2deg(se3.rotation_angle(T_t[:3, :3].T @ T_base_opt[:3, :3])), 2.0)
+
+
+# ----------------------------------------------------------------------------- the buffer (pure)
+
+_vec = st.lists(st.floats(-3.0, 3.0, allow_nan=False), min_size=3, max_size=3)
+
+
+@settings(max_examples=60, deadline=None)
+@given(w0=_vec, w1=_vec, p0=_vec, p1=_vec, t0=st.floats(-1e3, 1e3), dt=st.floats(1e-3, 10.0), u=st.floats(0.0, 1.0))
+def test_interpolation_is_the_samples_at_the_ends_and_the_slerp_between(w0, w1, p0, p1, t0, dt, u):
+    """At the two stamps the samples themselves; at a fraction u between them the translation
+    (1-u) p0 + u p1 and the rotation R0 exp(u log(R0^T R1)) (the geodesic, written here with the
+    project's so3 exp/log, not scipy's Slerp that the buffer uses)."""
+    T0, T1 = se3.transform_from(se3.so3_exp(w0), p0), se3.transform_from(se3.so3_exp(w1), p1)
+    t1 = t0 + dt
+    assert np.allclose(interpolate(t0, T0, t1, T1, t0), T0, atol=1e-9)
+    assert np.allclose(interpolate(t0, T0, t1, T1, t1), T1, atol=1e-9)
+    R0, R1 = T0[:3, :3], T1[:3, :3]
+    rel = se3.so3_log(R0.T @ R1)
+    if np.linalg.norm(rel) > np.pi - 1e-3:  # half a turn: two geodesics, either is right
+        return
+    T = interpolate(t0, T0, t1, T1, t0 + u * dt)
+    assert np.allclose(T[:3, :3], R0 @ se3.so3_exp(u * rel), atol=1e-7)
+    assert np.allclose(T[:3, 3], (1 - u) * np.asarray(p0) + u * np.asarray(p1), atol=1e-7)
+
+
+def test_a_lookup_at_a_time_chains_the_links_interpolated_and_the_static_ones_always():
+    """A moving link (base -> wrist, samples at 10, 10.1, 10.2 s) and a static mount (wrist ->
+    camera): at 10.05 s the product of the moving link at 10.05 s and the mount; the newest
+    (at=None) uses the 10.2 s sample; outside the samples a named error, future or too old; a
+    static frame alone holds at any time; samples older than CACHE_S behind the newest are dropped."""
+    rng = np.random.default_rng(3)
+    Ts = [_random_T(rng) for _ in range(3)]
+    mount = _random_T(rng)
+    tree = TransformTree()
+    for k in (2, 0, 1):  # out of order, as messages may come
+        tree.add("base", "wrist", Ts[k], stamp=10.0 + 0.1 * k)
+    tree.add("wrist", "camera", mount, static=True, stamp=0.0)
+    want = interpolate(10.0, Ts[0], 10.1, Ts[1], 10.05) @ mount
+    assert np.allclose(tree.lookup("base", "camera", 10.05), want, atol=1e-12)
+    assert np.allclose(tree.lookup("base", "camera", 10.1), Ts[1] @ mount, atol=1e-12)
+    assert np.allclose(tree.lookup("base", "camera"), Ts[2] @ mount, atol=1e-12)
+    assert not np.allclose(tree.lookup("base", "camera", 10.05), tree.lookup("base", "camera"), atol=1e-3)
+    assert tree.latest_time("base", "camera") == pytest.approx(10.2) and tree.latest_time("wrist", "camera") is None
+    assert np.allclose(tree.lookup("wrist", "camera", 1e9), mount) and np.allclose(tree.lookup("camera", "wrist", -5.0), se3.inv(mount))
+    with pytest.raises(TfExtrapolation, match=r"lookup at 10.500 s would extrapolate into the future: 'base' -> 'wrist' "
+                                              r"is known from 10.000 to 10.200 s \(not yet received, 0.300 s past the newest\)") as exc:
+        tree.lookup("base", "camera", 10.5)
+    assert exc.value.future
+    with pytest.raises(TfExtrapolation, match=r"lookup at 9.000 s is too old: .* \(1.000 s before the oldest kept; the buffer keeps 10 s\)") as exc:
+        tree.lookup("base", "camera", 9.0)
+    assert not exc.value.future
+    tree.add("base", "wrist", Ts[0], stamp=10.0 + CACHE_S + 0.15)
+    with pytest.raises(TfExtrapolation, match="too old"):
+        tree.lookup("base", "camera", 10.1)
+    assert np.allclose(tree.lookup("base", "camera", 10.2), Ts[2] @ mount)
+
+
+def test_a_future_stamp_is_waited_for_and_an_old_one_fails_at_once():
+    """wait_chain at a time past the newest sample: returns once a later sample has come (another
+    thread adds it), fails after the timeout when none comes; a time before the oldest fails at
+    once whatever the timeout (waiting cannot bring it back)."""
+    import threading
+    import time
+
+    tree = TransformTree()
+    tree.add("base", "wrist", np.eye(4), stamp=1.0)
+    T2 = se3.transform_from(np.eye(3), [0.2, 0.0, 0.0])
+    threading.Timer(0.2, lambda: tree.add("base", "wrist", T2, stamp=3.0)).start()
+    t0 = time.monotonic()
+    T, _ = tree.wait_chain("base", "wrist", 5.0, at=2.0)
+    assert 0.15 < time.monotonic() - t0 < 3.0 and np.allclose(T[:3, 3], [0.1, 0, 0])
+    with pytest.raises(TfExtrapolation, match=r"into the future.*\(waited 0.1 s\)"):
+        tree.wait_chain("base", "wrist", 0.1, at=4.0)
+    t0 = time.monotonic()
+    with pytest.raises(TfExtrapolation, match="too old"):
+        tree.wait_chain("base", "wrist", 5.0, at=0.5)
+    assert time.monotonic() - t0 < 0.5
+
+
+@pytest.mark.parametrize("robot, base", [("ur5e", "base"), ("youbot", "arm_link_0"), ("baxter", "base")])
+def test_the_descriptions_links_chain_to_the_models_forward_kinematics(robot, base):
+    """What a stand-in publishes as robot_state_publisher (robot_state.LinkTransforms: fixed joints
+    static, moving ones at the joints), its base link named as the driver's tf: the chain from the
+    base frame to the flange is the model's FK at 20 random joint vectors within 1e-9."""
+    from tooluse.core.plugins import get_plugin_manager
+    from tooluse.plugins.robots.ros.robot_state import LinkTransforms
+
+    model = get_plugin_manager().get("robots", robot).create()
+    links = LinkTransforms(model.urdf_path, {model.base_link: base})
+    tree = TransformTree()
+    for parent, child, T in links.fixed():
+        tree.add(parent, child, T, static=True)
+    rng = np.random.default_rng(4)
+    for k in range(20):
+        q = rng.uniform(np.maximum(model.lower, -3), np.minimum(model.upper, 3))
+        for parent, child, T in links.moving(dict(zip(model.joint_names, q))):
+            tree.add(parent, child, T, stamp=float(k))
+        T, path = tree.chain(base, model.flange_link, float(k))
+        assert path[0] == base and path[-1] == model.flange_link
+        assert np.allclose(T, model.fk(q), atol=1e-9), (robot, k)
 
 
 # ----------------------------------------------------------------------------- through a real roscore
@@ -226,3 +334,111 @@ def test_a_push_with_a_turned_tf_misses(tmp_path):
 
     r = push_trial("ros1", "youbot", 1, tmp_path, ros1_core().env, perceive=Perceive(tf=True, tf_error_deg=3.0))
     assert r["error_cm"] > 1.0, r
+
+
+# ----------------------------------------------------------------------------- a wrist camera on a moving arm
+
+WRIST = [("ros1", "youbot"), ("ros2", "ur5e")]
+
+
+@pytest.fixture(scope="module", params=WRIST, ids=[f"{m}:{r}" for m, r in WRIST])
+def wrist_swing(request, tmp_path_factory):
+    """A stand-in with a depth camera on the arm's wrist link, the back-end connected, tf and the
+    camera listened to while joint 1 swings 0.5 rad out and back (testing.record_wrist_swing);
+    then the newest transform once the arm is still again."""
+    import os
+
+    from tooluse.core.plugins import get_plugin_manager
+    from tooluse.plugins.robots.ros import camera as C
+    from tooluse.plugins.robots.ros.profiles import resolve
+    from tooluse.plugins.robots.ros.testing import StandIn, record_wrist_swing, wrist_camera_args
+    from tooluse.plugins.robots.ros.tf import listen
+
+    mw, robot = request.param
+    model = get_plugin_manager().get("robots", robot).create()
+    ns = {"joint_states": f"/wrist_{robot}/joint_states", "action": f"/wrist_{robot}/ctrl/follow_joint_trajectory"}
+    if mw == "ros1":
+        core = ros1_core()
+        env, params, extra = core.env, {"master_uri": core.uri}, []
+    else:
+        env = ros2_env()
+        domain = 40 + os.getpid() % 100  # not the default domain another ROS 2 run on this machine may use
+        os.environ.update({k: v for k, v in env.items() if k == "CYCLONEDDS_URI"})
+        params, extra = {"domain_id": domain}, ["--domain-id", str(domain)]
+    with StandIn(mw, robot, env=env, workdir=tmp_path_factory.mktemp("wrist"), extra=wrist_camera_args(model) + extra,
+                 **ns) as s:
+        r = resolve(f"{mw}:{robot}", **params, **ns).connect(20)
+        tree = listen(r)
+        get = (C.subscribe_ros1(master_uri=core.uri) if mw == "ros1" else C.subscribe_ros2(domain_id=params["domain_id"]))
+        try:
+            assert C.wait(get, 20) is not None, "no frame from the wrist camera"
+            rec = record_wrist_swing(s, r, tree, get)
+            frame_id = rec[-1]["frame_id"]
+            T_end = r.T_world_base @ tree.lookup(r.config.tf_base, frame_id)
+            yield {"name": f"{mw}:{robot}", "frames": rec, "T_newest_end": T_end, "tree": tree, "robot": r,
+                   "frame_id": frame_id}
+        finally:
+            getattr(get, "close", lambda: None)()
+            tree.close()
+            r.disconnect()
+
+
+def _moving(frames, T_end, moved_m=0.01):
+    return [f for f in frames if np.linalg.norm(f["T_true"][:3, 3] - T_end[:3, 3]) > moved_m]
+
+
+def test_a_wrist_cameras_pose_at_the_image_stamp_is_the_true_one(wrist_swing):
+    """Every frame of the swing (about 10 per second, most while the arm moves): the camera pose
+    chained over /tf (the stand-in's links at its joint states' stamps, interpolated) and
+    /tf_static (the mount) at the image header's stamp is the pose the stand-in rendered it from
+    (pybullet's link pose) within 0.2 mm and 0.05 degrees."""
+    from tooluse.plugins.robots.ros.testing import pose_error
+
+    frames, T_end = wrist_swing["frames"], wrist_swing["T_newest_end"]
+    assert wrist_swing["frame_id"] == "camera_depth_optical_frame"
+    assert len(_moving(frames, T_end)) >= 5, (wrist_swing["name"], len(frames))
+    errs = np.array([pose_error(f["T_at_stamp"], f["T_true"]) for f in frames])
+    print(f"{wrist_swing['name']}: {len(frames)} frames, at the image stamp: max {1000 * errs[:, 0].max():.4f} mm, "
+          f"{errs[:, 1].max():.4f} deg")
+    assert errs[:, 0].max() < 2e-4 and errs[:, 1].max() < 0.05, errs.max(axis=0)
+
+
+def test_the_newest_transform_is_off_by_the_arms_motion_since_the_image(wrist_swing):
+    """Broken on purpose, on the same recording: the newest transform instead of the one at the
+    image's stamp. Looked up once the arm is still, it is the pose at the lookup (the last frame's
+    true pose within 0.2 mm), so each moving frame is off by the arm's motion since it was taken:
+    more than 1 cm, at most 0.5 mm from that motion, and several cm at the swing's far end.
+    Looked up as each frame arrives (the old code, a few tens of ms after the image), it is still
+    many times worse than the lookup at the stamp."""
+    from tooluse.plugins.robots.ros.testing import pose_error
+
+    frames, T_end = wrist_swing["frames"], wrist_swing["T_newest_end"]
+    assert pose_error(T_end, frames[-1]["T_true"])[0] < 2e-4
+    moving = _moving(frames, T_end)
+    off = np.array([pose_error(T_end, f["T_true"])[0] for f in moving])
+    motion = np.array([np.linalg.norm(f["T_true"][:3, 3] - frames[-1]["T_true"][:3, 3]) for f in moving])
+    assert np.all(off > 0.01) and np.abs(off - motion).max() < 5e-4 and off.max() > 0.05, (off, motion)
+    at_stamp = max(pose_error(f["T_at_stamp"], f["T_true"])[0] for f in frames)
+    arrival = np.array([pose_error(f["T_newest"], f["T_true"])[0] for f in moving if f["T_newest"] is not None])
+    print(f"{wrist_swing['name']}: newest after the swing: {1000 * off.min():.1f}-{1000 * off.max():.1f} mm; at arrival: "
+          f"max {1000 * arrival.max():.2f} mm (at the stamp: {1000 * at_stamp:.4f} mm)")
+    assert len(arrival) >= 3 and arrival.max() > max(5e-4, 5 * at_stamp), (arrival, at_stamp)
+
+
+def test_a_stamp_past_the_newest_is_waited_for_and_one_too_old_refused(wrist_swing):
+    """Over the middleware: a lookup 0.3 s ahead of now waits until the joint states' tf has
+    caught up (the stand-in publishes at 100 Hz), one a minute ahead fails after its timeout
+    saying so, one before the buffer's oldest fails at once."""
+    import time
+
+    tree, r, fid = wrist_swing["tree"], wrist_swing["robot"], wrist_swing["frame_id"]
+    base = r.config.tf_base
+    t0 = time.monotonic()
+    tree.wait_chain(base, fid, 5.0, at=time.time() + 0.3)
+    assert 0.2 < time.monotonic() - t0 < 5.0
+    with pytest.raises(TfExtrapolation, match=r"would extrapolate into the future: .*\(waited 0.2 s\)"):
+        tree.wait_chain(base, fid, 0.2, at=time.time() + 60.0)
+    t0 = time.monotonic()
+    with pytest.raises(TfExtrapolation, match="too old"):
+        tree.wait_chain(base, fid, 5.0, at=time.time() - 2 * CACHE_S)
+    assert time.monotonic() - t0 < 0.5

@@ -165,6 +165,21 @@ class TransformTree:
             out.append(frame)
         return out
 
+    def _branches(self, target: str, source: str) -> tuple[list[str], list[str]]:
+        """The frames below the common ancestor on the target's side and on the source's (each
+        bottom up: the frames whose links the chain uses); the lock held. TfError as :meth:`chain`."""
+        known = set(self._links) | {k.parent for k in self._links.values()}
+        for f in (target, source):
+            if f not in known:
+                raise TfError(f"tf: no frame {f!r} on /tf or /tf_static (frames seen: {', '.join(sorted(known)) or 'none'})")
+        up_t, up_s = self._path(target), self._path(source)
+        common = next((f for f in up_s if f in up_t), None)
+        if common is None:
+            raise TfError(f"tf: no chain from {target!r} to {source!r}: {target!r} hangs from {up_t[-1]!r}, "
+                          f"{source!r} from {up_s[-1]!r}, and no transform on /tf or /tf_static links the two "
+                          f"(frames seen: {', '.join(sorted(known))})")
+        return up_t[:up_t.index(common)], up_s[:up_s.index(common)]
+
     def chain(self, target: str, source: str, at: float | None = None) -> tuple[np.ndarray, list[str]]:
         """``(T_target_source (4, 4) at time ``at`` (s; None: the newest of each link), the frames
         from target to source)``; :class:`TfError` naming the frames when one is unknown or no
@@ -172,20 +187,10 @@ class TransformTree:
         link's samples. Only the links between the two frames and their common ancestor count."""
         target, source = _frame(target), _frame(source)
         with self._lock:
-            known = set(self._links) | {k.parent for k in self._links.values()}
-            for f in (target, source):
-                if f not in known:
-                    raise TfError(f"tf: no frame {f!r} on /tf or /tf_static (frames seen: {', '.join(sorted(known)) or 'none'})")
-            up_t, up_s = self._path(target), self._path(source)
-            common = next((f for f in up_s if f in up_t), None)
-            if common is None:
-                raise TfError(f"tf: no chain from {target!r} to {source!r}: {target!r} hangs from {up_t[-1]!r}, "
-                              f"{source!r} from {up_s[-1]!r}, and no transform on /tf or /tf_static links the two "
-                              f"(frames seen: {', '.join(sorted(known))})")
-            i, j = up_t.index(common), up_s.index(common)
-            T_anc_target = self._product(up_t[:i], at)
-            T_anc_source = self._product(up_s[:j], at)
-        return se3.inv(T_anc_target) @ T_anc_source, up_t[:i + 1] + up_s[:j][::-1]
+            side_t, side_s = self._branches(target, source)
+            T_anc_target, T_anc_source = self._product(side_t, at), self._product(side_s, at)
+            common = self._links[(side_t or side_s)[-1]].parent if (side_t or side_s) else target
+        return se3.inv(T_anc_target) @ T_anc_source, side_t + [common] + side_s[::-1]
 
     def _product(self, frames: list[str], at: float | None) -> np.ndarray:
         """``T_ancestor_frames[0]``: the links of ``frames`` (a frame, its parent, ...) multiplied up."""
@@ -197,9 +202,9 @@ class TransformTree:
     def latest_time(self, target: str, source: str) -> float | None:
         """The newest time every moving link between the two frames is known at (s; tf2's "latest
         common time"), None when only static transforms link them; :class:`TfError` as :meth:`chain`."""
-        _, path = self.chain(target, source)
         with self._lock:
-            stamps = [self._links[f].stamps[-1] for f in path if f in self._links and not self._links[f].static]
+            side_t, side_s = self._branches(_frame(target), _frame(source))
+            stamps = [self._links[f].stamps[-1] for f in side_t + side_s if not self._links[f].static]
         return min(stamps) if stamps else None
 
     def lookup(self, target: str, source: str, at: float | None = None) -> np.ndarray:
