@@ -6,8 +6,9 @@ broken on purpose, the newest transform when the frame arrived (what tf.py did b
 
 Per back-end and seed: the push scene of ``sample_config(default_rng(seed))`` in a stand-in holding
 the rake above the block (testing.clear_start), a 320 x 240 depth camera (1 mm noise) on the wrist
-link (testing.wrist_camera_args: 12 cm back towards the base and 10 cm above the flange, looking
-at the block), joint 1 swung 0.15 rad out and back at ``--speed`` of the limits; one frame taken
+link (testing.wrist_camera_args, moved to 20 cm across the arm and 25 cm above the flange on a
+bracket, looking at the block: of five views tried in-process at rest this one saw the block best
+on both arms, 0.03-0.12 mm; 12 cm back and 10 cm up gave 14 mm on the youBot's seed 0), joint 1 swung 0.15 rad out and back at ``--speed`` of the limits; one frame taken
 40 % into the swing. Reported: the camera pose error of each lookup against the stand-in's true
 pose of that frame (its ``frame`` event), the perceived start's error (mm) against the true start,
 the lag from the image's stamp to the newest lookup, and whether the block stayed put (the swing
@@ -45,7 +46,8 @@ def trial(mw: str, robot: str, seed: int, env: dict, params: dict, extra: list[s
     from tooluse.core.documents import Pose
     from tooluse.core.plugins import get_plugin_manager
     from tooluse.plugins.robots.ros.motion import concatenate, joint_move
-    from tooluse.plugins.robots.ros.perceive import CameraSpec, PerceptionFailed, camera_poses, perceive_config, take_frames
+    from tooluse.plugins.robots.ros.perceive import (CameraSpec, PerceptionFailed, camera_poses, frames_with_poses,
+                                                      perceive_config, take_frames)
     from tooluse.plugins.robots.ros.profiles import resolve
     from tooluse.plugins.robots.ros.testing import StandIn, clear_start, pose_error, wrist_camera_args
     from tooluse.plugins.robots.ros.tf import listen
@@ -57,9 +59,10 @@ def trial(mw: str, robot: str, seed: int, env: dict, params: dict, extra: list[s
     q0 = clear_start(model, cfg.manipulandum_start.position)
     block = np.asarray(cfg.manipulandum_start.position, float)
     p = model.fk_world(q0)[:3, 3]
-    back = -p[:2] / max(float(np.linalg.norm(p[:2])), 1e-9) * 0.12  # towards the base, horizontally
+    radial = p[:2] / max(float(np.linalg.norm(p[:2])), 1e-9)
+    side = np.array([-radial[1], radial[0]]) * 0.20  # across the arm, horizontally
     cam = wrist_camera_args(model, q0, period=0.1, size=(320, 240), look=block)
-    eye = p + np.array([back[0], back[1], 0.10])
+    eye = p + np.array([side[0], side[1], 0.25])
     cam[cam.index("--camera-eye") + 1] = ",".join(f"{v:.6f}" for v in eye)
     scene = {"task": "push", "config": cfg.model_dump(mode="json"), "grasp": Pose.from_matrix(G).model_dump(mode="json"),
              "q0": q0}
@@ -70,8 +73,13 @@ def trial(mw: str, robot: str, seed: int, env: dict, params: dict, extra: list[s
         tree = listen(r)
         try:
             cams = [CameraSpec("/camera", None)]
-            take_frames(r, cams, 20)  # the camera streams; tf's static part has arrived meanwhile
+            rest, rest_cams, _ = frames_with_poses(r, cams, tree, 20)  # the camera streams, the arm still
             qa = r.joint_state()
+            try:  # the control: the arm still, where both lookups agree
+                seen, _ = perceive_config(r, task, cfg, G, rest_cams, rest, qa)
+                out["rest_start_mm"] = 1000 * float(np.linalg.norm(np.subtract(seen.manipulandum_start.position, block)))
+            except PerceptionFailed as exc:
+                out["rest_start_mm"], out["rest_failed"] = float("inf"), str(exc)
             qb = qa.copy()
             qb[0] += swing
             lim = r.limits
@@ -94,7 +102,7 @@ def trial(mw: str, robot: str, seed: int, env: dict, params: dict, extra: list[s
             truth = {round(e["stamp"], 6): np.array(e["T_world_cam"]) for e in s.events() if e["event"] == "frame"}
             T_true = truth[round(frames[0].stamp, 6)]
             out["lag_s"] = lag
-            for tag, cs, q in (("image", at_stamp, q_img), ("newest", newest, q_newest)):
+            for tag, cs, q in (("image", at_stamp, q_img), ("newest", newest, q_newest), ("image_qnewest", at_stamp, q_newest)):
                 e_m, e_deg = pose_error(cs[0].T_world_cam, T_true)
                 out[f"{tag}_camera_mm"], out[f"{tag}_camera_deg"] = 1000 * e_m, e_deg
                 try:
@@ -144,14 +152,14 @@ def main() -> None:
             res.append(r)
     print(f"\nwall {time.time() - t0:.0f} s, this process's CPU {time.process_time() - c0:.0f} s")
     print("\n| back-end | lag image -> newest lookup (ms) | camera pose error, image time (mm / deg) | newest (mm / deg) "
-          "| perceived start error, image time (mm) | newest (mm) | block moved by the swing (mm) |")
-    print("|---|---|---|---|---|---|---|")
+          "| perceived start error, arm still (mm) | image time (mm) | newest (mm) | block moved by the swing (mm) |")
+    print("|---|---|---|---|---|---|---|---|")
     for name in args.only.split(","):
         rs = [r for r in res if r["robot"] == name and "error" not in r]
         g = lambda k: [r.get(k) for r in rs]  # noqa: E731
         print(f"| {name} (n={len(rs)}) | {_stats([1000 * x for x in g('lag_s')])} | {_stats(g('image_camera_mm'))} / "
               f"{_stats(g('image_camera_deg'))} | {_stats(g('newest_camera_mm'))} / {_stats(g('newest_camera_deg'))} | "
-              f"{_stats(g('image_start_mm'))} | {_stats(g('newest_start_mm'))} | {_stats(g('block_moved_mm'))} |")
+              f"{_stats(g('rest_start_mm'))} | {_stats(g('image_start_mm'))} | {_stats(g('newest_start_mm'))} | {_stats(g('block_moved_mm'))} |")
     args.out.write_text(json.dumps(res, indent=1))
     sys.exit(0)
 

@@ -335,3 +335,35 @@ def test_a_push_with_a_turned_tf_misses(tmp_path):
 
     r = push_trial("ros1", "youbot", 1, tmp_path, ros1_core().env, perceive=Perceive(tf=True, tf_error_deg=3.0))
     assert r["error_cm"] > 1.0, r
+
+
+def test_a_frame_older_than_the_buffer_is_taken_again(monkeypatch):
+    """perceive.frames_with_poses: the first frame is stamped before the listener's first
+    transform of the moving link (the image subscription connected first): too old for the
+    buffer, so a later frame is taken and its pose looked up at its own stamp; a second too-old
+    frame is an error, not a pose."""
+    from types import SimpleNamespace
+
+    from tooluse.plugins.robots.ros import perceive
+    from tooluse.plugins.robots.ros.camera import DepthFrame
+
+    tree = TransformTree()
+    T_a, T_b = se3.transform_from(np.eye(3), [0.1, 0, 0]), se3.transform_from(np.eye(3), [0.3, 0, 0])
+    tree.add("base", "wrist", T_a, stamp=10.0)
+    tree.add("base", "wrist", T_b, stamp=11.0)
+    tree.add("wrist", "optical", np.eye(4), static=True)
+    stamps = iter([9.5, 10.5])
+    calls = []
+
+    def frames(robot, cameras, timeout, after=None):
+        calls.append(after)
+        return [DepthFrame(np.ones((2, 2)), 1.0, 1.0, 1.0, 1.0, "optical", next(stamps))]
+
+    monkeypatch.setattr(perceive, "take_frames", frames)
+    robot = SimpleNamespace(config=SimpleNamespace(tf_base="base"), T_world_base=np.eye(4), name="r")
+    got, cams, rec = perceive.frames_with_poses(robot, [perceive.CameraSpec("/camera", None)], tree, 0.1)
+    assert len(calls) == 2 and calls[1] is not None and got[0].stamp == 10.5
+    assert rec[0]["tf_time"] == 10.5 and np.allclose(cams[0].T_world_cam[:3, 3], [0.2, 0, 0])
+    stamps = iter([9.5, 9.6])
+    with pytest.raises(TfExtrapolation, match="too old"):
+        perceive.frames_with_poses(robot, [perceive.CameraSpec("/camera", None)], tree, 0.1)

@@ -98,6 +98,24 @@ def camera_poses(robot: Any, cameras: list[CameraSpec], frames: list[DepthFrame]
     return out, rec
 
 
+def frames_with_poses(robot: Any, cameras: list[CameraSpec], tree: Any, timeout: float,
+                      after: float | None = None) -> tuple[list[DepthFrame], list[CameraSpec], list[dict[str, Any]]]:
+    """One frame per camera (:func:`take_frames`) and the cameras with their poses
+    (:func:`camera_poses`, tf at the frames' stamps). A frame stamped before the listener's first
+    transform of a moving link is too old for the buffer (the image subscription connected first):
+    then frames stamped later are taken once more."""
+    from .tf import TfExtrapolation
+
+    frames = take_frames(robot, cameras, timeout, after)
+    try:
+        return (frames, *camera_poses(robot, cameras, frames, tree, timeout))
+    except TfExtrapolation as exc:
+        if exc.future:
+            raise
+    frames = take_frames(robot, cameras, timeout, time.time())
+    return (frames, *camera_poses(robot, cameras, frames, tree, timeout))
+
+
 class PerceptionFailed(TaskFailed):
     """No frame arrived, or the pipeline did not find the object: nothing moved."""
 
@@ -227,8 +245,7 @@ def perceive_for_run(robot: Any, skill_path: Path, config_path: Path | None, gra
 
         tree = listen(robot)  # before the frames: the static transforms arrive meanwhile
     try:
-        frames = take_frames(robot, cameras, timeout)
-        cameras, poses = camera_poses(robot, cameras, frames, tree, timeout)
+        frames, cameras, poses = frames_with_poses(robot, cameras, tree, timeout)
     finally:
         if tree is not None:
             tree.close()
