@@ -192,9 +192,11 @@ class Perceive:
     ``tf``: the run reads the camera's pose from the stand-in's /tf_static (``--camera /camera``)
     instead of a file; ``tf_error_deg`` has the stand-in publish its mount turned that much.
     ``grasp``: the run also perceives the grasp (``--perceive-grasp``), given one ``grasp_offset_m``
-    off the held one (along the tool's z)."""
+    off the held one (along the tool's z). ``wrist``: the camera is on the arm's wrist link
+    (:func:`wrist_view`), its pose from tf (implies ``tf``)."""
 
     camera: bool = True
+    wrist: bool = False
     tf: bool = False
     tf_error_deg: float = 0.0
     grasp: bool = False
@@ -213,6 +215,21 @@ def camera_view(model: Any) -> tuple[list[float], list[float]]:
     ws = model.workspace
     c = [(ws.lower[0] + ws.upper[0]) / 2, (ws.lower[1] + ws.upper[1]) / 2, 0.0]
     return [c[0] + 0.45, c[1] - 0.35, 0.55], c
+
+
+def wrist_view(model: Any, q: Any, look: Any, period: float = 0.1, size: tuple[int, int] = (320, 240)) -> list[str]:
+    """Stand-in arguments of a wrist camera for a push: on the wrist link, at joints ``q`` 20 cm
+    across the arm and 25 cm above the flange (a bracket), looking at ``look`` (world, m; the
+    block). Of five placements tried at rest this one saw the block best on the youBot and the
+    UR5e (benchmarks/bench_ros_wrist.py)."""
+    import numpy as np
+
+    args = wrist_camera_args(model, q, period=period, size=size, look=look)
+    p = model.fk_world(np.asarray(q, float))[:3, 3]
+    radial = p[:2] / max(float(np.linalg.norm(p[:2])), 1e-9)
+    eye = p + np.array([-radial[1] * 0.20, radial[0] * 0.20, 0.25])
+    args[args.index("--camera-eye") + 1] = ",".join(f"{v:.6f}" for v in eye)
+    return args
 
 
 def _wrong_start(cfg: Any, perceive: Perceive) -> Any:
@@ -284,11 +301,13 @@ def push_trial(middleware: str, robot: str, seed: int, workdir: Path, env: dict[
                     "--camera-size", f"{perceive.size[0]},{perceive.size[1]}", "--camera-noise", str(perceive.noise_m),
                     "--camera-principal-error", str(perceive.principal_error_px),
                     "--camera-tf-error-deg", str(perceive.tf_error_deg)]
+        if perceive.wrist:  # the view replaced (later arguments win), the camera on the wrist link
+            cam_args += wrist_view(model, scene["q0"], cfg.manipulandum_start.position, period=0.5, size=perceive.size)
     with StandIn(middleware, robot, env=env, arm=arm, scene=scene, workdir=workdir, extra=cam_args) as s:
         T_true = s.camera_pose()
         if cam_args and perceive.grasp:
             cmd += ["--perceive-grasp"]
-        if cam_args and perceive.tf:
+        if cam_args and (perceive.tf or perceive.wrist):
             cmd += ["--camera", "/camera"]
         elif cam_args:
             T_cam = T_true.copy()
