@@ -154,16 +154,15 @@ def main() -> None:
         else:
             env = _ros2.loopback_env(dict(os.environ))
             os.environ.update({k: v for k, v in env.items() if k == "CYCLONEDDS_URI"})
-            domain = 140 + os.getpid() % 80
+            domain = 170 + os.getpid() % 30
             params, extra = {"domain_id": domain}, ["--domain-id", str(domain)]
         for seed in range(args.seeds):
             try:
                 if args.push:
                     from tooluse.plugins.robots.ros.testing import Perceive, push_trial
 
-                    if mw == "ros2":  # push_trial has no domain parameter: the default domain
-                        env.pop("ROS_DOMAIN_ID", None)
-                    r = push_trial(mw, robot, seed, work / f"push-{robot}", env, perceive=Perceive(wrist=True))
+                    r = push_trial(mw, robot, seed, work / f"push-{robot}", env, perceive=Perceive(wrist=True),
+                                   domain_id=params.get("domain_id"))
                     r = {k: v for k, v in r.items() if k not in ("stdout",)} | {"stderr": r["stderr"][-300:]}
                 else:
                     r = trial(mw, robot, seed, env, params, extra, work / f"{robot}-{seed}", args.speed, args.swing)

@@ -42,7 +42,7 @@ def wrist_swing(request, tmp_path_factory):
         env, params, extra = core.env, {"master_uri": core.uri}, []
     else:
         env = ros2_env()
-        domain = 40 + os.getpid() % 100  # not the default domain another ROS 2 run on this machine may use
+        domain = 200 + os.getpid() % 30  # not the default domain (nor the contract tests') another ROS 2 run may use
         os.environ.update({k: v for k, v in env.items() if k == "CYCLONEDDS_URI"})
         params, extra = {"domain_id": domain}, ["--domain-id", str(domain)]
     with StandIn(mw, robot, env=env, workdir=tmp_path_factory.mktemp("wrist"), extra=wrist_camera_args(model) + extra,

@@ -135,6 +135,7 @@ class Controller:
         self.camera_period = 0.5
         #: a wrist camera: (link, T_link_cam): its pose follows the link; it renders while the arm moves
         self.camera_mount: tuple[str, np.ndarray] | None = None
+        self.render_moving = False  # render while a trajectory runs too (a wrist camera, unless told not to)
         self.depth: tuple[int, Any, float] | None = None  # (frame number, depth (H, W), stamp: wall s)
         self._last_render = 0.0
         #: robot_state_publisher's part: a robot_state.LinkTransforms of the arm's description
@@ -249,7 +250,7 @@ class Controller:
         # physics); a wrist camera while the arm moves too (the steps it holds up run after it, each
         # with its own time)
         stamp = now + self.clock_offset
-        if (self.camera is not None and (goal is None or self.camera_mount is not None)
+        if (self.camera is not None and (goal is None or self.render_moving)
                 and now - self._last_render >= self.camera_period):
             self._last_render = now
             T_cam = None
@@ -451,6 +452,9 @@ def main(argv: list[str] | None = None) -> None:
                          "put it at the start, fixed to the link; its mount is published from the link's tf frame "
                          "and it renders while the arm moves")
     ap.add_argument("--camera-period", type=float, default=0.5, help="seconds between rendered frames")
+    ap.add_argument("--camera-still-only", action="store_true",
+                    help="a --camera-link camera renders only while no trajectory runs (TinyRenderer runs in the "
+                         "physics process and holds up its joint states on a busy machine)")
     args = ap.parse_args(argv)
 
     from .cli import parse_params
@@ -488,6 +492,7 @@ def main(argv: list[str] | None = None) -> None:
         if args.camera_link:
             T_link_cam = se3.inv(sim.link_pose(args.camera_link)) @ ctl.camera.T_world_cam
             ctl.camera_mount = (args.camera_link, T_link_cam)
+            ctl.render_moving = not args.camera_still_only
             ctl.camera_tf = camera_chain(rename.get(args.camera_link, args.camera_link), T_link_cam, OPTICAL_FRAME,
                                          args.camera_tf_error_deg)
         else:

@@ -252,7 +252,7 @@ def _wrong_start(cfg: Any, perceive: Perceive) -> Any:
 def push_trial(middleware: str, robot: str, seed: int, workdir: Path, env: dict[str, str], speed: float = 0.2,
                start_speed: float = 0.2, demonstrations: int = 6, arm: str | None = None,
                extra: list[str] | None = None, state_timeout: float = 1.0,
-               perceive: Perceive | None = None) -> dict[str, Any]:
+               perceive: Perceive | None = None, domain_id: int | None = None) -> dict[str, Any]:
     """One learned push end to end: learn from the simulated teacher, sample a configuration in
     the robot's workspace (``seed``), start a stand-in holding the rake at the task's training
     grasp above the block, ``tooluse run`` through the back-end, and measure the block's final
@@ -263,7 +263,8 @@ def push_trial(middleware: str, robot: str, seed: int, workdir: Path, env: dict[
     perceived start's distance to the true one.
 
     ``state_timeout`` (s, default 1.0 rather than the command's 0.3) tolerates a stand-in starved of
-    CPU on a shared test machine; the stop on lost joint states itself is tested with the default."""
+    CPU on a shared test machine; the stop on lost joint states itself is tested with the default.
+    ``domain_id`` (ROS 2): the stand-in's and the run's DDS domain (``ROS_DOMAIN_ID``), default 0."""
     import numpy as np
 
     from tooluse.core.documents import Pose, dump_document
@@ -302,8 +303,14 @@ def push_trial(middleware: str, robot: str, seed: int, workdir: Path, env: dict[
                     "--camera-principal-error", str(perceive.principal_error_px),
                     "--camera-tf-error-deg", str(perceive.tf_error_deg)]
         if perceive.wrist:  # the view replaced (later arguments win), the camera on the wrist link
-            cam_args += wrist_view(model, scene["q0"], cfg.manipulandum_start.position, period=0.5, size=perceive.size)
-    with StandIn(middleware, robot, env=env, arm=arm, scene=scene, workdir=workdir, extra=cam_args) as s:
+            # frames only with the arm still: rendering 320 x 240 during the push held up the stand-in's
+            # joint states past the run's 1 s limit at load 12 ("joint states stopped arriving")
+            cam_args += wrist_view(model, scene["q0"], cfg.manipulandum_start.position, period=0.5,
+                                   size=perceive.size) + ["--camera-still-only"]
+    dds: list[str] = []
+    if domain_id is not None:
+        dds, env = ["--domain-id", str(domain_id)], {**env, "ROS_DOMAIN_ID": str(domain_id)}
+    with StandIn(middleware, robot, env=env, arm=arm, scene=scene, workdir=workdir, extra=cam_args + dds) as s:
         T_true = s.camera_pose()
         if cam_args and perceive.grasp:
             cmd += ["--perceive-grasp"]
