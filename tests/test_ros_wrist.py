@@ -45,8 +45,10 @@ def wrist_swing(request, tmp_path_factory):
         domain = 200 + os.getpid() % 30  # not the default domain (nor the contract tests') another ROS 2 run may use
         os.environ.update({k: v for k, v in env.items() if k == "CYCLONEDDS_URI"})
         params, extra = {"domain_id": domain}, ["--domain-id", str(domain)]
-    with StandIn(mw, robot, env=env, workdir=tmp_path_factory.mktemp("wrist"), extra=wrist_camera_args(model) + extra,
-                 **ns) as s:
+    # /tf with every joint state (100 Hz), as a driver-rate robot_state_publisher: the buffer's error is then
+    # the interpolation over 10 ms; at the stand-ins' default 50 Hz one youBot frame was 0.52 mm off
+    with StandIn(mw, robot, env=env, workdir=tmp_path_factory.mktemp("wrist"),
+                 extra=wrist_camera_args(model) + extra + ["--tf-rate", "100"], **ns) as s:
         r = resolve(f"{mw}:{robot}", **params, **ns).connect(20)
         tree = listen(r)
         get = (C.subscribe_ros1(master_uri=core.uri) if mw == "ros1" else C.subscribe_ros2(domain_id=params["domain_id"]))
@@ -71,10 +73,10 @@ def test_a_wrist_cameras_pose_at_the_image_stamp_is_the_true_one(wrist_swing):
     """Every frame of the swing (about 10 per second, most while the arm moves): the camera pose
     chained over /tf (the stand-in's links at its joint states' stamps, interpolated) and
     /tf_static (the mount) at the image header's stamp is the pose the stand-in rendered it from
-    (pybullet's link pose) within 0.5 mm and 0.1 degrees (0.01-0.06 mm on an idle machine; under
-    load the stand-in's joint states, and so its /tf, come farther apart than 10 ms and the
-    interpolation between them is off by the arm's acceleration; without interpolation (the
-    older sample) 2-3 mm)."""
+    (pybullet's link pose) within 0.5 mm and 0.1 degrees (seen: 0.02-0.06 mm; under load the
+    stand-in's joint states, and so its /tf, come farther apart than 10 ms and the interpolation
+    between them is off by the arm's acceleration; without interpolation (the older sample)
+    2-3 mm)."""
     from tooluse.plugins.robots.ros.testing import pose_error
 
     frames, T_end = wrist_swing["frames"], wrist_swing["T_newest_end"]

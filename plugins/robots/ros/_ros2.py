@@ -915,7 +915,7 @@ def serve_ros2(ctl: Any, model: Any, joint_states: str, action: str, names: tupl
     while not ctl.stop_event.is_set():
         t, q, qd = ctl.stamped_state()
         pub.write(JointState(Header(stamp(t)), list(names), q.tolist(), qd.tolist(), []))  # the step's time
-        if tf_pub is not None and t != sent_stamp:  # robot_state_publisher: the links at the joint state's stamp
+        if tf_pub is not None and ctl.tf_due(t, sent_stamp):  # robot_state_publisher: at the joint state's stamp
             sent_stamp = t
             tf_pub.write(ros2_message(ctl.moving_tf(q), t))
         k += 1

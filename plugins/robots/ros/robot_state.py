@@ -1,6 +1,7 @@
 """What ``robot_state_publisher`` publishes for an arm: every joint of its description as a tf
 transform from the joint's parent link to its child link, the fixed joints once on ``/tf_static``
-and the moving ones on ``/tf`` for each joint state, stamped with the joint state's stamp.
+and the moving ones on ``/tf`` with joint states (ROS 1's at most ``publish_frequency``, 50 Hz, times a
+second), stamped with the joint state's stamp.
 
 A moving joint's transform is its URDF origin (``T_parent_joint``) times the joint's motion: a turn
 by the joint's position about its axis (revolute, continuous) or a slide along it (prismatic).

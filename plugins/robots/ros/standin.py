@@ -10,8 +10,8 @@ velocities as feed-forward, like a joint trajectory controller); joint states ar
 "q0": [...]}``: the task's scene is built, the tool held at the grasp, and the manipulandum's pose
 is published as ``geometry_msgs/PoseStamped`` on ``/tooluse_standin/manipulandum`` (standing in for
 a tracker). As robot_state_publisher does, the arm's description is published on tf: its fixed
-joints once on ``/tf_static``, its moving joints on ``/tf`` with each joint state, stamped as the
-joint state is (the physics step's time; :mod:`.robot_state`). ``--camera-link LINK`` mounts the
+joints once on ``/tf_static``, its moving joints on ``/tf`` with a joint state at most ``--tf-rate``
+times a second (50 Hz, ROS 1 robot_state_publisher's publish_frequency), stamped as the joint state is (the physics step's time; :mod:`.robot_state`). ``--camera-link LINK`` mounts the
 simulated depth camera on a link (a wrist camera): its images are stamped with the step they show
 and a ``frame`` event logs each one's true pose. ``--jolt-at S`` knocks joint 1 by 0.2 rad S seconds after the first trajectory starts
 (a tracking fault). Events (wall-clock ``time.time()``) go to ``--log`` as JSON lines: ready,
@@ -138,8 +138,14 @@ class Controller:
         self.render_moving = False  # render while a trajectory runs too (a wrist camera, unless told not to)
         self.depth: tuple[int, Any, float] | None = None  # (frame number, depth (H, W), stamp: wall s)
         self._last_render = 0.0
-        #: robot_state_publisher's part: a robot_state.LinkTransforms of the arm's description
+        #: robot_state_publisher's part: a robot_state.LinkTransforms of the arm's description, published
+        #: at most tf_rate times a second (ROS 1's robot_state_publisher: publish_frequency, 50 Hz)
         self.links: Any = None
+        self.tf_rate = 50.0
+
+    def tf_due(self, stamp: float, last: float | None) -> bool:
+        """Whether the links at a joint state stamped ``stamp`` go on /tf (the last sent at ``last``)."""
+        return self.links is not None and (last is None or stamp - last >= 0.999 / self.tf_rate)
 
     def camera_info(self) -> dict[str, Any]:
         """The camera's true pose ``T_world_cam`` (what an extrinsic calibration gives), for the log."""
@@ -389,7 +395,7 @@ def serve_ros1(ctl: Controller, model: Any, joint_states: str, action: str, name
                                        effort=[])
         msg.header.stamp = rospy.Time.from_sec(t)  # when the joints were measured (the physics step's time)
         pub.publish(msg)
-        if tf_pub is not None and t != sent_stamp:  # robot_state_publisher: the links at the joint state's stamp
+        if tf_pub is not None and ctl.tf_due(t, sent_stamp):  # robot_state_publisher: at the joint state's stamp
             sent_stamp = t
             tf_pub.publish(ros1_message(ctl.moving_tf(q), R, rospy, t))
         k += 1
@@ -452,6 +458,7 @@ def main(argv: list[str] | None = None) -> None:
                          "put it at the start, fixed to the link; its mount is published from the link's tf frame "
                          "and it renders while the arm moves")
     ap.add_argument("--camera-period", type=float, default=0.5, help="seconds between rendered frames")
+    ap.add_argument("--tf-rate", type=float, default=50.0, help="the arm's links on /tf at most this often (Hz)")
     ap.add_argument("--camera-still-only", action="store_true",
                     help="a --camera-link camera renders only while no trajectory runs (TinyRenderer runs in the "
                          "physics process and holds up its joint states on a busy machine)")
@@ -472,6 +479,7 @@ def main(argv: list[str] | None = None) -> None:
     # robot_state_publisher's part: the description's links, its base link named as the driver's tf does
     rename = {model.base_link: backend.config.tf_base}
     ctl.links = LinkTransforms(model.urdf_path, rename)
+    ctl.tf_rate = args.tf_rate
     if args.camera or args.camera_eye or args.camera_target or args.camera_size or args.camera_link:
         from .camera import SimCamera
 
