@@ -534,12 +534,19 @@ def record_wrist_swing(standin: StandIn, robot: Any, tree: Any, latest_frame: An
     base, T_wb = robot.config.tf_base, robot.T_world_base
     seen: list[dict[str, Any]] = []
     done = threading.Event()
+    first = latest_frame()
+    if first is None:
+        raise RuntimeError("no frame from the wrist camera yet")
+    # frames stamped before the listener's first /tf sample cannot be looked up (the image subscription
+    # may connect first): only those stamped after the chain is known count
+    tree.wait_chain(base, first.frame_id, 10.0)
+    t_ready = time.time()
 
     def watch() -> None:
         last = None
         while not done.is_set():
             f = latest_frame()
-            if f is not None and f.stamp != last:
+            if f is not None and f.stamp != last and f.stamp > t_ready:
                 last = f.stamp
                 try:
                     T_new, t_new = tree.lookup(base, f.frame_id), tree.latest_time(base, f.frame_id)
