@@ -1,7 +1,10 @@
 """A camera's pose from tf (issue 16): ``tf2_msgs/TFMessage`` on /tf_static and /tf chained from the
 robot's base frame to the optical frame its CameraInfo names. The chain itself (pure), the stand-in's
 chain over a real roscore equal to its true camera pose, a missing link named, and a wrong (turned)
-mount making the perceived start worse. (ROS 2: tests/test_ros2_backend.py::test_depth_camera_topics_over_dds;
+mount making the perceived start worse. The buffer (pure, hypothesis): interpolation at a time,
+errors outside the samples; the stand-ins' /tf (robot_state_publisher's part) and a wrist camera on
+a moving arm over roscore and DDS: the pose at the image's stamp is the true one, the newest is off
+by the arm's motion since. (ROS 2: tests/test_ros2_backend.py::test_depth_camera_topics_over_dds;
 end to end with the pose from tf: the slow pushes here and benchmarks/bench_ros.py --perceive --tf.)"""
 
 from __future__ import annotations
@@ -11,7 +14,11 @@ import pytest
 from _ros import ros1_core, ros2_env
 
 from tooluse.core import se3
-from tooluse.plugins.robots.ros.tf import R_BODY_OPTICAL, TfError, TransformTree, camera_chain
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tooluse.plugins.robots.ros.tf import (CACHE_S, R_BODY_OPTICAL, TfError, TfExtrapolation, TransformTree,
+                                           camera_chain, interpolate)
 
 
 def _random_T(rng):
@@ -71,6 +78,107 @@ def test_the_camera_chain_is_a_mount_and_the_drivers_optical_frame():
     turned = camera_chain("base", T_base_opt, mount_error_deg=2.0)
     T_t = turned[0][2] @ turned[1][2] @ turned[2][2]
     assert np.isclose(np.rad2deg(se3.rotation_angle(T_t[:3, :3].T @ T_base_opt[:3, :3])), 2.0)
+
+
+# ----------------------------------------------------------------------------- the buffer (pure)
+
+_vec = st.lists(st.floats(-3.0, 3.0, allow_nan=False), min_size=3, max_size=3)
+
+
+@settings(max_examples=60, deadline=None)
+@given(w0=_vec, w1=_vec, p0=_vec, p1=_vec, t0=st.floats(-1e3, 1e3), dt=st.floats(1e-3, 10.0), u=st.floats(0.0, 1.0))
+def test_interpolation_is_the_samples_at_the_ends_and_the_slerp_between(w0, w1, p0, p1, t0, dt, u):
+    """At the two stamps the samples themselves; at a fraction u between them the translation
+    (1-u) p0 + u p1 and the rotation R0 exp(u log(R0^T R1)) (the geodesic, written here with the
+    project's so3 exp/log, not scipy's Slerp that the buffer uses)."""
+    T0, T1 = se3.transform_from(se3.so3_exp(w0), p0), se3.transform_from(se3.so3_exp(w1), p1)
+    t1 = t0 + dt
+    assert np.allclose(interpolate(t0, T0, t1, T1, t0), T0, atol=1e-9)
+    assert np.allclose(interpolate(t0, T0, t1, T1, t1), T1, atol=1e-9)
+    R0, R1 = T0[:3, :3], T1[:3, :3]
+    rel = se3.so3_log(R0.T @ R1)
+    if np.linalg.norm(rel) > np.pi - 1e-3:  # half a turn: two geodesics, either is right
+        return
+    T = interpolate(t0, T0, t1, T1, t0 + u * dt)
+    assert np.allclose(T[:3, :3], R0 @ se3.so3_exp(u * rel), atol=1e-7)
+    assert np.allclose(T[:3, 3], (1 - u) * np.asarray(p0) + u * np.asarray(p1), atol=1e-7)
+
+
+def test_a_lookup_at_a_time_chains_the_links_interpolated_and_the_static_ones_always():
+    """A moving link (base -> wrist, samples at 10, 10.1, 10.2 s) and a static mount (wrist ->
+    camera): at 10.05 s the product of the moving link at 10.05 s and the mount; the newest
+    (at=None) uses the 10.2 s sample; outside the samples a named error, future or too old; a
+    static frame alone holds at any time; samples older than CACHE_S behind the newest are dropped."""
+    rng = np.random.default_rng(3)
+    Ts = [_random_T(rng) for _ in range(3)]
+    mount = _random_T(rng)
+    tree = TransformTree()
+    for k in (2, 0, 1):  # out of order, as messages may come
+        tree.add("base", "wrist", Ts[k], stamp=10.0 + 0.1 * k)
+    tree.add("wrist", "camera", mount, static=True, stamp=0.0)
+    want = interpolate(10.0, Ts[0], 10.1, Ts[1], 10.05) @ mount
+    assert np.allclose(tree.lookup("base", "camera", 10.05), want, atol=1e-12)
+    assert np.allclose(tree.lookup("base", "camera", 10.1), Ts[1] @ mount, atol=1e-12)
+    assert np.allclose(tree.lookup("base", "camera"), Ts[2] @ mount, atol=1e-12)
+    assert not np.allclose(tree.lookup("base", "camera", 10.05), tree.lookup("base", "camera"), atol=1e-3)
+    assert tree.latest_time("base", "camera") == pytest.approx(10.2) and tree.latest_time("wrist", "camera") is None
+    assert np.allclose(tree.lookup("wrist", "camera", 1e9), mount) and np.allclose(tree.lookup("camera", "wrist", -5.0), se3.inv(mount))
+    with pytest.raises(TfExtrapolation, match=r"lookup at 10.500 s would extrapolate into the future: 'base' -> 'wrist' "
+                                              r"is known from 10.000 to 10.200 s \(not yet received, 0.300 s past the newest\)") as exc:
+        tree.lookup("base", "camera", 10.5)
+    assert exc.value.future
+    with pytest.raises(TfExtrapolation, match=r"lookup at 9.000 s is too old: .* \(1.000 s before the oldest kept; the buffer keeps 10 s\)") as exc:
+        tree.lookup("base", "camera", 9.0)
+    assert not exc.value.future
+    tree.add("base", "wrist", Ts[0], stamp=10.0 + CACHE_S + 0.15)
+    with pytest.raises(TfExtrapolation, match="too old"):
+        tree.lookup("base", "camera", 10.1)
+    assert np.allclose(tree.lookup("base", "camera", 10.2), Ts[2] @ mount)
+
+
+def test_a_future_stamp_is_waited_for_and_an_old_one_fails_at_once():
+    """wait_chain at a time past the newest sample: returns once a later sample has come (another
+    thread adds it), fails after the timeout when none comes; a time before the oldest fails at
+    once whatever the timeout (waiting cannot bring it back)."""
+    import threading
+    import time
+
+    tree = TransformTree()
+    tree.add("base", "wrist", np.eye(4), stamp=1.0)
+    T2 = se3.transform_from(np.eye(3), [0.2, 0.0, 0.0])
+    threading.Timer(0.2, lambda: tree.add("base", "wrist", T2, stamp=3.0)).start()
+    t0 = time.monotonic()
+    T, _ = tree.wait_chain("base", "wrist", 5.0, at=2.0)
+    assert 0.15 < time.monotonic() - t0 < 3.0 and np.allclose(T[:3, 3], [0.1, 0, 0])
+    with pytest.raises(TfExtrapolation, match=r"into the future.*\(waited 0.1 s\)"):
+        tree.wait_chain("base", "wrist", 0.1, at=4.0)
+    t0 = time.monotonic()
+    with pytest.raises(TfExtrapolation, match="too old"):
+        tree.wait_chain("base", "wrist", 5.0, at=0.5)
+    assert time.monotonic() - t0 < 0.5
+
+
+@pytest.mark.parametrize("robot, base", [("ur5e", "base"), ("youbot", "arm_link_0"), ("baxter", "base")])
+def test_the_descriptions_links_chain_to_the_models_forward_kinematics(robot, base):
+    """What a stand-in publishes as robot_state_publisher (robot_state.LinkTransforms: fixed joints
+    static, moving ones at the joints), its base link named as the driver's tf: the chain from the
+    base frame to the flange is the model's FK at 20 random joint vectors within 1e-9."""
+    from tooluse.core.plugins import get_plugin_manager
+    from tooluse.plugins.robots.ros.robot_state import LinkTransforms
+
+    model = get_plugin_manager().get("robots", robot).create()
+    links = LinkTransforms(model.urdf_path, {model.base_link: base})
+    tree = TransformTree()
+    for parent, child, T in links.fixed():
+        tree.add(parent, child, T, static=True)
+    rng = np.random.default_rng(4)
+    for k in range(20):
+        q = rng.uniform(np.maximum(model.lower, -3), np.minimum(model.upper, 3))
+        for parent, child, T in links.moving(dict(zip(model.joint_names, q))):
+            tree.add(parent, child, T, stamp=float(k))
+        T, path = tree.chain(base, model.flange_link, float(k))
+        assert path[0] == base and path[-1] == model.flange_link
+        assert np.allclose(T, model.fk(q), atol=1e-9), (robot, k)
 
 
 # ----------------------------------------------------------------------------- through a real roscore
@@ -185,7 +293,8 @@ def test_a_turned_mount_makes_the_perceived_start_worse(scene_standin):
         seen, _ = perceive_config(r, task, cfg, G, got, frames, q)
         err_ok = np.linalg.norm(np.subtract(seen.manipulandum_start.position, truth))
         T_link = tree.lookup("arm_link_0", "camera_link")
-        tree.add("arm_link_0", "camera_link", T_link @ se3.transform_from(se3.so3_exp([0, 0, np.deg2rad(TURN_DEG)]), [0, 0, 0]))
+        tree.add("arm_link_0", "camera_link", T_link @ se3.transform_from(se3.so3_exp([0, 0, np.deg2rad(TURN_DEG)]), [0, 0, 0]),
+                 static=True)  # as the mount is published: on /tf_static
         turned, _ = camera_poses(r, cams, frames, tree, 1)
         try:
             bad, _ = perceive_config(r, task, cfg, G, turned, frames, q)
@@ -226,3 +335,35 @@ def test_a_push_with_a_turned_tf_misses(tmp_path):
 
     r = push_trial("ros1", "youbot", 1, tmp_path, ros1_core().env, perceive=Perceive(tf=True, tf_error_deg=3.0))
     assert r["error_cm"] > 1.0, r
+
+
+def test_a_frame_older_than_the_buffer_is_taken_again(monkeypatch):
+    """perceive.frames_with_poses: the first frame is stamped before the listener's first
+    transform of the moving link (the image subscription connected first): too old for the
+    buffer, so a later frame is taken and its pose looked up at its own stamp; a second too-old
+    frame is an error, not a pose."""
+    from types import SimpleNamespace
+
+    from tooluse.plugins.robots.ros import perceive
+    from tooluse.plugins.robots.ros.camera import DepthFrame
+
+    tree = TransformTree()
+    T_a, T_b = se3.transform_from(np.eye(3), [0.1, 0, 0]), se3.transform_from(np.eye(3), [0.3, 0, 0])
+    tree.add("base", "wrist", T_a, stamp=10.0)
+    tree.add("base", "wrist", T_b, stamp=11.0)
+    tree.add("wrist", "optical", np.eye(4), static=True)
+    stamps = iter([9.5, 10.5])
+    calls = []
+
+    def frames(robot, cameras, timeout, after=None):
+        calls.append(after)
+        return [DepthFrame(np.ones((2, 2)), 1.0, 1.0, 1.0, 1.0, "optical", next(stamps))]
+
+    monkeypatch.setattr(perceive, "take_frames", frames)
+    robot = SimpleNamespace(config=SimpleNamespace(tf_base="base"), T_world_base=np.eye(4), name="r")
+    got, cams, rec = perceive.frames_with_poses(robot, [perceive.CameraSpec("/camera", None)], tree, 0.1)
+    assert len(calls) == 2 and calls[1] is not None and got[0].stamp == 10.5
+    assert rec[0]["tf_time"] == 10.5 and np.allclose(cams[0].T_world_cam[:3, 3], [0.2, 0, 0])
+    stamps = iter([9.5, 9.6])
+    with pytest.raises(TfExtrapolation, match="too old"):
+        perceive.frames_with_poses(robot, [perceive.CameraSpec("/camera", None)], tree, 0.1)

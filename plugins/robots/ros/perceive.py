@@ -70,10 +70,12 @@ def parse_camera(item: str) -> CameraSpec:
 
 
 def camera_poses(robot: Any, cameras: list[CameraSpec], frames: list[DepthFrame], tree: Any,
-                 timeout: float) -> tuple[list[CameraSpec], list[dict[str, Any]]]:
+                 timeout: float, at_image_time: bool = True) -> tuple[list[CameraSpec], list[dict[str, Any]]]:
     """``cameras`` with every pose given (those from tf chained from ``robot``'s ``tf_base`` to the
-    optical frame in ``tree``, a :class:`~.tf.TransformTree`, waiting up to ``timeout`` s), and a
-    record per camera (where its pose came from, the tf chain, ``T_world_cam``)."""
+    optical frame in ``tree``, a :class:`~.tf.TransformTree`, at the frame's stamp, waiting up to
+    ``timeout`` s for transforms that recent), and a record per camera (where its pose came from, the
+    tf chain, the lookup's time, ``T_world_cam``). ``at_image_time`` False chains the newest
+    transforms instead (wrong for a camera on a moving link; kept to show it)."""
     from tooluse.core.documents import Pose
 
     out, rec = [], []
@@ -86,13 +88,32 @@ def camera_poses(robot: Any, cameras: list[CameraSpec], frames: list[DepthFrame]
                 raise PerceptionFailed(f"{cam.namespace}: the CameraInfo names no frame (header.frame_id); "
                                        f"give it: --camera {cam.namespace}=tf:FRAME", robot=robot.name)
             base = robot.config.tf_base
-            T_base_cam, path = tree.wait_chain(base, optical, timeout)
+            at = f.stamp if at_image_time else None
+            T_base_cam, path = tree.wait_chain(base, optical, timeout, at)
             T = robot.T_world_base @ T_base_cam
-            r |= {"pose_from": "tf", "tf_base": base, "frame": optical, "tf_chain": path}
+            r |= {"pose_from": "tf", "tf_base": base, "frame": optical, "tf_chain": path, "tf_time": at}
         r["T_world_cam"] = Pose.from_matrix(T).model_dump(mode="json")
         out.append(CameraSpec(cam.namespace, T, cam.frame))
         rec.append(r)
     return out, rec
+
+
+def frames_with_poses(robot: Any, cameras: list[CameraSpec], tree: Any, timeout: float,
+                      after: float | None = None) -> tuple[list[DepthFrame], list[CameraSpec], list[dict[str, Any]]]:
+    """One frame per camera (:func:`take_frames`) and the cameras with their poses
+    (:func:`camera_poses`, tf at the frames' stamps). A frame stamped before the listener's first
+    transform of a moving link is too old for the buffer (the image subscription connected first):
+    then frames stamped later are taken once more."""
+    from .tf import TfExtrapolation
+
+    frames = take_frames(robot, cameras, timeout, after)
+    try:
+        return (frames, *camera_poses(robot, cameras, frames, tree, timeout))
+    except TfExtrapolation as exc:
+        if exc.future:
+            raise
+    frames = take_frames(robot, cameras, timeout, time.time())
+    return (frames, *camera_poses(robot, cameras, frames, tree, timeout))
 
 
 class PerceptionFailed(TaskFailed):
@@ -224,8 +245,7 @@ def perceive_for_run(robot: Any, skill_path: Path, config_path: Path | None, gra
 
         tree = listen(robot)  # before the frames: the static transforms arrive meanwhile
     try:
-        frames = take_frames(robot, cameras, timeout)
-        cameras, poses = camera_poses(robot, cameras, frames, tree, timeout)
+        frames, cameras, poses = frames_with_poses(robot, cameras, tree, timeout)
     finally:
         if tree is not None:
             tree.close()

@@ -192,9 +192,11 @@ class Perceive:
     ``tf``: the run reads the camera's pose from the stand-in's /tf_static (``--camera /camera``)
     instead of a file; ``tf_error_deg`` has the stand-in publish its mount turned that much.
     ``grasp``: the run also perceives the grasp (``--perceive-grasp``), given one ``grasp_offset_m``
-    off the held one (along the tool's z)."""
+    off the held one (along the tool's z). ``wrist``: the camera is on the arm's wrist link
+    (:func:`wrist_view`), its pose from tf (implies ``tf``)."""
 
     camera: bool = True
+    wrist: bool = False
     tf: bool = False
     tf_error_deg: float = 0.0
     grasp: bool = False
@@ -213,6 +215,21 @@ def camera_view(model: Any) -> tuple[list[float], list[float]]:
     ws = model.workspace
     c = [(ws.lower[0] + ws.upper[0]) / 2, (ws.lower[1] + ws.upper[1]) / 2, 0.0]
     return [c[0] + 0.45, c[1] - 0.35, 0.55], c
+
+
+def wrist_view(model: Any, q: Any, look: Any, period: float = 0.1, size: tuple[int, int] = (320, 240)) -> list[str]:
+    """Stand-in arguments of a wrist camera for a push: on the wrist link, at joints ``q`` 20 cm
+    across the arm and 25 cm above the flange (a bracket), looking at ``look`` (world, m; the
+    block). Of five placements tried at rest this one saw the block best on the youBot and the
+    UR5e (benchmarks/bench_ros_wrist.py)."""
+    import numpy as np
+
+    args = wrist_camera_args(model, q, period=period, size=size, look=look)
+    p = model.fk_world(np.asarray(q, float))[:3, 3]
+    radial = p[:2] / max(float(np.linalg.norm(p[:2])), 1e-9)
+    eye = p + np.array([-radial[1] * 0.20, radial[0] * 0.20, 0.25])
+    args[args.index("--camera-eye") + 1] = ",".join(f"{v:.6f}" for v in eye)
+    return args
 
 
 def _wrong_start(cfg: Any, perceive: Perceive) -> Any:
@@ -235,7 +252,7 @@ def _wrong_start(cfg: Any, perceive: Perceive) -> Any:
 def push_trial(middleware: str, robot: str, seed: int, workdir: Path, env: dict[str, str], speed: float = 0.2,
                start_speed: float = 0.2, demonstrations: int = 6, arm: str | None = None,
                extra: list[str] | None = None, state_timeout: float = 1.0,
-               perceive: Perceive | None = None) -> dict[str, Any]:
+               perceive: Perceive | None = None, domain_id: int | None = None) -> dict[str, Any]:
     """One learned push end to end: learn from the simulated teacher, sample a configuration in
     the robot's workspace (``seed``), start a stand-in holding the rake at the task's training
     grasp above the block, ``tooluse run`` through the back-end, and measure the block's final
@@ -246,7 +263,8 @@ def push_trial(middleware: str, robot: str, seed: int, workdir: Path, env: dict[
     perceived start's distance to the true one.
 
     ``state_timeout`` (s, default 1.0 rather than the command's 0.3) tolerates a stand-in starved of
-    CPU on a shared test machine; the stop on lost joint states itself is tested with the default."""
+    CPU on a shared test machine; the stop on lost joint states itself is tested with the default.
+    ``domain_id`` (ROS 2): the stand-in's and the run's DDS domain (``ROS_DOMAIN_ID``), default 0."""
     import numpy as np
 
     from tooluse.core.documents import Pose, dump_document
@@ -284,11 +302,19 @@ def push_trial(middleware: str, robot: str, seed: int, workdir: Path, env: dict[
                     "--camera-size", f"{perceive.size[0]},{perceive.size[1]}", "--camera-noise", str(perceive.noise_m),
                     "--camera-principal-error", str(perceive.principal_error_px),
                     "--camera-tf-error-deg", str(perceive.tf_error_deg)]
-    with StandIn(middleware, robot, env=env, arm=arm, scene=scene, workdir=workdir, extra=cam_args) as s:
+        if perceive.wrist:  # the view replaced (later arguments win), the camera on the wrist link
+            # frames only with the arm still: rendering 320 x 240 during the push held up the stand-in's
+            # joint states past the run's 1 s limit at load 12 ("joint states stopped arriving")
+            cam_args += wrist_view(model, scene["q0"], cfg.manipulandum_start.position, period=0.5,
+                                   size=perceive.size) + ["--camera-still-only"]
+    dds: list[str] = []
+    if domain_id is not None:
+        dds, env = ["--domain-id", str(domain_id)], {**env, "ROS_DOMAIN_ID": str(domain_id)}
+    with StandIn(middleware, robot, env=env, arm=arm, scene=scene, workdir=workdir, extra=cam_args + dds) as s:
         T_true = s.camera_pose()
         if cam_args and perceive.grasp:
             cmd += ["--perceive-grasp"]
-        if cam_args and perceive.tf:
+        if cam_args and (perceive.tf or perceive.wrist):
             cmd += ["--camera", "/camera"]
         elif cam_args:
             T_cam = T_true.copy()
@@ -446,3 +472,100 @@ class ContractBackend:
         rep = r.follow(time_trajectory(q, r.limits, self.speed), state_timeout=1.0)
         time.sleep(0.2)
         return [s[1] for s in rep.samples] + [r.joint_state()]
+
+
+# ----------------------------------------------------------------------------- a wrist camera on a moving arm
+
+
+def wrist_link(model: Any) -> str:
+    """The link the flange is fixed to (the last moving joint's child): where a wrist camera sits."""
+    from tooluse.core.kinematics import parse_urdf
+
+    joints, link = parse_urdf(model.urdf_path), model.flange_link
+    while link in joints and joints[link].type == "fixed":
+        link = joints[link].parent
+    return link
+
+
+def wrist_camera_args(model: Any, q: Any = None, period: float = 0.1, size: tuple[int, int] = (160, 120),
+                      look: Any = None) -> list[str]:
+    """Stand-in arguments for a depth camera on ``model``'s wrist link: at joints ``q`` (default
+    home) 8 cm above the flange, looking at ``look`` (world, m; default the table under the flange,
+    10 cm further out), rendering every ``period`` s."""
+    import numpy as np
+
+    q = model.home if q is None else np.asarray(q, float)
+    p = model.fk_world(q)[:3, 3]
+    eye = p + np.array([0.0, 0.0, 0.08])
+    target = np.array([p[0] + 0.1, p[1], 0.0]) if look is None else np.asarray(look, float)
+    return ["--camera-link", wrist_link(model), "--camera-period", str(period), "--camera-size", f"{size[0]},{size[1]}",
+            "--camera-eye", ",".join(f"{v:.6f}" for v in eye), "--camera-target", ",".join(f"{v:.6f}" for v in target)]
+
+
+def pose_error(T: Any, T_true: Any) -> tuple[float, float]:
+    """``(position error m, rotation error deg)`` of a pose against the true one."""
+    import numpy as np
+
+    from tooluse.core import se3
+
+    T, T_true = np.asarray(T, float), np.asarray(T_true, float)
+    return float(np.linalg.norm(T[:3, 3] - T_true[:3, 3])), float(np.rad2deg(se3.rotation_angle(T[:3, :3].T @ T_true[:3, :3])))
+
+
+def record_wrist_swing(standin: StandIn, robot: Any, tree: Any, latest_frame: Any, swing_rad: float = 0.5,
+                       speed: float = 0.5, joint: int = 0) -> list[dict[str, Any]]:
+    """Swing ``joint`` of a connected back-end ``robot`` out by ``swing_rad`` and back (at ``speed``
+    of its limits) while a wrist camera (a stand-in started with :func:`wrist_camera_args`) streams,
+    and for every frame that arrives: its stamp, the camera pose ``T_world_cam`` from ``tree`` (a
+    listening :class:`~.tf.TransformTree`) at the image's stamp (looked up once the swing is over)
+    and the newest one at the frame's arrival (the old lookup), and the stand-in's true pose.
+    ``latest_frame()`` gives the newest :class:`~.camera.DepthFrame` or None."""
+    import threading
+
+    import numpy as np
+
+    from .motion import concatenate, joint_move
+
+    q0 = robot.joint_state()
+    q1 = q0.copy()
+    q1[joint] += swing_rad
+    lim = robot.limits
+    traj = concatenate(joint_move(q0, q1, lim, speed), joint_move(q1, q0, lim, speed))
+    base, T_wb = robot.config.tf_base, robot.T_world_base
+    seen: list[dict[str, Any]] = []
+    done = threading.Event()
+    first = latest_frame()
+    if first is None:
+        raise RuntimeError("no frame from the wrist camera yet")
+    # frames stamped before the listener's first /tf sample cannot be looked up (the image subscription
+    # may connect first): only those stamped after the chain is known count
+    tree.wait_chain(base, first.frame_id, 10.0)
+    t_ready = time.time()
+
+    def watch() -> None:
+        last = None
+        while not done.is_set():
+            f = latest_frame()
+            if f is not None and f.stamp != last and f.stamp > t_ready:
+                last = f.stamp
+                try:
+                    T_new, t_new = tree.lookup(base, f.frame_id), tree.latest_time(base, f.frame_id)
+                except Exception as exc:  # reported, not hidden: the test sees a frame without a pose
+                    T_new, t_new = None, repr(exc)
+                seen.append({"stamp": f.stamp, "arrived": time.time(), "frame_id": f.frame_id,
+                             "T_newest": None if T_new is None else T_wb @ T_new, "newest_time": t_new})
+            time.sleep(0.005)
+
+    w = threading.Thread(target=watch, daemon=True)
+    w.start()
+    try:
+        robot.follow(traj, state_timeout=1.0)
+        time.sleep(0.3)
+    finally:
+        done.set()
+        w.join(2.0)
+    truth = {round(e["stamp"], 6): np.array(e["T_world_cam"]) for e in standin.events() if e["event"] == "frame"}
+    for r in seen:
+        r["T_true"] = truth.get(round(r["stamp"], 6))
+        r["T_at_stamp"] = T_wb @ tree.lookup(base, r["frame_id"], r["stamp"])
+    return [r for r in seen if r["T_true"] is not None]
