@@ -154,7 +154,7 @@ def test_a_stand_in_refuses_and_reorders_goals_as_a_controller_does():
     model = ur5e.create()
     names = tuple(model.joint_names)
     here = np.asarray(model.home, dtype=float)
-    ctl = SimpleNamespace(state=lambda: (here, np.zeros(6)))
+    ctl = SimpleNamespace(state=lambda: (here, np.zeros(6)), driver=None)  # a driver counting as the model
     q1 = here + 0.05
     rev = list(reversed(names))
     traj, start = plan_from_goal(rev, [(1.0, list(reversed(q1)), [])], 0.0, names, model, ctl)
@@ -171,3 +171,10 @@ def test_a_stand_in_refuses_and_reorders_goals_as_a_controller_does():
     with pytest.raises(GoalRefused, match="outside the joint limits"):
         plan_from_goal(names, [(1.0, past, [])], 0.0, names, model, ctl)
     assert plan_from_goal(names, [(0.0, here, []), (1.0, q1, [])], 12.5, names, model, ctl)[1] == 12.5
+    # a driver that counts the joints otherwise (the youBot's): its goal is read back into the model's
+    from tooluse.plugins.robots.ros.backend import DriverConfig
+
+    ctl.driver = DriverConfig("/j", "/a", names, (0.1,) * 6, "", (-1.0, 1.0, 1.0, 1.0, 1.0, -1.0))
+    traj, _ = plan_from_goal(names, [(0.0, ctl.driver.to_driver(here), []), (1.0, ctl.driver.to_driver(q1), [0.2] * 6)],
+                             0.0, names, model, ctl)
+    assert np.allclose(traj.q, [here, q1]) and np.allclose(traj.qd[1], [-0.2, 0.2, 0.2, 0.2, 0.2, -0.2])
