@@ -439,6 +439,51 @@ def test_a_tool_action_failing_on_the_robot_draws_the_tools_grasp_anew():
         p.close()
 
 
+def test_the_grasp_budget_counts_only_samples_past_the_tests_before_ik():
+    """Both planners give a grasp ``GRASP_BUDGET`` attempts on the robot: samples that a test before
+    IK rejects (TAMP draws pushes in every direction; here 9 of 10 fail its region or tool-sweep
+    test, about what scene 4 does: 60 of 64 in a probe) do not use the grasp's budget; they have
+    their own bound, ``CHEAP`` per sample of the search's budget, so a step whose every sample is
+    rejected before IK still ends. The rule is the same code for TAAMP (its samples, drawn from
+    the certified affordances, rarely fail those tests); shown here on TAMP, which they hurt."""
+    import time
+
+    from tooluse.plugins.planners.search import CHEAP, GRASP_BUDGET, Planner
+    from tooluse.plugins.planners.streams import Failure, GeoState
+
+    s = make_original_scene("constrained1-tool")
+    p = Planner(s, False, 0)  # TAMP
+    try:
+        plan = [("pick", "ttool", "table"), ("push", "ttool", "celery", "tunnel", "table")]
+        real = p.streams.sample
+        seen = {"cheap": 0, "tracked": 0}
+        every = [10]
+
+        def sample(action, gs, draw):
+            if action[0] != "push":
+                return real(action, gs, draw)
+            if (seen["cheap"] + seen["tracked"] + 1) % every[0]:
+                seen["cheap"] += 1
+                raise Failure("region", cheap=True)
+            seen["tracked"] += 1
+            raise Failure("collision", {"tunnel"})  # as the roof does to the arm
+
+        p.streams.sample = sample
+        gs0 = GeoState({n: t.T_world.copy() for n, t in s.things.items() if t.movable}, None, p.sw.robot.home.copy())
+        out = p.instantiate(plan, gs0, budget=12, deadline=time.monotonic() + 60)
+        assert out[0] is None and out[1] == plan[1]
+        assert tuple(plan[:1]) not in p.prefixes  # the grasp is drawn anew after them
+        assert seen["tracked"] == GRASP_BUDGET == 8  # with the old rule (64 samples in all) 6
+        assert seen["cheap"] == 9 * GRASP_BUDGET
+        # every sample rejected before IK: the step ends after CHEAP x budget of them
+        seen.update(cheap=0, tracked=0)
+        every[0] = 10**9
+        out = p.instantiate(plan, gs0, budget=12, deadline=time.monotonic() + 60)
+        assert out[0] is None and seen == {"cheap": CHEAP * 12, "tracked": 0}
+    finally:
+        p.close()
+
+
 def test_a_thing_left_where_the_statics_forbid_its_next_action_is_moved_anew():
     """Scene 6: a push that leaves the L-tool still under the roof (its pick is not afforded there)
     drops that push, so the next plan pushes anew, instead of resampling the steps after it first."""

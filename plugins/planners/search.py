@@ -33,7 +33,7 @@ log = logging.getLogger(__name__)
 PLACE_TARGETS = ("table", "sink", "stove")
 CHEAP = 8  # samples failing a test before IK allowed per sample of the budget
 REUSE = 2  # failures after an instantiated prefix before its last step is resampled
-GRASP_BUDGET = 8  # samples of a push or pull per grasp of its tool
+GRASP_BUDGET = 8  # tracked samples (past the tests before IK) of a push or pull per grasp of its tool
 
 
 @dataclass
@@ -216,14 +216,11 @@ class Planner:
             kinds: dict[str, int] = {}
             hits: dict[str, int] = {}
             done = None
-            costly = 0
-            # a push or pull right after its tool's pick tries at most GRASP_BUDGET samples with that
-            # grasp: when they fail, the grasp is drawn anew (see below), not the budget doubled on it
-            after_pick = action[0] in ("push", "pull") and i > 0 and plan[i - 1][:2] == ("pick", action[1])
-            cap = min(budget, GRASP_BUDGET) if after_pick else budget
-            for _ in range(CHEAP * cap):  # tests that fail before IK cost little: they count 1/CHEAP
-                if costly >= cap:
-                    break
+            cap = self._tracked_cap(plan, i, budget)
+            tracked = cheap = 0
+            # tracked samples (those that pass the planner's tests before IK) against the cap; the ones
+            # those tests reject cost little and have their own bound, CHEAP per sample of the budget
+            while tracked < cap and cheap < CHEAP * budget:
                 if time.monotonic() > deadline:
                     return None, action, False, False, {"timeout": 1}
                 self.stats["samples"] += 1
@@ -232,13 +229,14 @@ class Planner:
                     done = self.streams.sample(action, gs, draw)
                     break
                 except Failure as f:
-                    costly += not f.cheap
+                    cheap += f.cheap
+                    tracked += not f.cheap
                     kinds[f.kind] = kinds.get(f.kind, 0) + 1
                     for h in f.hits:
                         hits[h] = hits.get(h, 0) + 1
             if done is None:
                 self._blame(tuple(plan[:i]))
-                if after_pick:
+                if self._after_pick(plan, i):
                     self._forget(tuple(plan[:i]))  # the tool's grasp decides the arm's reach: draw it anew first
                 movable_hits = sum(v for k, v in hits.items() if k in self.scene.things and self.scene.things[k].movable)
                 return None, action, False, movable_hits > 0.5 * max(1, kinds.get("collision", 0)), kinds
@@ -246,6 +244,20 @@ class Planner:
             self.prefixes[prefix] = done
             gs = done.state
         return steps, None, False, False, {}
+
+    @staticmethod
+    def _after_pick(plan, i: int) -> bool:
+        """Whether step ``i`` is a push or pull right after the pick of its tool."""
+        return plan[i][0] in ("push", "pull") and i > 0 and plan[i - 1][:2] == ("pick", plan[i][1])
+
+    def _tracked_cap(self, plan, i: int, budget: int) -> int:
+        """Tracked samples allowed to step ``i`` of ``plan``: ``budget``; a push or pull right after
+        its tool's pick at most ``GRASP_BUDGET`` with that grasp (when they fail, the grasp is drawn
+        anew, not the budget doubled on it). Tracked means past every test the planner makes before
+        IK (TAAMP draws from the affordance layer's certified intervals, TAMP from every possible
+        one; both then test the goal's region and the held tool's path against the statics), so
+        both planners give a grasp the same number of attempts on the robot."""
+        return min(budget, GRASP_BUDGET) if self._after_pick(plan, i) else budget
 
     def _occupied(self, action, gs: GeoState) -> bool:
         """Whether another movable thing is in the action's target region (then moving it out helps;
