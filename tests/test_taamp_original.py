@@ -50,7 +50,14 @@ def test_geometry_is_the_scene_files(name, sink, stove, celery, radish):
     if name.endswith("-tool"):  # the tool target: a cylinder 0.079 m across, 0.199 m tall
         assert c.shape == "cylinder" and np.allclose(_size(c), [0.079, 0.079, 0.199])
         assert np.hypot(*celery) > 0.9  # out of the arm's reach
-        assert "ltool" in s.things
+        # the original's pull tool (meiying_L_pull_tool.obj) with its mesh origin at (0, 0.3), on the floor:
+        # hook bar x -0.0895..-0.0405, arm to x 0.3095 at y 0.0755..0.1245; grasped at (0.1, 0.1) from the origin
+        L = s.things["ltool"]
+        lo, hi = _world_box(L)
+        assert np.allclose(lo, [-0.0895, 0.3 - 0.1245, 0.002], atol=1e-6) and np.allclose(hi, [0.3095, 0.3 + 0.1245, 0.051], atol=1e-6)
+        assert np.allclose((L.T_world @ L.T_thing_grasp)[:3, 3], [0.1, 0.4, 0.0265], atol=1e-6)
+        assert L.grasp_shifts == (0.0, -0.18)  # or 3 cm from its arm's free end
+        assert s.tool_block_h == pytest.approx(0.0995) and s.contacts["pull"][0] == pytest.approx(0.308)
     else:  # block_for_pick_and_place_mid_size
         assert np.allclose(_size(c), [0.06, 0.075, 0.2])
     assert c.T_world[2, 3] == pytest.approx(0.1, abs=0.003)  # on the floor

@@ -19,8 +19,10 @@ Positions and sizes are facts read from the published scenes (``bhomaidan1990/TA
 * The goal also returns the arm home (the original's ``(AtConf conf0)``), and placements are drawn
   by a seeded uniform sampler over the target surface, not from a grid.
 
-In scenes 2 and 8 the tool is the project's L-tool (:mod:`.scenes`), placed where the original puts
-its pull tool. The two tunnel scenes (``constrained1-tool`` and ``constrained2-tool``, the original's
+In scenes 2 and 8 the tool is the original's pull tool (``meiying_L_pull_tool.obj``, boxes measured
+from its vertices) resting on the floor where the original puts it, grasped where the original grasps
+it (``tool_grasp_pose`` (0.1, 0.1)); ``make_original_scene(..., project_ltool=True)`` puts the
+project's L-tool (:mod:`.scenes`) there instead, as before. The two tunnel scenes (``constrained1-tool`` and ``constrained2-tool``, the original's
 scenes 4 and 6) use the original's tools and tunnels, boxes measured from their meshes' vertices
 (``meiying_T_push_tool.obj``, ``meiying_L_chain_pull_tool.obj``, ``meiying_tunnel.obj``,
 ``meiying_tunnel_chain_affordance.obj``):
@@ -85,6 +87,11 @@ T_PUSH_FRONT = -0.0005  # the head's front face (x)
 #: meiying_L_chain_pull_tool.obj: the hook bar (x -0.1995..-0.1505, y +-0.1245) and the arm (x -0.1495..0.1995, y 0.0755..0.1245)
 L_PULL_PARTS = [((0.0245, 0.1245, TOOL_HALF_T), (-0.175, 0.0, 0.0)), ((0.1745, 0.0245, TOOL_HALF_T), (0.025, 0.1, 0.0))]
 L_PULL_GRASP = (0.1, 0.1)  # run.py of scene 6: tool_grasp_pose of the pull tool
+L_CHAIN_HOOK_INNER = -0.1505  # the chain tool's hook bar, its inner face (x)
+#: meiying_L_pull_tool.obj (scenes 2 and 8): the same L 0.11 m further along x: the hook bar x -0.0895..-0.0405,
+#: y +-0.1245; the arm x -0.0395..0.3095, y 0.0755..0.1245 (bb.json's boxes agree)
+L_PULL_TOOL_PARTS = [((0.0245, 0.1245, TOOL_HALF_T), (-0.065, 0.0, 0.0)), ((0.1745, 0.0245, TOOL_HALF_T), (0.135, 0.1, 0.0))]
+L_PULL_TOOL_HOOK_INNER = -0.0405
 #: meiying_tunnel.obj (scene 4): walls at y +-0.145..0.155 from z 0 to 0.25, a 1 cm roof at z 0.245..0.255, x +-0.1
 TUNNEL4_PARTS = [((0.1, 0.005, 0.125), (0.0, -0.15, 0.125)), ((0.1, 0.005, 0.125), (0.0, 0.15, 0.125)),
                  ((0.1, 0.15, 0.005), (0.0, 0.0, 0.25))]
@@ -108,6 +115,10 @@ REACH_LO_M = 0.4  # and not nearer than about 0.35 m
 #: T at x = -0.3445 of its mesh, the L 3 cm from its arm's free end. With the original's grasp alone the
 #: iiwa's forearm or wrist meets the roof before the target (scene 4) or the L-tool (scene 6) is out
 T_PUSH_SHIFTS, L_PULL_SHIFTS = (0.0, -0.1545), (0.0, -0.07)
+#: scenes 2 and 8: the pull tool where the original grasps it (0.21 m from its arm's free end) or 3 cm
+#: from that end: grasped only where the original does, the iiwa 7 pulled the target (0.93 m from the
+#: base) in on no seed (scene 2, seed 0: timeout, "the robot found no way to do it")
+L_PULL_TOOL_SHIFTS = (0.0, -0.18)
 #: the tunnel region reaches this far out of each open end: the target's top grasp clears the roof from
 #: 0.06 m past the end (measured: 0 of 12 picks at 0.045 m, 12 of 12 at 0.06 m)
 TUNNEL_MOUTH_M = 0.06
@@ -170,9 +181,20 @@ def _mesh_tool(name: str, kind: str, xy, parts, grasp_xy, T_mesh_thing: np.ndarr
     return Thing(name, out, T, True, rgba, kind, grasp, TOOL_HALF_T + GAP_M, push_y=push_y, grasp_shifts=shifts)
 
 
-#: the L pull tool's thing frame in its mesh: at the arm's free end (0.2, 0.1), turned half a turn,
-#: so that the arm runs along +x to the hook and the hook reaches towards +y (the project's L)
+#: the L pull tools' thing frames in their meshes: at the arm's free end ((0.2, 0.1) for the chain
+#: tool, (0.31, 0.1) for the pull tool), turned half a turn, so that the arm runs along +x to the hook
+#: and the hook reaches towards +y (the project's L)
 L_MESH_THING = se3.transform_from(se3.so3_exp([0.0, 0.0, np.pi]), [0.2, 0.1, 0.0])
+L_PULL_TOOL_THING = se3.transform_from(se3.so3_exp([0.0, 0.0, np.pi]), [0.31, 0.1, 0.0])
+
+
+def _pull_contact(T_mesh_thing: np.ndarray, hook_inner_x: float) -> tuple[float, float, float]:
+    """Where an L pull tool touches the tool target (its centre in the tool's thing frame), the tool
+    resting on the floor: inside the hook (3 mm from the hook bar's inner face at mesh x
+    ``hook_inner_x``), 6 mm beside the arm, at the target's mid-height."""
+    r, hz, clear = TARGET_HALF[0], TARGET_HALF[2], 0.003
+    hook_inner = float((se3.inv(T_mesh_thing) @ np.array([hook_inner_x, 0.0, 0.0, 1.0]))[0])
+    return (hook_inner - r - clear, TOOL_HALF_T + 0.006 + r, hz - TOOL_HALF_T)
 
 
 def _tunnel_contacts() -> dict:
@@ -180,9 +202,7 @@ def _tunnel_contacts() -> dict:
     resting on the floor: in front of the T's head; inside the L's hook, beside its arm."""
     r, hz, clear = TARGET_HALF[0], TARGET_HALF[2], 0.003
     push = (T_PUSH_FRONT + r + clear, 0.0, hz - TOOL_HALF_T)
-    hook_inner = float((se3.inv(L_MESH_THING) @ np.array([-0.1505, 0.0, 0.0, 1.0]))[0])  # the hook bar's inner face
-    pull = (hook_inner - r - clear, TOOL_HALF_T + 0.006 + r, hz - TOOL_HALF_T)
-    return {"push": push, "pull": pull}
+    return {"push": push, "pull": _pull_contact(L_MESH_THING, L_CHAIN_HOOK_INNER)}
 
 
 def _tunnel_scene(name: str, sink_body: bool, tunnel_body: bool, shifts: bool) -> Scene:
@@ -225,11 +245,12 @@ def _rect(name: str, xy, half, rgba=None, z: float = 0.0) -> Region:
 
 
 def make_original_scene(name: str, robot: str = "iiwa", sink_body: bool = True, tunnel_body: bool = True,
-                        grasp_shifts: bool = True) -> Scene:
+                        grasp_shifts: bool = True, project_ltool: bool = False) -> Scene:
     """Scene ``name`` on the original's layout (the iiwa only). ``sink_body=False`` leaves the sink
     without its collision body (a region drawn on the floor, as the compact layout has it), and
     ``tunnel_body=False`` the tunnel scenes without their tunnel: the checks that the bodies matter.
-    ``grasp_shifts=False`` grasps the tunnel scenes' tools only where the original does."""
+    ``grasp_shifts=False`` grasps the tunnel scenes' tools only where the original does;
+    ``project_ltool=True`` gives scenes 2 and 8 the project's L-tool instead of the original's."""
     if robot != "iiwa":
         raise ValueError(f"robot: the original layout is built for the iiwa only, got {robot!r}")
     if name not in SCENES:
@@ -257,8 +278,11 @@ def make_original_scene(name: str, robot: str = "iiwa", sink_body: bool = True, 
             things[f"dish{k}"] = _block(f"dish{k}", (sink[0] + dx, sink[1] + dy), DISH_HALF, top, WHITE, "static", False)
     if name.startswith("infeasible"):
         things["container"] = _occluder(celery)
-    if tool_scene:
+    if tool_scene and project_ltool:
         things["ltool"] = _ltool(ltool)
+    elif tool_scene:
+        things["ltool"] = _mesh_tool("ltool", "ltool", ltool, L_PULL_TOOL_PARTS, PULL_GRASP_OFFSET, L_PULL_TOOL_THING,
+                                     (0.55, 0.3, 0.1, 1.0), shifts=L_PULL_TOOL_SHIFTS)
     hx, hy = SURFACE_HALF[:2]
     regions = [_rect("sink", sink, (hx, hy), BLUE, top), _rect("stove", stove, (hx, hy), RED, top)]
     if "container" in things:
@@ -266,5 +290,8 @@ def make_original_scene(name: str, robot: str = "iiwa", sink_body: bool = True, 
     floor = ((-FLOOR_HALF[0], -FLOOR_HALF[1]), FLOOR_HALF)
     regions += [Region("table", *floor, r_lo=REACH_LO_M, r_hi=REACH_M, probe=(0.0, 0.6)),
                 Region("far", *floor, r_lo=REACH_M, probe=(-0.66, 0.66))]
+    mesh_tool = tool_scene and not project_ltool  # the pull skill learned for the original's tool resting on the floor
     return Scene(name, ORIGINAL_LAYOUT, things, regions, layout_kind="original", return_home=True,
-                 placements="sampled", floor=(FLOOR_HALF, (0.0, 0.0)), tool_block=TARGET_HALF[0])
+                 placements="sampled", floor=(FLOOR_HALF, (0.0, 0.0)), tool_block=TARGET_HALF[0],
+                 tool_block_h=TARGET_HALF[2] if mesh_tool else None,
+                 contacts={"pull": _pull_contact(L_PULL_TOOL_THING, L_PULL_TOOL_HOOK_INNER)} if mesh_tool else None)
