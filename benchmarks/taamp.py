@@ -1,14 +1,17 @@
 """Benchmark of TAAMP against TAMP (and the portfolio) on the eight kitchen scenes: Table 4.2.
 
 ``python benchmarks/taamp.py [--trials 30] [--timeout 600] [--robot iiwa] [--scenes a,b]
-[--planners taamp,tamp,portfolio] [--layout compact|original] [--json] [--ray ADDRESS]`` prints mean +- SD planning time and success rate per
+[--planners taamp,tamp,portfolio] [--layout compact|original] [--clock wall|cpu] [--json] [--ray ADDRESS]`` prints mean +- SD planning time and success rate per
 scene and planner (success on an infeasible scene is deciding it is infeasible; a timeout counts
 as the timeout), then the ratios set beside the paper's: TAMP / TAAMP, and the portfolio over the
 faster of the two. Times are from the start of the search (world loaded, skills learned) to the
 answer, as the paper's are; each trial's seed is its number. ``--ray ADDRESS``: every trial is a
 one-CPU task on that Ray cluster (the same seeds, so the same statuses; each time is still the
 planner's own clock in its own process). ``--layout original``: the published TAAMP's scenes
-(:mod:`tooluse.plugins.planners.original`; by default the six built there). No assertions.
+(:mod:`tooluse.plugins.planners.original`; by default the eight built there). ``--clock cpu``: the
+timeout and the times are the search's own CPU seconds, not wall-clock ones (on a loaded machine a
+wall-clock limit decides outcomes by the load; not for the portfolio, which runs two processes).
+No assertions.
 """
 
 from __future__ import annotations
@@ -41,12 +44,14 @@ ORIGINAL = {"unconstrained": 2.91, "unconstrained-tool": 7.12, "constrained1": 5
             "infeasible": 0.13, "infeasible-tool": 2.85, "constrained1-tool": None, "constrained2-tool": None}
 
 
-def trial(scene: str, planner: str, robot: str, timeout_s: float, seed: int, layout: str = "compact") -> tuple[str, float, float | None]:
-    """One run: (status, time in s capped at the timeout, the search's CPU s or None for the portfolio)."""
+def trial(scene: str, planner: str, robot: str, timeout_s: float, seed: int, layout: str = "compact",
+          clock: str = "wall") -> tuple[str, float, float | None]:
+    """One run: (status, time in s of ``clock`` capped at the timeout, the search's CPU s or None for
+    the portfolio)."""
     if planner == "portfolio":
         out = PortfolioPlanner().plan(scene, timeout_s, seed, robot, layout=layout)
         return out["status"], min(out["time_s"], timeout_s), None
-    r = run(make_scene(scene, robot, layout), planner, timeout_s, seed=seed)
+    r = run(make_scene(scene, robot, layout), planner, timeout_s, seed=seed, clock=clock)
     return r.status, min(r.time_s, timeout_s), r.stats.get("cpu_s")
 
 
@@ -59,13 +64,16 @@ def main() -> None:
     ap.add_argument("--scenes", default=None, help="default: every scene the layout builds")
     ap.add_argument("--layout", default="compact", choices=("compact", "original"))
     ap.add_argument("--planners", default="taamp,tamp")
+    ap.add_argument("--clock", default="wall", choices=("wall", "cpu"), help="what the timeout and the times count")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--ray", default=None, help="run the trials on the Ray cluster at this address")
     a = ap.parse_args()
     planners = a.planners.split(",")
     a.scenes = a.scenes or ",".join(ORIGINAL_SCENES if a.layout == "original" else SCENES)
-    tag = "" if a.layout == "compact" else " (original layout)"
-    calls = [(sc, pl, a.robot, a.timeout, k, a.layout) for sc in a.scenes.split(",") for pl in planners for k in range(a.trials)]
+    if a.clock == "cpu" and "portfolio" in planners:
+        ap.error("--clock cpu: not for the portfolio (two processes)")
+    tag = ("" if a.layout == "compact" else " (original layout)") + ("" if a.clock == "wall" else " (CPU clock)")
+    calls = [(sc, pl, a.robot, a.timeout, k, a.layout, a.clock) for sc in a.scenes.split(",") for pl in planners for k in range(a.trials)]
     if a.ray:
         from tooluse.core.evaluation.parallel import ray_map
 
@@ -79,14 +87,14 @@ def main() -> None:
         for pl in planners:
             times, ok, statuses, cpus = [], 0, [], []
             for k in range(a.trials):
-                c = (sc, pl, a.robot, a.timeout, k, a.layout)
+                c = (sc, pl, a.robot, a.timeout, k, a.layout, a.clock)
                 status, t, cpu = done[c] if c in done else trial(*c)
                 times.append(t)
                 cpus.append(cpu)
                 statuses.append(status)
                 ok += status == want
                 if a.json:
-                    print(json.dumps({"scene": sc, "planner": pl, "layout": a.layout, "seed": k, "status": status,
+                    print(json.dumps({"scene": sc, "planner": pl, "layout": a.layout, "clock": a.clock, "seed": k, "status": status,
                                       "time_s": round(t, 3), "cpu_s": cpu}), flush=True)
             means[sc, pl] = stats.mean(times)
             solved = [t for t, s in zip(times, statuses) if s == want]

@@ -515,3 +515,37 @@ def test_a_thing_left_where_the_statics_forbid_its_next_action_is_moved_anew():
         assert tuple(plan[:1]) in p.prefixes  # the pick before it is kept
     finally:
         p.close()
+
+
+def test_the_search_can_count_its_cpu_seconds():
+    """``clock="cpu"``: the timeout counts the process's CPU seconds, so a loaded machine (here: a
+    sleep in every sample, wall time the process does not spend) does not decide the outcome;
+    the wall clock (the default) counts the sleeps."""
+    import time
+
+    from tooluse.plugins.planners.search import Planner
+
+    with pytest.raises(ValueError, match="clock: expected one of wall, cpu"):
+        Planner(make_scene("infeasible", "iiwa", "compact"), False, 0, clock="gpu")
+    for clock in ("cpu", "wall"):
+        p = Planner(make_scene("infeasible", "iiwa", "compact"), False, 0, clock=clock)  # TAMP: runs to its timeout
+        slept = []
+        try:
+            real = p.streams.sample
+
+            def slow(action, gs, draw):
+                time.sleep(0.2)
+                slept.append(0.2)
+                return real(action, gs, draw)
+
+            p.streams.sample = slow
+            w0 = time.monotonic()
+            r = p.solve(0.3)
+            wall = time.monotonic() - w0
+        finally:
+            p.close()
+        assert r.status == "timeout" and r.time_s >= 0.3 and slept
+        if clock == "cpu":  # the sleeps are not in its time
+            assert r.time_s == pytest.approx(r.stats["cpu_s"], abs=0.05) and wall >= r.time_s + 0.9 * sum(slept)
+        else:  # they are
+            assert wall == pytest.approx(r.time_s, abs=0.05) and r.stats["cpu_s"] <= r.time_s - 0.9 * sum(slept)

@@ -33,6 +33,7 @@ log = logging.getLogger(__name__)
 PLACE_TARGETS = ("table", "sink", "stove")
 CHEAP = 8  # samples failing a test before IK allowed per sample of the budget
 REUSE = 2  # failures after an instantiated prefix before its last step is resampled
+CLOCKS = {"wall": time.monotonic, "cpu": time.process_time}
 GRASP_BUDGET = 8  # tracked samples (past the tests before IK) of a push or pull per grasp of its tool
 
 
@@ -99,8 +100,14 @@ def _reachable(scene: Scene, sw: SceneWorld, st: Streams, region: str) -> bool:
 class Planner:
     """TAMP (``affordances=False``) or TAAMP (``True``) on a scene (see the module docstring)."""
 
-    def __init__(self, scene: Scene, affordances: bool, seed: int = 0, method: str = "advance") -> None:
+    def __init__(self, scene: Scene, affordances: bool, seed: int = 0, method: str = "advance",
+                 clock: str = "wall") -> None:
         self.scene, self.affordances, self.method = scene, affordances, method
+        if clock not in CLOCKS:
+            raise ValueError(f"clock: expected one of {', '.join(CLOCKS)}, got {clock!r}")
+        #: what the timeout counts: wall-clock seconds, or the process's CPU seconds (on a loaded
+        #: machine the same search gets less CPU per wall second)
+        self.now = CLOCKS[clock]
         self.rng = np.random.default_rng(seed)
         self.sw = SceneWorld(scene)
         self.streams = Streams(self.sw, self.rng)
@@ -221,7 +228,7 @@ class Planner:
             # tracked samples (those that pass the planner's tests before IK) against the cap; the ones
             # those tests reject cost little and have their own bound, CHEAP per sample of the budget
             while tracked < cap and cheap < CHEAP * budget:
-                if time.monotonic() > deadline:
+                if self.now() > deadline:
                     return None, action, False, False, {"timeout": 1}
                 self.stats["samples"] += 1
                 self.streams._restore(gs)
@@ -299,7 +306,7 @@ class Planner:
         return r
 
     def _solve(self, timeout_s: float) -> PlanResult:
-        t0 = time.monotonic()
+        t0 = self.now()
         deadline = t0 + timeout_s
         things, regions, init, certified = self.problem
         goal = {("cooked", self.scene.goal_object)}
@@ -308,13 +315,13 @@ class Planner:
         gs0 = GeoState({n: t.T_world.copy() for n, t in self.scene.things.items() if t.movable}, None,
                        self.sw.robot.home.copy())
         robot_reason = None
-        while time.monotonic() < deadline:
+        while self.now() < deadline:
             facts = (init | certified) - certain - uncertain - {("free", r) for r in unfree}
             self.stats["task_plans"] += 1
             plan = self.task_plan(things, regions, facts, goal)
             if plan is None:
                 if not uncertain and not unfree:
-                    return PlanResult("infeasible", time.monotonic() - t0, reason=self._reason(certain), stats=self.stats)
+                    return PlanResult("infeasible", self.now() - t0, reason=self._reason(certain), stats=self.stats)
                 uncertain.clear()
                 unfree.clear()
                 budget = min(2 * budget, 256)
@@ -328,7 +335,7 @@ class Planner:
                     continue
                 steps = steps + [home]
             if steps is not None:
-                return PlanResult("solved", time.monotonic() - t0, steps, stats=self.stats)
+                return PlanResult("solved", self.now() - t0, steps, stats=self.stats)
             fact = self._fact(action)
             log.debug("failed %s (step %d) certain=%s movables=%s %s budget=%d", action, plan.index(action), sure,
                       movables, kinds, budget)
@@ -344,7 +351,7 @@ class Planner:
                 if kinds and self.affordances:
                     robot_reason = (f"the environment affords {action[0]} of {self._thing(action)}, but the robot "
                                     f"found no way to do it ({', '.join(f'{k} x{v}' for k, v in kinds.items())})")
-        return PlanResult("timeout", time.monotonic() - t0, reason=robot_reason or "timeout", stats=self.stats)
+        return PlanResult("timeout", self.now() - t0, reason=robot_reason or "timeout", stats=self.stats)
 
     def task_plan(self, things: list[str], regions: list[str], facts: set, goal: set) -> list | None:
         """:func:`.task.solve`, once per problem of this planner (a copy of the kept answer)."""
@@ -398,9 +405,11 @@ class Planner:
         return f"the environment affords no {words} of {obj}"
 
 
-def run(scene: Scene, planner: str, timeout_s: float, seed: int = 0, method: str = "advance") -> PlanResult:
-    """Plan ``scene`` with ``planner`` (``taamp`` or ``tamp``) within ``timeout_s`` seconds."""
-    p = Planner(scene, planner == "taamp", seed, method)
+def run(scene: Scene, planner: str, timeout_s: float, seed: int = 0, method: str = "advance",
+        clock: str = "wall") -> PlanResult:
+    """Plan ``scene`` with ``planner`` (``taamp`` or ``tamp``) within ``timeout_s`` seconds of
+    ``clock`` (``wall`` or ``cpu``: the process's CPU time)."""
+    p = Planner(scene, planner == "taamp", seed, method, clock)
     try:
         return p.solve(timeout_s)
     finally:
