@@ -315,12 +315,15 @@ def test_tools_touch_the_target_resting_on_the_floor(name):
         sw.close()
 
 
-def test_the_original_grasp_alone_cannot_push_the_target_out():
+def test_the_original_grasp_alone_cannot_push_the_target_out(monkeypatch):
     """Scene 4: with the T grasped only where the original grasps it (0.19 m behind the head), the
     iiwa's forearm meets the tunnel's roof before the target is out, at either grasp turn; grasped 3 cm
     from the handle's end, the same push (the shortest that gets it out, along the tunnel) goes through
-    (at one turn at least: the other's IK may fail from where the grasp left the joints)."""
+    (at one turn at least: the other's IK may fail from where the grasp left the joints). The
+    roof is met at every fourth pose of the push already, so the coarse test before tracking
+    (``Streams._test_arm_coarse``) rejects those pushes untracked and passes the one that goes through."""
     from tooluse.core import se3
+    from tooluse.plugins.planners import streams
     from tooluse.plugins.planners.search import Planner
     from tooluse.plugins.planners.skills import T_GRASP_GRIPPER
     from tooluse.plugins.planners.streams import Failure, GeoState
@@ -329,6 +332,14 @@ def test_the_original_grasp_alone_cannot_push_the_target_out():
     assert s.things["ttool"].grasp_shifts == (0.0, -0.1545)  # the grasps the scene's grasp stream offers
     assert make_original_scene("constrained1-tool", grasp_shifts=False).things["ttool"].grasp_shifts == ()
     p = Planner(s, True, 0)
+    tracked = [0]
+    real_track = streams.execute_trajectory
+
+    def track(*a, **k):
+        tracked[0] += 1
+        return real_track(*a, **k)
+
+    monkeypatch.setattr(streams, "execute_trajectory", track)
     try:
         T_tool = s.things["ttool"].T_world
         push = ("push", "ttool", "celery", "tunnel", "table")
@@ -347,8 +358,10 @@ def test_the_original_grasp_alone_cannot_push_the_target_out():
                     p.streams.sample(push, gs, lambda: (ax, iv[0][0]))
                     out[shift, turn] = "ok"
                 except Failure as f:
-                    out[shift, turn] = (f.kind, tuple(sorted(f.hits)))
-        assert out[0.0, 0.0] == out[0.0, np.pi] == ("collision", ("tunnel",)), out
+                    out[shift, turn] = (f.kind, tuple(sorted(f.hits)), tracked[0])
+                tracked[0] = 0
+        # the arm against the roof is found by the coarse test, before the push is tracked in full
+        assert out[0.0, 0.0] == out[0.0, np.pi] == ("collision", ("tunnel",), 0), out
         assert "ok" in (out[-0.1545, 0.0], out[-0.1545, np.pi]), out
     finally:
         p.close()

@@ -78,6 +78,11 @@ def check_waypoint(sw, w: Waypoint, static_env: dict[str, list[str]]) -> set[str
     return hits
 
 
+#: the coarse test before tracking a push or pull solves IK at every COARSE_STEP-th functional pose
+#: (poses are at most 1 cm apart: about 4 cm)
+COARSE_STEP = 4
+
+
 class Failure(Exception):
     """A sample failed: ``kind`` is ``ik``, ``collision``, ``motion`` or ``region``; ``hits`` the bodies
     hit; ``cheap`` when a test before IK failed (the search charges those less)."""
@@ -100,6 +105,8 @@ class Streams:
         self.F_g = T_flange_gripper(sw.scene.layout.grip_m)
         self.motion_timeout_s = motion_timeout_s
         self._statics: dict = {}
+        #: test the arm coarsely along a push or pull before tracking it (:meth:`_test_arm_coarse`)
+        self.coarse_test = True
 
     def skill(self, action: str):
         """The learned skill of an action at this scene's scale."""
@@ -154,6 +161,8 @@ class Streams:
             tool_poses, comps = self._trajectory(name, V @ T_start, V @ T_goal)
             T_flange_tool = st.held[1]
             self._test_tool_sweep(action[1], thing, tool_poses, comps)
+            if self.coarse_test:
+                self._test_arm_coarse(thing, st, tool_poses, comps, T_start)
         rep = execute_trajectory(self.robot, list(tool_poses), comps, T_flange_tool, q_start=st.q, alternatives=1)
         if rep.aborted:
             raise Failure("ik")
@@ -181,6 +190,34 @@ class Streams:
         for P, c in list(zip(poses, comps))[::2]:
             if c != "preparation" and self.sw.probe_collides(tool, P, statics):
                 raise Failure("collision", self.sw.colliders(tool, P, statics), cheap=True)
+
+    def _test_arm_coarse(self, thing: str, st: GeoState, poses, comps, T_start) -> None:
+        """Test before tracking a push or pull in full: the arm, holding the tool, at every
+        ``COARSE_STEP``-th pose of the functional part and its last, the thing moved with the tool.
+        The first by IK nearest the arm's joints (where tracking starts from), each next one by IK
+        seeded from the last, as tracking does over a longer step: about a quarter of the IK solves
+        of tracking and of the collision checks after it. A forearm or wrist against a tunnel's roof
+        fails here, as it would after tracking. An IK miss ends the test without failing the sample
+        (tracking tries another branch); only a collision fails it."""
+        held = st.held
+        f = [k for k, c in enumerate(comps) if c == "functional"]
+        ks = f[::COARSE_STEP] + ([f[-1]] if (len(f) - 1) % COARSE_STEP else [])
+        A, B = se3.inv(self.robot.T_world_base), se3.inv(held[1])
+        T_tool_thing = se3.inv(poses[f[0]]) @ T_start
+        q = st.q
+        env: dict[str, list[str]] = {}
+        try:
+            for i, k in enumerate(ks):
+                T = (A @ poses[k] @ B)[None]
+                sol = self.robot.ik_many(T, q[None]) if i == 0 else self.robot.ik_track(T, q[None])
+                if not sol.success[0]:
+                    return
+                q = sol.q[0]
+                hits = check_waypoint(self.sw, Waypoint(q, held, {thing: poses[k] @ T_tool_thing}, allowed=frozenset({thing})), env)
+                if hits:
+                    raise Failure("collision", hits)
+        finally:
+            self._restore(st)
 
     def carried(self, name: str, tool: str, thing: str, T_start: np.ndarray, T_goal: np.ndarray) -> Carried:
         """The tool of a push or pull towards ``T_goal`` as the affordance layer sees it: rigidly at
