@@ -321,7 +321,8 @@ def test_the_original_grasp_alone_cannot_push_the_target_out(monkeypatch):
     from the handle's end, the same push (the shortest that gets it out, along the tunnel) goes through
     (at one turn at least: the other's IK may fail from where the grasp left the joints). The
     roof is met at every fourth pose of the push already, so the coarse test before tracking
-    (``Streams._test_arm_coarse``) rejects those pushes untracked and passes the one that goes through."""
+    (``Streams._test_arm_coarse``, when switched on) rejects those pushes untracked and passes the
+    one that goes through."""
     from tooluse.core import se3
     from tooluse.plugins.planners import streams
     from tooluse.plugins.planners.search import Planner
@@ -332,6 +333,7 @@ def test_the_original_grasp_alone_cannot_push_the_target_out(monkeypatch):
     assert s.things["ttool"].grasp_shifts == (0.0, -0.1545)  # the grasps the scene's grasp stream offers
     assert make_original_scene("constrained1-tool", grasp_shifts=False).things["ttool"].grasp_shifts == ()
     p = Planner(s, True, 0)
+    p.streams.coarse_test = True  # off by default (see Streams.coarse_test)
     tracked = [0]
     real_track = streams.execute_trajectory
 

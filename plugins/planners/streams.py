@@ -105,8 +105,10 @@ class Streams:
         self.F_g = T_flange_gripper(sw.scene.layout.grip_m)
         self.motion_timeout_s = motion_timeout_s
         self._statics: dict = {}
-        #: test the arm coarsely along a push or pull before tracking it (:meth:`_test_arm_coarse`)
-        self.coarse_test = True
+        #: test the arm coarsely along a push or pull before tracking it (:meth:`_test_arm_coarse`).
+        #: Off: on the tunnel scenes it cut TAAMP's time by 8-22 % without losing a solve (seeds 0-5),
+        #: but TAMP lost scene 4's seed 2 with it (docs/status/i19.md, session 8)
+        self.coarse_test = False
 
     def skill(self, action: str):
         """The learned skill of an action at this scene's scale."""
