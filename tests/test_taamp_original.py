@@ -50,7 +50,14 @@ def test_geometry_is_the_scene_files(name, sink, stove, celery, radish):
     if name.endswith("-tool"):  # the tool target: a cylinder 0.079 m across, 0.199 m tall
         assert c.shape == "cylinder" and np.allclose(_size(c), [0.079, 0.079, 0.199])
         assert np.hypot(*celery) > 0.9  # out of the arm's reach
-        assert "ltool" in s.things
+        # the original's pull tool (meiying_L_pull_tool.obj) with its mesh origin at (0, 0.3), on the floor:
+        # hook bar x -0.0895..-0.0405, arm to x 0.3095 at y 0.0755..0.1245; grasped at (0.1, 0.1) from the origin
+        L = s.things["ltool"]
+        lo, hi = _world_box(L)
+        assert np.allclose(lo, [-0.0895, 0.3 - 0.1245, 0.002], atol=1e-6) and np.allclose(hi, [0.3095, 0.3 + 0.1245, 0.051], atol=1e-6)
+        assert np.allclose((L.T_world @ L.T_thing_grasp)[:3, 3], [0.1, 0.4, 0.0265], atol=1e-6)
+        assert L.grasp_shifts == (0.0, -0.18)  # or 3 cm from its arm's free end
+        assert s.tool_block_h == pytest.approx(0.0995) and s.contacts["pull"][0] == pytest.approx(0.308)
     else:  # block_for_pick_and_place_mid_size
         assert np.allclose(_size(c), [0.06, 0.075, 0.2])
     assert c.T_world[2, 3] == pytest.approx(0.1, abs=0.003)  # on the floor
@@ -308,12 +315,16 @@ def test_tools_touch_the_target_resting_on_the_floor(name):
         sw.close()
 
 
-def test_the_original_grasp_alone_cannot_push_the_target_out():
+def test_the_original_grasp_alone_cannot_push_the_target_out(monkeypatch):
     """Scene 4: with the T grasped only where the original grasps it (0.19 m behind the head), the
     iiwa's forearm meets the tunnel's roof before the target is out, at either grasp turn; grasped 3 cm
     from the handle's end, the same push (the shortest that gets it out, along the tunnel) goes through
-    (at one turn at least: the other's IK may fail from where the grasp left the joints)."""
+    (at one turn at least: the other's IK may fail from where the grasp left the joints). The
+    roof is met at every fourth pose of the push already, so the coarse test before tracking
+    (``Streams._test_arm_coarse``, when switched on) rejects those pushes untracked and passes the
+    one that goes through."""
     from tooluse.core import se3
+    from tooluse.plugins.planners import streams
     from tooluse.plugins.planners.search import Planner
     from tooluse.plugins.planners.skills import T_GRASP_GRIPPER
     from tooluse.plugins.planners.streams import Failure, GeoState
@@ -322,6 +333,15 @@ def test_the_original_grasp_alone_cannot_push_the_target_out():
     assert s.things["ttool"].grasp_shifts == (0.0, -0.1545)  # the grasps the scene's grasp stream offers
     assert make_original_scene("constrained1-tool", grasp_shifts=False).things["ttool"].grasp_shifts == ()
     p = Planner(s, True, 0)
+    p.streams.coarse_test = True  # off by default (see Streams.coarse_test)
+    tracked = [0]
+    real_track = streams.execute_trajectory
+
+    def track(*a, **k):
+        tracked[0] += 1
+        return real_track(*a, **k)
+
+    monkeypatch.setattr(streams, "execute_trajectory", track)
     try:
         T_tool = s.things["ttool"].T_world
         push = ("push", "ttool", "celery", "tunnel", "table")
@@ -340,8 +360,10 @@ def test_the_original_grasp_alone_cannot_push_the_target_out():
                     p.streams.sample(push, gs, lambda: (ax, iv[0][0]))
                     out[shift, turn] = "ok"
                 except Failure as f:
-                    out[shift, turn] = (f.kind, tuple(sorted(f.hits)))
-        assert out[0.0, 0.0] == out[0.0, np.pi] == ("collision", ("tunnel",)), out
+                    out[shift, turn] = (f.kind, tuple(sorted(f.hits)), tracked[0])
+                tracked[0] = 0
+        # the arm against the roof is found by the coarse test, before the push is tracked in full
+        assert out[0.0, 0.0] == out[0.0, np.pi] == ("collision", ("tunnel",), 0), out
         assert "ok" in (out[-0.1545, 0.0], out[-0.1545, np.pi]), out
     finally:
         p.close()
@@ -439,6 +461,51 @@ def test_a_tool_action_failing_on_the_robot_draws_the_tools_grasp_anew():
         p.close()
 
 
+def test_the_grasp_budget_counts_only_samples_past_the_tests_before_ik():
+    """Both planners give a grasp ``GRASP_BUDGET`` attempts on the robot: samples that a test before
+    IK rejects (TAMP draws pushes in every direction; here 9 of 10 fail its region or tool-sweep
+    test, about what scene 4 does: 60 of 64 in a probe) do not use the grasp's budget; they have
+    their own bound, ``CHEAP`` per sample of the search's budget, so a step whose every sample is
+    rejected before IK still ends. The rule is the same code for TAAMP (its samples, drawn from
+    the certified affordances, rarely fail those tests); shown here on TAMP, which they hurt."""
+    import time
+
+    from tooluse.plugins.planners.search import CHEAP, GRASP_BUDGET, Planner
+    from tooluse.plugins.planners.streams import Failure, GeoState
+
+    s = make_original_scene("constrained1-tool")
+    p = Planner(s, False, 0)  # TAMP
+    try:
+        plan = [("pick", "ttool", "table"), ("push", "ttool", "celery", "tunnel", "table")]
+        real = p.streams.sample
+        seen = {"cheap": 0, "tracked": 0}
+        every = [10]
+
+        def sample(action, gs, draw):
+            if action[0] != "push":
+                return real(action, gs, draw)
+            if (seen["cheap"] + seen["tracked"] + 1) % every[0]:
+                seen["cheap"] += 1
+                raise Failure("region", cheap=True)
+            seen["tracked"] += 1
+            raise Failure("collision", {"tunnel"})  # as the roof does to the arm
+
+        p.streams.sample = sample
+        gs0 = GeoState({n: t.T_world.copy() for n, t in s.things.items() if t.movable}, None, p.sw.robot.home.copy())
+        out = p.instantiate(plan, gs0, budget=12, deadline=time.monotonic() + 60)
+        assert out[0] is None and out[1] == plan[1]
+        assert tuple(plan[:1]) not in p.prefixes  # the grasp is drawn anew after them
+        assert seen["tracked"] == GRASP_BUDGET == 8  # with the old rule (64 samples in all) 6
+        assert seen["cheap"] == 9 * GRASP_BUDGET
+        # every sample rejected before IK: the step ends after CHEAP x budget of them
+        seen.update(cheap=0, tracked=0)
+        every[0] = 10**9
+        out = p.instantiate(plan, gs0, budget=12, deadline=time.monotonic() + 60)
+        assert out[0] is None and seen == {"cheap": CHEAP * 12, "tracked": 0}
+    finally:
+        p.close()
+
+
 def test_a_thing_left_where_the_statics_forbid_its_next_action_is_moved_anew():
     """Scene 6: a push that leaves the L-tool still under the roof (its pick is not afforded there)
     drops that push, so the next plan pushes anew, instead of resampling the steps after it first."""
@@ -463,3 +530,37 @@ def test_a_thing_left_where_the_statics_forbid_its_next_action_is_moved_anew():
         assert tuple(plan[:1]) in p.prefixes  # the pick before it is kept
     finally:
         p.close()
+
+
+def test_the_search_can_count_its_cpu_seconds():
+    """``clock="cpu"``: the timeout counts the process's CPU seconds, so a loaded machine (here: a
+    sleep in every sample, wall time the process does not spend) does not decide the outcome;
+    the wall clock (the default) counts the sleeps."""
+    import time
+
+    from tooluse.plugins.planners.search import Planner
+
+    with pytest.raises(ValueError, match="clock: expected one of wall, cpu"):
+        Planner(make_scene("infeasible", "iiwa", "compact"), False, 0, clock="gpu")
+    for clock in ("cpu", "wall"):
+        p = Planner(make_scene("infeasible", "iiwa", "compact"), False, 0, clock=clock)  # TAMP: runs to its timeout
+        slept = []
+        try:
+            real = p.streams.sample
+
+            def slow(action, gs, draw):
+                time.sleep(0.2)
+                slept.append(0.2)
+                return real(action, gs, draw)
+
+            p.streams.sample = slow
+            w0 = time.monotonic()
+            r = p.solve(0.3)
+            wall = time.monotonic() - w0
+        finally:
+            p.close()
+        assert r.status == "timeout" and r.time_s >= 0.3 and slept
+        if clock == "cpu":  # the sleeps are not in its time
+            assert r.time_s == pytest.approx(r.stats["cpu_s"], abs=0.05) and wall >= r.time_s + 0.9 * sum(slept)
+        else:  # they are
+            assert wall == pytest.approx(r.time_s, abs=0.05) and r.stats["cpu_s"] <= r.time_s - 0.9 * sum(slept)
