@@ -35,19 +35,58 @@ def test_three_tool_and_three_manipulandum_substitutes_per_task():
     assert len(real) >= 4
 
 
-def test_stir_evaluator_fails_outside_the_bowl():
-    tool, man = substitutes("stir")[2]
+class _Beads:
+    """A world that knows only where the beads are (all the stir's evaluator reads of it)."""
+
+    def __init__(self, P):
+        self.P = {f"tracer{k}": p for k, p in enumerate(P)}
+
+    def pose(self, name):
+        T = np.eye(4)
+        T[:3, 3] = self.P[name]
+        return T
+
+
+def _stir_log(tips, P, labels):
+    return {"tips": tips, "scene": {"tracers": [f"tracer{k}" for k in range(len(P))], "tracer_starts": P,
+                                    "tracer_labels": np.asarray(labels)}}
+
+
+@pytest.mark.parametrize("pair", [0, 2])
+def test_the_substitute_stir_is_judged_by_the_source_criterion_mixing_included(pair):
+    """The substitutes' stir is the source task's judge (one criterion, the source's thresholds) on the
+    substitute bowl's own inside: a stir whose tip stays inside for the circles asked but leaves the beads
+    sorted fails (the old adapter rule, 100 % inside and the circles only, passed it)."""
+    from tooluse.plugins.tasks import stir
+
+    tool, man = substitutes("stir")[pair]
     st = make_task("stir", tool, man)
+    assert isinstance(st.task, stir.Stir) and st.task.bowl is not None  # the source's evaluator, the substitute's bowl
+    inner = man.truth["inner"]
+    assert st.task.container().radii.min() == pytest.approx(inner, abs=0.003)  # its own wall, not the source's 5.5 cm
     cfg = TaskConfig(manipulandum_start=Pose.from_matrix(np.eye(4)), params=TaskParams(circles=2))
     a = np.linspace(0, 4 * np.pi, 200)
-    inside = np.c_[0.03 * np.cos(a), 0.03 * np.sin(a), np.full(200, 0.02)]
-    ok = adapters._stir_evaluate(None, cfg, {"tips": inside, "scene": {}}, st)
+    r = 0.6 * inner
+    inside = np.c_[r * np.cos(a), r * np.sin(a), np.full(200, man.truth["floor"] + 0.005)]
+    P, labels = st.task.bead_layout()
+    assert len(P) >= 20
+    world = _Beads(P)
+    shuffled = np.random.default_rng(0).permutation(labels)  # the same places, the colours mixed
+    ok = st.evaluate(world, cfg, _stir_log(inside, P, shuffled))
     assert ok.success and ok.value == 100.0 and abs(ok.details["circles"] - 2) < 0.01
-    wide = inside * [3.0, 3.0, 1.0]  # the same stir three times wider: outside the bowl
-    bad = adapters._stir_evaluate(None, cfg, {"tips": wide, "scene": {}}, st)
+    sorted_ = st.evaluate(world, cfg, _stir_log(inside, P, labels))  # inside, the circles made, nothing mixed
+    assert sorted_.value == 100.0 and abs(sorted_.details["circles"] - 2) < 0.01
+    assert not sorted_.success
+    assert sorted_.details["mixing_index"] < stir.MIX_SUCCESS <= ok.details["mixing_index"]
+    wide = inside * [1.0 / 0.6 * 1.2, 1.0 / 0.6 * 1.2, 1.0]  # 1.2 times the bowl's inner radius: outside its wall
+    bad = st.evaluate(world, cfg, _stir_log(wide, P, shuffled))
     assert not bad.success and bad.value == 0.0
-    short = adapters._stir_evaluate(None, cfg, {"tips": inside[:60], "scene": {}}, st)
-    assert not short.success  # inside, but not the circles asked
+    short = st.evaluate(world, cfg, _stir_log(inside[:60], P, shuffled))
+    assert not short.success  # inside and mixed, but not the circles asked
+    out = P.copy()
+    out[0] += [0.0, 0.0, 0.2]  # one bead thrown out over the rim
+    spilled = st.evaluate(_Beads(out), cfg, _stir_log(inside, out, shuffled))
+    assert not spilled.success and spilled.details["beads_in_bowl"] == len(P) - 1
 
 
 def test_cut_line_and_its_axes_follow_the_substitute():

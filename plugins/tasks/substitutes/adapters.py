@@ -2,7 +2,9 @@
 
 Each task's own evaluator knows its source objects' geometry (the hammer's face, the bowl's
 radius); with a substitute the same criterion is applied to the substitute's ground truth from
-:mod:`.catalog` (its striking region, its tip, its cup, its edge). :func:`make_task` returns a
+:mod:`.catalog` (its striking region, its tip, its cup, its edge). The stir is judged by the source
+task's own evaluator and thresholds on the substitute bowl's inside as measured on its convex parts
+(:func:`stir_judge`; the CLI path judges it the same way). :func:`make_task` returns a
 :class:`tooluse.core.substitution.evaluate.SubstituteTask`; :func:`source_meshes` the source
 tool and manipulandum meshes, in the frames the skills are learned in.
 
@@ -145,51 +147,20 @@ def _knock_evaluate(world: Any, config: Any, log: dict, st: SubstituteTask) -> T
 
 
 # ----------------------------------------------------------------------------- stir
-def _stir_scene(world: Any, config: Any, st: SubstituteTask) -> dict:
-    import pybullet as p
-
-    world.add_table()
-    man = st.info["man"]
-    T = config.manipulandum_start.matrix()
-    add_compound(world, "bowl", man.parts, T @ man.T_conv_obj, 0.0, (0.3, 0.6, 0.8, 1.0), 0.6, man.mesh())
-    c = world.client
-    r_tr = 0.006
-    col = c.createCollisionShape(p.GEOM_SPHERE, radius=r_tr)
-    vis = c.createVisualShape(p.GEOM_SPHERE, radius=r_tr, rgbaColor=[0.9, 0.2, 0.2, 1])
-    inner, floor = man.truth["inner"], man.truth["floor"]
-    starts = []
-    for k in range(10):
-        r, a = (0.22 + 0.5 * (k % 2)) * inner, 2 * np.pi * k / 10
-        pos = (T @ np.array([r * np.cos(a), r * np.sin(a), floor + r_tr + 0.001, 1.0]))[:3]
-        body = c.createMultiBody(0.004, col, vis, pos.tolist())
-        c.changeDynamics(body, -1, lateralFriction=0.2, rollingFriction=0.001)
-        world.bodies[f"tracer{k}"] = body
-        starts.append(pos)
-    return {"tracers": [f"tracer{k}" for k in range(10)], "tracer_starts": np.array(starts)}
-
-
+# The stir is judged by the source task itself (``Stir.for_manipulandum``: the beads laid on the
+# substitute's own floor, the tip, the beads and the circles judged against its own inside, with the
+# source's thresholds: 100 % inside, the circles within 0.2, mixing index >= 0.6, every bead in), on the
+# substitute's convex parts in the convention frame: what physics has, and the same criterion the CLI path
+# (``tooluse eval --manipulandum``) uses. Only the tip the evaluator follows is the substitute tool's own.
 def _stir_monitor(world: Any, log: dict, st: SubstituteTask) -> None:
     if log["component"] == "functional":
         tip = st.info["tool"].to_obj(st.info["tool"].truth["tip"])[0]
         log.setdefault("tips", []).append((world.pose("tool") @ np.append(tip, 1.0))[:3])
 
 
-def _stir_evaluate(world: Any, config: Any, log: dict, st: SubstituteTask) -> TrialResult:
-    tips = np.array(log.get("tips", np.zeros((0, 3))))
-    asked = config.params.circles or 1
-    if len(tips) == 0:
-        return TrialResult(0.0, False, True, {"circles": 0.0, "circles_asked": float(asked)})
-    m = st.info["man"].truth
-    rel = (se3.inv(config.manipulandum_start.matrix()) @ np.c_[tips, np.ones(len(tips))].T).T[:, :3]
-    r = np.hypot(rel[:, 0], rel[:, 1])
-    flat = r < m["inner"] if m["round"] else np.max(np.abs(rel[:, :2]), axis=1) < m["inner"]
-    inside = flat & (rel[:, 2] < m["height"]) & (rel[:, 2] > m["floor"] - 0.002)
-    share = 100.0 * float(inside.mean())
-    ang = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
-    circles = float(abs(ang[-1] - ang[0]) / (2 * np.pi)) if (r > 0.005).all() else 0.0
-    ok = share >= 100.0 - 1e-9 and circles >= asked - 0.1
-    return TrialResult(share, bool(ok), True, {"circles": circles, "circles_asked": float(asked),
-                                               "stir_radius_cm": float(np.median(r) * 100)})
+def stir_judge(man: SubObject) -> Any:
+    """The source stir task judging ``man``'s own inside (its convex parts in the convention frame)."""
+    return _task("stir").for_manipulandum(trimesh.util.concatenate(conv_parts(man)))
 
 
 # ----------------------------------------------------------------------------- scoop
@@ -396,7 +367,7 @@ def _cut_evaluate(world: Any, config: Any, log: dict, st: SubstituteTask) -> Tri
 
 ADAPTERS: dict[str, dict] = {
     "knock": {"monitor": _knock_monitor, "evaluate": _knock_evaluate, "man_body": "bell"},
-    "stir": {"build_scene": _stir_scene, "monitor": _stir_monitor, "evaluate": _stir_evaluate},
+    "stir": {"monitor": _stir_monitor, "judge": stir_judge},
     "push": {"man_body": "block", "evaluate": lambda world, config, log, st: st.task.evaluate(
         ConventionPoses(world, "block", st.info["man"].T_conv_obj), config, log)},
     "scoop": {"build_scene": _scoop_scene, "evaluate": _scoop_evaluate},
@@ -416,10 +387,11 @@ def make_task(task: str, tool: SubObject, man: SubObject) -> SubstituteTask:
     """The built-in ``task`` with substitute ``tool`` and ``man`` in its scene and its measuring
     applied to their ground truth."""
     kw = ADAPTERS[task]
-    return SubstituteTask(_task(task), tool.parts, tool.grasps, man.parts, kw.get("man_body"), None, tool.mass,
+    judge = kw["judge"](man) if "judge" in kw else _task(task)
+    return SubstituteTask(judge, tool.parts, tool.grasps, man.parts, kw.get("man_body"), None, tool.mass,
                           kw.get("build_scene"), kw.get("monitor"), kw.get("evaluate"), kw.get("add_tool"),
                           {"tool": tool, "man": man}, f"{task}: {tool.name} + {man.name}", man.T_conv_obj)
 
 
 __all__ = ["ADAPTERS", "CUT_SUCCESS_PCT", "conv_mesh", "conv_parts", "conv_pose", "cut_axes", "cut_line", "held_points",
-           "make_task", "source_meshes"]
+           "make_task", "source_meshes", "stir_judge"]
