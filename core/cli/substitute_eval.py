@@ -1,7 +1,7 @@
 """The substitute path of ``tooluse eval --tool MESH [--manipulandum MESH]`` (Star 2, issue 14).
 
 The substitute is the body: physics simulates the substitute's own mesh (its convex parts; a
-concave one-piece mesh decomposed by V-HACD), with a mass from its volume and a stated density
+concave piece decomposed by CoACD, or V-HACD: :func:`convex_parts`), with a mass from its volume and a stated density
 (:data:`TOOL_DENSITY_KG_M3`), held where the alignment puts it. Where a task's evaluator measures
 a feature of the tool in the tool frame, the feature is taken from the substitute's geometry, not
 the source's: the stir's tip (the substitute's point farthest along the source's tip direction),
@@ -25,44 +25,113 @@ from ..errors import DocumentError
 TOOL_DENSITY_KG_M3 = 700.0
 
 
-def convex_parts(mesh: Any) -> list:
-    """Convex pieces for pybullet: the hull of each connected part, or, for one concave part (a mug),
-    pybullet's V-HACD decomposition."""
+#: how a concave piece of a substitute's mesh is cut into convex parts: ``"coacd"`` (CoACD, Wei et al.
+#: 2022: cuts where the surface is concave and keeps a container's cavity open; the default) or
+#: ``"vhacd"`` (pybullet's V-HACD, the default before issue 14's stop 19, used where coacd is not
+#: installed). Measured on the generator's bowls, square boxes and mugs with
+#: ``benchmarks/bench_container_parts.py`` (docs/status/i14.md, session 8)
+DECOMPOSITION = "coacd"
+#: CoACD's concavity threshold (its default) and seed (the same mesh gives the same parts)
+COACD_THRESHOLD, COACD_SEED = 0.05, 0
+#: a piece whose volume is at least this share of its hull's is taken as its hull
+HULL_SHARE = 0.7
+
+_PARTS: dict = {}
+
+
+def _quiet(fn: Any) -> Any:
+    """``fn()`` with file descriptor 1 sent to /dev/null (V-HACD prints its progress there, under a
+    captured ``sys.stdout`` too)."""
+    import os
+    import sys
+
+    sys.stdout.flush()
+    saved, null = os.dup(1), os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, 1)
+    try:
+        return fn()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(null)
+
+
+def _vhacd(mesh: Any) -> list:
+    """pybullet's V-HACD parts of ``mesh`` (its default settings)."""
     import tempfile
 
     import pybullet as p
     import trimesh
 
-    parts = [m for m in mesh.split(only_watertight=False) if len(m.faces) >= 4] or [mesh]
-    if len(parts) > 1:
-        return [m.convex_hull for m in parts]
-    hull = mesh.convex_hull
-    if mesh.is_volume and mesh.volume > 0.7 * hull.volume:
-        return [hull]
     with tempfile.TemporaryDirectory() as tmp:
         src, dst = f"{tmp}/in.obj", f"{tmp}/out.obj"
         mesh.export(src)
-        import os
-        import sys
 
-        sys.stdout.flush()
-        saved, null = os.dup(1), os.open(os.devnull, os.O_WRONLY)
-        os.dup2(null, 1)  # V-HACD prints its progress on descriptor 1 (also under a captured sys.stdout)
-        try:
+        def run() -> None:
             cid = p.connect(p.DIRECT)
             try:
                 p.vhacd(src, dst, f"{tmp}/log.txt", physicsClientId=cid)
             finally:
                 p.disconnect(cid)
-        finally:
-            os.dup2(saved, 1)
-            os.close(saved)
-            os.close(null)
+
+        _quiet(run)
         out = trimesh.load(dst, force="scene", split_object=True, group_material=False)
         geoms = list(out.geometry.values()) if isinstance(out, trimesh.Scene) else [out]
         # V-HACD writes its hulls as one object: each is a connected piece of it
-        pieces = [c for g in geoms for c in g.split(only_watertight=False) if len(c.faces) >= 4]
-        return [c.convex_hull for c in pieces] or [hull]
+        return [c.convex_hull for g in geoms for c in g.split(only_watertight=False) if len(c.faces) >= 4]
+
+
+def _coacd(mesh: Any) -> list:
+    """CoACD's parts of ``mesh`` (:data:`COACD_THRESHOLD`, :data:`COACD_SEED`)."""
+    import coacd
+    import numpy as np
+    import trimesh
+
+    coacd.set_log_level("error")
+    m = coacd.Mesh(np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int64))
+    out = _quiet(lambda: coacd.run_coacd(m, threshold=COACD_THRESHOLD, seed=COACD_SEED))
+    return [trimesh.Trimesh(v, f).convex_hull for v, f in out if len(f) >= 4]
+
+
+def decomposition() -> str:
+    """The decomposition :func:`convex_parts` uses: :data:`DECOMPOSITION`, or ``"vhacd"`` when coacd
+    is not installed."""
+    if DECOMPOSITION == "coacd":
+        import importlib.util
+
+        if importlib.util.find_spec("coacd") is None:
+            return "vhacd"
+    return DECOMPOSITION
+
+
+def convex_parts(mesh: Any, method: str | None = None) -> list:
+    """Convex pieces for pybullet. Each connected piece of ``mesh`` (a mug written as its cup and the
+    three boxes of its handle has four) is its hull when that is nearly all of it (a volume at least
+    :data:`HULL_SHARE` of its hull's), and otherwise cut into convex parts by ``method`` (default
+    :func:`decomposition`): a concave piece's hull would fill it (before stop 19 a mug's cup, one of four
+    pieces, was taken as its hull: a solid body, nothing to stir in). Of a mesh of several pieces, an
+    open one (not a volume) is taken as its hull, as before. The same mesh gives the same parts; they
+    are kept (by the mesh's vertices, faces and the method) for the next call."""
+    import hashlib
+
+    import numpy as np
+
+    how = method or decomposition()
+    if how not in ("coacd", "vhacd"):
+        raise ValueError(f"convex_parts: method {how!r}: expected 'coacd' or 'vhacd'")
+    key = (hashlib.sha256(np.ascontiguousarray(mesh.vertices, dtype=float).tobytes()
+                          + np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes()).hexdigest(), how)
+    if key not in _PARTS:
+        pieces = [m for m in mesh.split(only_watertight=False) if len(m.faces) >= 4] or [mesh]
+        out = []
+        for m in pieces:
+            hull = m.convex_hull
+            if (m.is_volume and m.volume >= HULL_SHARE * hull.volume) or (not m.is_volume and len(pieces) > 1):
+                out.append(hull)
+            else:
+                out += (_coacd(m) if how == "coacd" else _vhacd(m)) or [hull]
+        _PARTS[key] = out
+    return [m.copy() for m in _PARTS[key]]
 
 
 def parts_volume(parts: list) -> float:
@@ -286,5 +355,5 @@ def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: 
     return runs, res, skill
 
 
-__all__ = ["TOOL_DENSITY_KG_M3", "convex_parts", "own_frame", "measured_task", "parts_volume", "substitute_edge", "substitute_face", "substitute_runs",
+__all__ = ["COACD_SEED", "COACD_THRESHOLD", "DECOMPOSITION", "HULL_SHARE", "TOOL_DENSITY_KG_M3", "convex_parts", "decomposition", "own_frame", "measured_task", "parts_volume", "substitute_edge", "substitute_face", "substitute_runs",
            "substitute_thickness", "substitute_tip"]
