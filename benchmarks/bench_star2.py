@@ -217,6 +217,9 @@ def one_generated(task: str, i: int, tool0, man0, skill, args, robot=None) -> di
                     "baseline_success_rate": float(np.mean([t.result.success for t in base.trials])),
                     "baseline_metric": float(np.mean([t.result.value for t in base.trials if t.result.reachable] or [np.nan])),
                     "unit": runs[0].unit})
+        mix = [t.result.details["mixing_index"] for r in runs for t in r.trials if "mixing_index" in t.result.details]
+        if mix:  # the stir's: each trial's mixing index (success needs the source's 0.6)
+            row["mixing_index"] = [round(float(m), 3) for m in mix]
     return row
 
 
@@ -226,6 +229,7 @@ def _print_row(row: dict) -> None:
           + (f" method {row['success_rate']:.2f} {row['per_alignment_success']} metric {row['mean_metric']}"
              f" baseline {row['baseline_success_rate']:.2f}"
              + (f" ({row['not_perceived']} trials not perceived)" if row.get("not_perceived") else "")
+             + (f" mixing {' '.join(f'{m:.2f}' for m in row['mixing_index'])}" if row.get("mixing_index") else "")
              if "success_rate" in row else ""), flush=True)
 
 
