@@ -28,10 +28,12 @@ def _free(mesh: trimesh.Trimesh, parts: list, n: int = 1500) -> float:
     return 1.0 - float(np.any([p.contains(P) for p in parts], axis=0).mean())
 
 
-def test_the_mugs_parts_leave_its_cavity_free():
+def test_the_mugs_parts_leave_its_cavity_free_and_are_reproducible():
     man = make("stir", "manipulandum", "mug", 0)
     mesh = man.mesh()
-    assert len(mesh.split(only_watertight=False)) == 4  # the cup and the handle's three boxes
+    pieces = mesh.split(only_watertight=False)
+    assert len(pieces) == 4  # the cup and the handle's three boxes
+    se._PARTS.clear()
     parts = se.convex_parts(mesh)
     assert all(p.is_convex for p in parts)
     assert _free(mesh, parts) > 0.9
@@ -43,21 +45,15 @@ def test_the_mugs_parts_leave_its_cavity_free():
     assert box.radii.min() > 0.85 * t["inner"]
     # the volume is the mug's (the cup's wall and floor and the handle), not a solid cylinder's
     assert se.parts_volume(parts) < 1.3 * mesh.volume
-
-
-def test_a_convex_piece_is_its_hull_and_the_parts_are_kept_and_reproducible():
-    # a small low-poly cup (fast to decompose) beside a box: the box is its hull, the cup decomposed
-    prof = np.array([(0, 0), (0.03, 0), (0.03, 0.03), (0.026, 0.03), (0.026, 0.004), (0, 0.004)])
-    cup = trimesh.creation.revolve(prof, sections=12)
-    block = trimesh.creation.box((0.02, 0.02, 0.02)).apply_translation([0.08, 0, 0.01])
-    mesh = trimesh.util.concatenate([cup, block])
-    se._PARTS.clear()
-    a = se.convex_parts(mesh)
-    assert sum(np.allclose(p.bounds, block.bounds) for p in a) == 1  # the block, whole
-    assert len(a) >= 4 and _free(cup, [p for p in a if not np.allclose(p.bounds, block.bounds)]) > 0.9
+    # a convex piece (each box of the handle) is its own hull, whole
+    boxes = [q for q in pieces if q.volume > 0.99 * q.convex_hull.volume]
+    assert len(boxes) == 3 and all(sum(np.allclose(p.bounds, q.bounds, atol=1e-9) for p in parts) == 1 for q in boxes)
+    # kept for the next call, and the same parts when computed again (CoACD's seed)
     assert len(se._PARTS) == 1
+    again = se.convex_parts(mesh)
+    assert all(np.allclose(p.vertices, q.vertices) for p, q in zip(parts, again))
     se._PARTS.clear()
-    b = se.convex_parts(mesh)  # computed again: the same parts
-    assert len(a) == len(b) and all(np.allclose(p.vertices, q.vertices) for p, q in zip(a, b))
+    fresh = se.convex_parts(mesh)
+    assert len(fresh) == len(parts) and all(np.allclose(p.vertices, q.vertices) for p, q in zip(parts, fresh))
     with pytest.raises(ValueError):
         se.convex_parts(mesh, "nope")
