@@ -89,7 +89,8 @@ def main() -> None:
                 wall = (float(np.median(own.radii[mid])) - float(np.median(b.radii[min(mid, len(b.radii) - 1)]))) * 1000
                 floor = (b.floor - own.floor) * 1000
                 rows[w].append((free, floor, wall, dt))
-                line.append(f"{w} n={len(parts)} free {free:.3f} floor +{floor:.1f} mm wall -{wall:.1f} mm {dt:.1f} s")
+                line.append(f"{w} n={len(parts)} free {free:.3f} floor +{floor:.1f} mm wall -{wall:.1f} mm "
+                            f"{dt:.1f} s")
             print(" | ".join(line), flush=True)
     for w in ways:
         f = [r[0] for r in rows[w]]

@@ -355,5 +355,6 @@ def substitute_runs(tk: Any, robot_name: str, trials: int, seed: int, baseline: 
     return runs, res, skill
 
 
-__all__ = ["COACD_SEED", "COACD_THRESHOLD", "DECOMPOSITION", "HULL_SHARE", "TOOL_DENSITY_KG_M3", "convex_parts", "decomposition", "own_frame", "measured_task", "parts_volume", "substitute_edge", "substitute_face", "substitute_runs",
-           "substitute_thickness", "substitute_tip"]
+__all__ = ["COACD_SEED", "COACD_THRESHOLD", "DECOMPOSITION", "HULL_SHARE", "TOOL_DENSITY_KG_M3", "convex_parts",
+           "decomposition", "own_frame", "measured_task", "parts_volume", "substitute_edge", "substitute_face",
+           "substitute_runs", "substitute_thickness", "substitute_tip"]
