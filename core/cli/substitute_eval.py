@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 from ..errors import DocumentError
+from ..quiet import quiet_fd
 
 #: the density a substitute tool given as a bare mesh is taken to have (kg/m3: hard wood or a
 #: dense plastic); its mass is its volume times this
@@ -39,23 +40,6 @@ HULL_SHARE = 0.7
 _PARTS: dict = {}
 
 
-def _quiet(fn: Any) -> Any:
-    """``fn()`` with file descriptor 1 sent to /dev/null (V-HACD prints its progress there, under a
-    captured ``sys.stdout`` too)."""
-    import os
-    import sys
-
-    sys.stdout.flush()
-    saved, null = os.dup(1), os.open(os.devnull, os.O_WRONLY)
-    os.dup2(null, 1)
-    try:
-        return fn()
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(null)
-
-
 def _vhacd(mesh: Any) -> list:
     """pybullet's V-HACD parts of ``mesh`` (its default settings)."""
     import tempfile
@@ -67,14 +51,12 @@ def _vhacd(mesh: Any) -> list:
         src, dst = f"{tmp}/in.obj", f"{tmp}/out.obj"
         mesh.export(src)
 
-        def run() -> None:
+        with quiet_fd(1):  # V-HACD prints its progress on descriptor 1 (also under a captured sys.stdout)
             cid = p.connect(p.DIRECT)
             try:
                 p.vhacd(src, dst, f"{tmp}/log.txt", physicsClientId=cid)
             finally:
                 p.disconnect(cid)
-
-        _quiet(run)
         out = trimesh.load(dst, force="scene", split_object=True, group_material=False)
         geoms = list(out.geometry.values()) if isinstance(out, trimesh.Scene) else [out]
         # V-HACD writes its hulls as one object: each is a connected piece of it
@@ -89,7 +71,8 @@ def _coacd(mesh: Any) -> list:
 
     coacd.set_log_level("error")
     m = coacd.Mesh(np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int64))
-    out = _quiet(lambda: coacd.run_coacd(m, threshold=COACD_THRESHOLD, seed=COACD_SEED))
+    with quiet_fd(1):
+        out = coacd.run_coacd(m, threshold=COACD_THRESHOLD, seed=COACD_SEED)
     return [trimesh.Trimesh(v, f).convex_hull for v, f in out if len(f) >= 4]
 
 
