@@ -160,3 +160,24 @@ def test_self_collisions_pair_by_pair_are_the_whole_body_query_without_the_ignor
             assert got == want
             seen += bool(want)
         assert seen >= 5  # the configurations did fold the arm onto itself
+
+
+def test_a_links_pose_is_pybullets_and_the_base_is_where_it_was_loaded():
+    """``SimRobot.link_pose``: the flange's is ``flange_pose``, a link inside the arm follows the joints
+    as our kinematics say (the chain to that link), the base is ``T_world_base``, a missing link is named."""
+    from tooluse.core import kinematics as kin
+
+    robot = ur5e.create(model="figure", T_world_base=se3.transform_from(p=[0.1, -0.2, 0.05]))
+    with World(kinematic=True) as w:
+        arm = w.add_robot(robot)
+        q = robot.home + 0.3
+        arm.set_joints(q)
+        assert np.allclose(arm.link_pose(robot.flange_link), arm.flange_pose())
+        assert np.allclose(arm.link_pose(robot.base_link), robot.T_world_base)
+        third = robot.chain.joint_names[2]  # its child link, by the URDF
+        child = {j.name: j.child for j in kin.parse_urdf(robot.urdf_path).values()}[third]
+        sub = kin.Chain.from_urdf(robot.urdf_path, tip_link=child, base_link=robot.base_link)
+        assert np.allclose(arm.link_pose(child), robot.T_world_base @ kin.fk(sub, q[:3]), atol=1e-6)
+        assert not np.allclose(arm.link_pose(child), arm.flange_pose(), atol=1e-3)
+        with pytest.raises(ValueError, match="no link 'nowhere'"):
+            arm.link_pose("nowhere")

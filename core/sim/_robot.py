@@ -65,6 +65,7 @@ class SimRobot:
         except KeyError as exc:
             raise SimError(f"URDF of {robot.name!r} lacks {exc.args[0]!r}") from None
         self.link_names = {i: n for n, i in by_link.items()} | {-1: ""}
+        self._link_index = by_link
         self.parents = {i: c.getJointInfo(self.body, i)[16] for i in range(c.getNumJoints(self.body))}
         self.tool: str | None = None
         self.T_flange_tool = np.eye(4)
@@ -98,7 +99,19 @@ class SimRobot:
 
     def flange_pose(self) -> np.ndarray:
         """``T_world_flange`` (4, 4) as pybullet computes it (independent of our own FK)."""
-        st = self.world.client.getLinkState(self.body, self.flange_index, computeForwardKinematics=True)
+        return self._link_pose(self.flange_index)
+
+    def link_pose(self, link: str) -> np.ndarray:
+        """``T_world_link`` (4, 4) of the arm's link named ``link`` as pybullet computes it (the base
+        link: ``T_world_base``, where it was loaded); ValueError naming the links when it has none."""
+        if link == getattr(self.robot, "base_link", None):
+            return np.asarray(self.robot.T_world_base, float)
+        if link not in self._link_index:
+            raise ValueError(f"the arm has no link {link!r} (links: {', '.join(sorted(self._link_index))})")
+        return self._link_pose(self._link_index[link])
+
+    def _link_pose(self, index: int) -> np.ndarray:
+        st = self.world.client.getLinkState(self.body, index, computeForwardKinematics=True)
         return se3.transform_from_pq(st[4], st[5])
 
     def tool_pose(self) -> np.ndarray:

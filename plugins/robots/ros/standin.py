@@ -73,8 +73,6 @@ class SimArm:
                 self.world.client.setCollisionFilterPair(tb, self.arm.body, -1, link, 0)
         self.hold = q0.copy()
         self.dof = model.dof
-        c = self.world.client
-        self._link_index = {c.getJointInfo(self.arm.body, i)[12].decode(): i for i in range(c.getNumJoints(self.arm.body))}
 
     def drive(self, q: np.ndarray, qd: np.ndarray) -> None:
         c, n = self.world.client, self.dof
@@ -97,14 +95,7 @@ class SimArm:
     def link_pose(self, link: str) -> np.ndarray:
         """``T_world_link`` (4, 4) of a link of the arm as the physics has it (pybullet's forward
         kinematics, not the description's maths that the published tf uses)."""
-        from tooluse.core import se3
-
-        if link == self.model.base_link:
-            return np.asarray(self.model.T_world_base, float)
-        if link not in self._link_index:
-            raise ValueError(f"the arm has no link {link!r} (links: {', '.join(sorted(self._link_index))})")
-        st = self.world.client.getLinkState(self.arm.body, self._link_index[link], computeForwardKinematics=True)
-        return se3.transform_from_pq(st[4], st[5])
+        return self.arm.link_pose(link)
 
     def manipulandum_pose(self) -> np.ndarray | None:
         return None if self.manipulandum is None else self.world.pose(self.manipulandum)
