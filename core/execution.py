@@ -404,6 +404,22 @@ def _pad(batch: _Batch, ks: Array) -> tuple[Array, Array, Array]:
     return batch.targets(rows), func, lengths
 
 
+def _functional_samples(batch: _Batch, samples: int) -> tuple[Array | None, Array, Array]:
+    """``max(samples, 2)`` functional poses of every candidate, evenly spread (repeats where it has
+    fewer): their flange targets (K, m, 4, 4) (None when no candidate has a functional pose), their
+    flat pose indices (K, m) and whether each candidate has a functional pose (K,)."""
+    K = len(batch.size)
+    f_all = np.flatnonzero(batch.code == _FUNCTIONAL)
+    owner = np.repeat(np.arange(K), batch.size)[f_all]
+    count = np.bincount(owner, minlength=K)
+    first = np.cumsum(count) - count
+    has = count > 0
+    m = max(samples, 2)
+    j = np.round(np.arange(m)[None, :] * (np.maximum(count, 1) - 1)[:, None] / (m - 1)).astype(int)
+    where = f_all[np.minimum(first[:, None] + j, max(f_all.size - 1, 0))] if f_all.size else np.zeros((K, m), int)
+    return (batch.targets(where) if f_all.size else None), where, has
+
+
 def _choose_by_branches(robot: Robot, batch: _Batch, q0: Array, samples: int,
                         full_checks: int) -> CandidateChoice:
     """:func:`choose_candidate` for a robot with closed-form IK. All candidates at once: every branch
@@ -413,15 +429,8 @@ def _choose_by_branches(robot: Robot, batch: _Batch, q0: Array, samples: int,
     from .errors import TaskFailed
 
     K = len(batch.size)
-    f_all = np.flatnonzero(batch.code == _FUNCTIONAL)
-    owner = np.repeat(np.arange(K), batch.size)[f_all]
-    count = np.bincount(owner, minlength=K)
-    first = np.cumsum(count) - count
-    has = count > 0
+    T_s, _, has = _functional_samples(batch, samples)
     m = max(samples, 2)
-    # m functional poses per candidate, evenly spread (repeats where it has fewer)
-    j = np.round(np.arange(m)[None, :] * (np.maximum(count, 1) - 1)[:, None] / (m - 1)).astype(int)
-    T_s = batch.targets(f_all[np.minimum(first[:, None] + j, max(f_all.size - 1, 0))]) if f_all.size else None
     if T_s is None:
         raise TaskFailed(f"no candidate's functional part is reachable ({K} candidates, none has one)",
                          robot=robot.name)
@@ -440,6 +449,159 @@ def _choose_by_branches(robot: Robot, batch: _Batch, q0: Array, samples: int,
         checked += len(ks)
         full = np.all(ok | ~func, axis=1)
         if full.any():
+            i = int(np.flatnonzero(full)[np.argmin(motion[full])])
+            n = lengths[i]
+            a = batch.start[ks[i]]
+            rep = _report(robot, np.asarray(COMPONENTS)[batch.code[a:a + n]], q[i, :n], pe[i, :n], re[i, :n],
+                          ok[i, :n], q0)
+            return CandidateChoice(int(ks[i]), rep.joints, rep.flange_poses, rep, rep.total_joint_motion, K, checked)
+    raise TaskFailed(f"no candidate's functional part is fully reachable ({K} candidates, "
+                     f"{checked} fully checked)", robot=robot.name)
+
+
+#: candidates tracked in full per pass of :func:`_choose_numerical` (numerical IK)
+_NUMERICAL_FULL_CHECKS = 4
+#: a joint moving more than this between neighbouring poses of a path solved in parallel means the
+#: solver left the seeded posture there (a redundant arm's self-motion): that pose is solved again
+_NUMERICAL_JUMP_RAD = 0.5
+#: rounds of re-solving a parallel path's refused or jumping poses from their neighbours' joints
+_REPAIR_ROUNDS = 4
+
+
+def _sampled_numerical(robot: Robot, T: Array, ends: Array, q0: Array) -> tuple[Array, Array, Array, Array]:
+    """The sampled pass of :func:`_choose_numerical`, one batch per sample over all candidates: global
+    IK (preferring ``q0`` (n,)) at the first of the ``m`` sampled functional poses ``T`` (K, m, 4, 4),
+    each later one seeded from the one before; then each candidate's first and last poses ``ends``
+    (K, 2, 4, 4) seeded from its first and last functional joints (the path's preparation and
+    finishing, which the full pass solves the same way). A functional sample the seeded solve does
+    not reach rejects the candidate: its functional part cannot be followed continuously from the
+    sample before (tracking in full refuses it there too); an end that is not reached is left out
+    (it would be skipped, not executed). Returns whether every functional sample was reached (K,),
+    the joints (K, m, n) and at the ends (K, 2, n) (a refused end takes its functional neighbour's),
+    and the joint motion from ``q0`` through the first pose, the samples and the last pose (K,)
+    (inf where rejected)."""
+    K, m = T.shape[:2]
+    n = robot.dof
+    q = np.zeros((K, m, n))
+    alive = np.ones(K, bool)
+    last = np.repeat(q0[None], K, axis=0)
+    motion = np.zeros(K)
+    for s in range(m):
+        rows = np.flatnonzero(alive)
+        if rows.size == 0:
+            break
+        sol = robot.ik_track(T[rows, s], last[rows]) if s else robot.ik_many(T[rows, s], last[rows])
+        if s:
+            motion[rows] += np.abs(sol.q - last[rows]).sum(axis=1)
+        q[rows, s] = last[rows] = sol.q
+        alive[rows[~sol.success]] = False
+    rows = np.flatnonzero(alive)
+    q_end = np.stack([q[:, 0], q[:, -1]], axis=1)
+    if rows.size:
+        sol = robot.ik_track(ends[rows].reshape(-1, 4, 4), q_end[rows].reshape(-1, n))
+        got = sol.success.reshape(-1, 2)
+        qe = np.where(got[..., None], sol.q.reshape(-1, 2, n), q_end[rows])
+        q_end[rows] = qe
+        # q0 -> first pose (if reached) -> first functional ... last functional -> last pose (if reached)
+        motion[rows] += (np.abs(qe[:, 0] - q0).sum(axis=1) + np.abs(q[rows, 0] - qe[:, 0]).sum(axis=1)
+                         + np.abs(qe[:, 1] - q[rows, -1]).sum(axis=1))
+    return alive, q, q_end, np.where(alive, motion, np.inf)
+
+
+def _parallel_seeds(lengths: Array, where: Array, q_s: Array, P: int) -> Array:
+    """Seeds (k, P, n) for every pose of k paths from their joints ``q_s`` (k, m, n) at pose indices
+    ``where`` (k, m), increasing: joint-space interpolation between samples, the first sample's
+    joints before it, the last's after it."""
+    k, m, n = q_s.shape
+    j = np.minimum(np.arange(P)[None, :], lengths[:, None] - 1).astype(float)  # (k, P)
+    out = np.empty((k, P, n))
+    for i in range(k):
+        x = where[i].astype(float)
+        for d in range(n):
+            out[i, :, d] = np.interp(j[i], x, q_s[i, :, d])
+    return out
+
+
+def _track_parallel(robot: Robot, T: Array, lengths: Array, seeds: Array, anchor: Array) -> tuple[Array, ...]:
+    """Every pose of k padded paths ``T`` (k, P, 4, 4) solved at once by seeded IK from ``seeds``
+    (k, P, n); then, for up to :data:`_REPAIR_ROUNDS` rounds, each refused pose, and each whose joints
+    jump more than :data:`_NUMERICAL_JUMP_RAD` from its neighbour towards ``anchor`` (k,) (a pose index
+    whose joints are trusted: the first functional pose), is solved again from that neighbour's
+    joints. Returns q (k, P, n), residuals (k, P) and ok (k, P) (within tolerance and no jump left)."""
+    k, P = T.shape[:2]
+    n = robot.dof
+    real = np.arange(P)[None, :] < lengths[:, None]
+    sol = robot.ik_track(T.reshape(-1, 4, 4), seeds.reshape(-1, n))
+    q = sol.q.reshape(k, P, n)
+    pe, re = sol.position_error_m.reshape(k, P), sol.rotation_error_rad.reshape(k, P)
+    good = sol.success.reshape(k, P) & real
+    idx = np.arange(P)[None, :]
+    nb = np.where(idx < anchor[:, None], idx + 1, idx - 1)  # the neighbour towards the anchor
+    nb = np.clip(nb, 0, P - 1)
+    rows = np.arange(k)[:, None]
+    for _ in range(_REPAIR_ROUNDS):
+        qn = q[rows, nb]
+        jump = np.abs(q - qn).max(axis=2) > _NUMERICAL_JUMP_RAD
+        gn = good[rows, nb]
+        redo = real & (idx != anchor[:, None]) & gn & (~good | jump)
+        if not redo.any():
+            break
+        r, c = np.nonzero(redo)
+        again = robot.ik_track(T[r, c], qn[r, c])
+        q[r, c], pe[r, c], re[r, c] = again.q, again.position_error_m, again.rotation_error_rad
+        good[r, c] = again.success
+    jump = np.abs(q - q[rows, nb]).max(axis=2) > _NUMERICAL_JUMP_RAD
+    ok = good & ~(jump & (idx != anchor[:, None]))
+    return q, pe, re, ok
+
+
+def _choose_numerical(robot: Robot, batch: _Batch, q0: Array, samples: int, full_checks: int) -> CandidateChoice:
+    """:func:`choose_candidate` for a robot with numerical IK, in batches: the reach-sphere bound and
+    numerical IK at ``samples`` functional poses of every candidate, one batch per sample
+    (:func:`_sampled_numerical`: it rejects and estimates the joint motion); then the
+    ``full_checks`` best estimates solved in full with every pose at once, seeded by interpolating
+    the samples' joints (:func:`_track_parallel`), the next ones if none passes. The chosen
+    candidate's joints are FK-checked (1 mm, 0.5 degree) pose by pose and continuous."""
+    from .errors import TaskFailed
+
+    K = len(batch.size)
+    T_s, where, has = _functional_samples(batch, samples)
+    if T_s is None:
+        raise TaskFailed(f"no candidate's functional part is reachable ({K} candidates, none has one)",
+                         robot=robot.name)
+    reach = robot.reach()
+    if reach is not None:  # the functional poses, all of them, within the reach sphere
+        f_all = np.flatnonzero(batch.code == _FUNCTIONAL)
+        far = se3.norms(batch.targets(f_all)[:, :3, 3] - reach[0]) > reach[1]
+        owner = np.repeat(np.arange(K), batch.size)[f_all]
+        has = has & (np.bincount(owner[far], minlength=K) == 0)
+    alive = np.flatnonzero(has)
+    m = T_s.shape[1]
+    reached, q_s, estimate = np.zeros(0, bool), np.zeros((0, m + 2, robot.dof)), np.zeros(0)
+    if alive.size:
+        a, z = batch.start[alive], batch.start[alive] + batch.size[alive] - 1
+        ends = batch.targets(np.stack([a, z], axis=1))
+        reached, q_f, q_e, estimate = _sampled_numerical(robot, T_s[alive], ends, q0)
+        q_s = np.concatenate([q_e[:, :1], q_f, q_e[:, 1:]], axis=1)  # the path's first pose, samples, last
+    order = alive[reached][np.argsort(estimate[reached], kind="stable")]
+    pos = {int(c): i for i, c in enumerate(alive)}
+    if order.size == 0:
+        raise TaskFailed(f"no candidate's functional part is reachable ({K} candidates, all rejected by "
+                         f"the reach bound or numerical IK at {T_s.shape[1]} functional poses each)", robot=robot.name)
+    step = max(1, full_checks)
+    checked = 0
+    for lo in range(0, order.size, step):
+        ks = order[lo:lo + step]
+        T, func, lengths = _pad(batch, ks)
+        sel = np.array([pos[int(c)] for c in ks])
+        w = where[ks] - batch.start[ks][:, None]  # sample pose indices within each candidate
+        w_all = np.concatenate([np.zeros((len(ks), 1), int), w, lengths[:, None] - 1], axis=1)
+        seeds = _parallel_seeds(lengths, w_all, q_s[sel], T.shape[1])
+        q, pe, re, ok = _track_parallel(robot, T, lengths, seeds, w[:, 0])
+        checked += len(ks)
+        full = np.all(ok | ~func, axis=1)
+        if full.any():
+            motion = _path_motion(q, ok & (np.arange(T.shape[1])[None, :] < lengths[:, None]), q0[None, :])
             i = int(np.flatnonzero(full)[np.argmin(motion[full])])
             n = lengths[i]
             a = batch.start[ks[i]]
@@ -492,25 +654,38 @@ def _prefilter(robot: Robot, Ts: list[Array], labels: list[Array], q0: Array, sa
 
 
 def choose_candidate(robot: Robot, candidates: list[tuple[list[ArrayLike], list[str]]], T_flange_tool: ArrayLike,
-                     q_start: ArrayLike | None = None, samples: int = 6, full_checks: int = 32) -> CandidateChoice:
+                     q_start: ArrayLike | None = None, samples: int = 6, full_checks: int | None = None) -> CandidateChoice:
     """Choose among contact-pose candidates, each ``(T_world_tools, components)`` (4x4 world poses
     and their component labels), for a tool held at ``T_flange_tool`` (4, 4).
 
     Flange targets are ``T_world_tool @ inv(T_flange_tool)``. Candidates are first rejected
     cheaply: functional poses outside the robot's reach sphere, then IK at ``samples`` functional
-    poses, which also estimates each one's joint motion. The ``full_checks`` best estimates are
-    then tracked pose by pose in one batch (the next ones if none passes); among those whose
-    functional part is fully reachable the least total joint motion (from ``q_start``, default
-    ``robot.home``) wins. Raises :class:`TaskFailed` with the reason when none is left.
+    poses, which also estimates each one's joint motion. The best estimates are then solved in
+    full in one batch (the next ones if none passes); among those whose functional part is fully
+    reachable the least total joint motion (from ``q_start``, default ``robot.home``) wins.
+    Closed-form robots track their 8 best on every branch (:func:`_choose_by_branches`); numerical
+    ones their ``full_checks`` best (default 4) with every pose at once (:func:`_choose_numerical`).
+    Raises :class:`TaskFailed` with the reason when none is left.
     """
-    from .errors import TaskFailed
-
     if not candidates:
         raise DocumentError("no candidates given")
     batch = _flange_targets_many(robot, candidates, T_flange_tool)
     q0 = robot.home if q_start is None else np.asarray(q_start, dtype=float).reshape(robot.dof)
     if getattr(robot, "analytic", None) is not None:
         return _choose_by_branches(robot, batch, q0, samples, _ANALYTIC_FULL_CHECKS)
+    return _choose_numerical(robot, batch, q0, samples, _NUMERICAL_FULL_CHECKS if full_checks is None else full_checks)
+
+
+def _choose_tracked(robot: Robot, candidates: list, T_flange_tool: ArrayLike, q_start: ArrayLike | None = None,
+                    samples: int = 6, full_checks: int = 32) -> CandidateChoice:
+    """The numerical arms' choice before :func:`_choose_numerical` (session 9 keeps it as the anchor
+    of ``benchmarks/bench_robots.py`` and of its tests): the reach bound and seeded IK at ``samples``
+    functional poses (:func:`_prefilter`), then the ``full_checks`` best estimates tracked pose by pose
+    (:func:`_track`, each pose seeded from the one before)."""
+    from .errors import TaskFailed
+
+    batch = _flange_targets_many(robot, candidates, T_flange_tool)
+    q0 = robot.home if q_start is None else np.asarray(q_start, dtype=float).reshape(robot.dof)
     Ts, labels = batch.Ts, batch.labels
     keep, q_first, estimate = _prefilter(robot, Ts, labels, q0, samples)
     if keep.size == 0:

@@ -196,7 +196,7 @@ class UrdfRobot(Robot):
         else damped least squares from the seeds (25 iterations, no restarts)."""
         if self.analytic is not None:
             return self._ik_analytic(T_base_flange, q_seed)
-        return kin.solve_ik(self.chain, T_base_flange, q_seed, max_iters=25)
+        return ik_numeric.solve_ik(self.chain, T_base_flange, q_seed, max_iters=25)
 
     def ik_many(self, T_base_flange: ArrayLike, q_pref: ArrayLike) -> kin.IKSolution:
         """Global IK for a batch: the closed-form branch nearest ``q_pref`` where the arm has one; else
