@@ -667,13 +667,21 @@ def choose_candidate(robot: Robot, candidates: list[tuple[list[ArrayLike], list[
     ones their ``full_checks`` best (default 4) with every pose at once (:func:`_choose_numerical`).
     Raises :class:`TaskFailed` with the reason when none is left.
     """
+    from .errors import TaskFailed
+
     if not candidates:
         raise DocumentError("no candidates given")
     batch = _flange_targets_many(robot, candidates, T_flange_tool)
     q0 = robot.home if q_start is None else np.asarray(q_start, dtype=float).reshape(robot.dof)
     if getattr(robot, "analytic", None) is not None:
         return _choose_by_branches(robot, batch, q0, samples, _ANALYTIC_FULL_CHECKS)
-    return _choose_numerical(robot, batch, q0, samples, _NUMERICAL_FULL_CHECKS if full_checks is None else full_checks)
+    try:
+        return _choose_numerical(robot, batch, q0, samples, _NUMERICAL_FULL_CHECKS if full_checks is None else full_checks)
+    except TaskFailed:
+        # the batched pass rejects a candidate whose samples its seeded solves cannot connect; tracking
+        # pose by pose from the preparation may still follow it (a redundant arm's other posture), so
+        # "nothing reachable" is only said after the pose-by-pose path has looked too
+        return _choose_tracked(robot, candidates, T_flange_tool, q0, samples, 32 if full_checks is None else full_checks)
 
 
 def _choose_tracked(robot: Robot, candidates: list, T_flange_tool: ArrayLike, q_start: ArrayLike | None = None,
