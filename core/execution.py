@@ -527,7 +527,9 @@ def _track_parallel(robot: Robot, T: Array, lengths: Array, seeds: Array, anchor
     (k, P, n); then, for up to :data:`_REPAIR_ROUNDS` rounds, each refused pose, and each whose joints
     jump more than :data:`_NUMERICAL_JUMP_RAD` from its neighbour towards ``anchor`` (k,) (a pose index
     whose joints are trusted: the first functional pose), is solved again from that neighbour's
-    joints. Returns q (k, P, n), residuals (k, P) and ok (k, P) (within tolerance and no jump left)."""
+    joints, all at once. A path still with a refused pose or a jump is then swept pose by pose
+    outwards from its anchor (:func:`_sweep`). Returns q (k, P, n), residuals (k, P) and ok (k, P):
+    within tolerance (FK-checked) and no jump from the last executed pose."""
     k, P = T.shape[:2]
     n = robot.dof
     real = np.arange(P)[None, :] < lengths[:, None]
@@ -536,14 +538,13 @@ def _track_parallel(robot: Robot, T: Array, lengths: Array, seeds: Array, anchor
     pe, re = sol.position_error_m.reshape(k, P), sol.rotation_error_rad.reshape(k, P)
     good = sol.success.reshape(k, P) & real
     idx = np.arange(P)[None, :]
-    nb = np.where(idx < anchor[:, None], idx + 1, idx - 1)  # the neighbour towards the anchor
-    nb = np.clip(nb, 0, P - 1)
+    nb = np.clip(np.where(idx < anchor[:, None], idx + 1, idx - 1), 0, P - 1)  # the neighbour towards the anchor
     rows = np.arange(k)[:, None]
+    off = idx != anchor[:, None]
     for _ in range(_REPAIR_ROUNDS):
         qn = q[rows, nb]
         jump = np.abs(q - qn).max(axis=2) > _NUMERICAL_JUMP_RAD
-        gn = good[rows, nb]
-        redo = real & (idx != anchor[:, None]) & gn & (~good | jump)
+        redo = real & off & good[rows, nb] & (~good | jump)
         if not redo.any():
             break
         r, c = np.nonzero(redo)
@@ -551,8 +552,44 @@ def _track_parallel(robot: Robot, T: Array, lengths: Array, seeds: Array, anchor
         q[r, c], pe[r, c], re[r, c] = again.q, again.position_error_m, again.rotation_error_rad
         good[r, c] = again.success
     jump = np.abs(q - q[rows, nb]).max(axis=2) > _NUMERICAL_JUMP_RAD
-    ok = good & ~(jump & (idx != anchor[:, None]))
-    return q, pe, re, ok
+    bad = np.flatnonzero(np.any(real & (~good | (jump & off)), axis=1))
+    if bad.size and _SWEEP:
+        _sweep(robot, T, q, pe, re, good, anchor, lengths, bad)
+    elif bad.size:
+        good &= ~(jump & off)
+    return q, pe, re, good
+
+
+#: whether :func:`_track_parallel` sweeps the paths its parallel rounds left refused poses or jumps in
+_SWEEP = True
+
+
+def _sweep(robot: Robot, T: Array, q: Array, pe: Array, re: Array, good: Array, anchor: Array,
+           lengths: Array, rows: Array) -> None:
+    """Paths ``rows`` pose by pose outwards from their anchors, both ways, all rows at once (in place):
+    a pose keeps its joints when they are within tolerance and within :data:`_NUMERICAL_JUMP_RAD`
+    of the last executed pose's, else it is solved again from those; still refused or jumping, it is
+    not executed (and the last executed pose stays the seed)."""
+    for step in (1, -1):
+        last = q[rows, anchor[rows]].copy()
+        for j in range(1, int(lengths[rows].max())):
+            pos = anchor[rows] + step * j
+            live = (pos >= 0) & (pos < lengths[rows])
+            if not live.any():
+                break
+            r, c = rows[live], pos[live]
+            cur = q[r, c]
+            fine = good[r, c] & (np.abs(cur - last[live]).max(axis=1) <= _NUMERICAL_JUMP_RAD)
+            redo = np.flatnonzero(~fine)
+            if redo.size:
+                again = robot.ik_track(T[r[redo], c[redo]], last[live][redo])
+                ok = again.success & (np.abs(again.q - last[live][redo]).max(axis=1) <= _NUMERICAL_JUMP_RAD)
+                rr, cc = r[redo], c[redo]
+                q[rr, cc], pe[rr, cc], re[rr, cc] = again.q, again.position_error_m, again.rotation_error_rad
+                good[rr, cc] = ok
+                fine[redo] = ok
+            li = np.flatnonzero(live)
+            last[li[fine]] = q[r[fine], c[fine]]
 
 
 def _choose_numerical(robot: Robot, batch: _Batch, q0: Array, samples: int, full_checks: int) -> CandidateChoice:

@@ -98,3 +98,47 @@ def test_nothing_reachable_is_said_by_the_tracked_path_too(robot):
 
     with pytest.raises(TaskFailed, match="reachable"):
         choose_candidate(robot, far, GRASP)
+
+
+def _one_push(robot):
+    poses, comps = candidates()[170]
+    T = ex._flange_targets(robot, np.asarray(poses), GRASP)
+    func = np.asarray(comps) == "functional"
+    return T, func
+
+
+def test_parallel_track_refuses_unreachable_poses_with_their_residuals(robot):
+    T, func = _one_push(robot)
+    T = T.copy()
+    T[:5, 0, 3] += 2.0  # the first preparation poses out of reach
+    P = len(T)
+    seeds = np.repeat(robot.ik(T[int(np.argmax(func))]).q[None, None], P, axis=1)
+    q, pe, re, ok = ex._track_parallel(robot, T[None], np.array([P]), seeds, np.array([int(np.argmax(func))]))
+    assert not ok[0, :5].any() and np.all(pe[0, :5] > 1.0)
+    assert ok[0, 5:].all()
+    e_rot, e_pos = kin.pose_errors(robot.fk(q[0]), T)
+    assert np.allclose(np.linalg.norm(e_pos, axis=1), pe[0], atol=1e-12)
+
+
+def test_parallel_track_repairs_or_refuses_a_jump(robot, monkeypatch):
+    """Seeds after the functional start from another posture of the arm (the same poses, other joints):
+    the repair solves them again from their neighbours; with no repair round and no sweep they are refused."""
+    T, func = _one_push(robot)
+    P, f0 = len(T), int(np.argmax(func))
+    first = robot.ik(T[f0]).q
+    seeds = np.repeat(first[None, None], P, axis=1).copy()
+    rng = np.random.default_rng(0)
+    other = None
+    for s in kin.random_configurations(robot.chain, 200, rng):  # a far posture of pose f0 + 10
+        sol = robot.ik_track(T[f0 + 10][None], s[None])
+        if sol.success[0] and np.abs(sol.q[0] - first).max() > 1.5:
+            other = sol.q[0]
+            break
+    assert other is not None
+    seeds[0, f0 + 10:] = other
+    q, _, _, ok = ex._track_parallel(robot, T[None], np.array([P]), seeds, np.array([f0]))
+    assert ok.all() and np.abs(np.diff(q[0], axis=0)).max() <= ex._NUMERICAL_JUMP_RAD
+    monkeypatch.setattr(ex, "_REPAIR_ROUNDS", 0)
+    monkeypatch.setattr(ex, "_SWEEP", False)
+    q, _, _, ok = ex._track_parallel(robot, T[None], np.array([P]), seeds, np.array([f0]))
+    assert not ok[0, f0 + 10]
