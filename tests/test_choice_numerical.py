@@ -107,7 +107,9 @@ def _one_push(robot):
     return T, func
 
 
-def test_parallel_track_refuses_unreachable_poses_with_their_residuals(robot):
+@pytest.mark.parametrize("sweep", [True, False])
+def test_parallel_track_refuses_unreachable_poses_with_their_residuals(robot, sweep, monkeypatch):
+    monkeypatch.setattr(ex, "_SWEEP", sweep)
     T, func = _one_push(robot)
     T = T.copy()
     T[:5, 0, 3] += 2.0  # the first preparation poses out of reach
