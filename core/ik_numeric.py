@@ -28,6 +28,12 @@ _DONE_POS_M, _DONE_ROT_RAD = 0.05 * kin.IK_POSITION_TOL_M, 0.1 * kin.IK_ROTATION
 _NEAR_M, _NEAR_RAD = 0.1, float(np.deg2rad(30.0))
 #: table seeds asked for first by a single solve (the rest of ``table_seeds`` only when these fail)
 _FIRST_SEEDS = 4
+#: a seed is given up from iteration ``[0]`` on while its cost (m^2, weighted) is above ``[3]`` and
+#: above ``[2]`` times its cost ``[1]`` iterations before: it is converging to a joint-limit corner or a
+#: local minimum, not to the target (measured on 1,800 seed attempts of other poses than the
+#: benchmark's: 2-5 % of seeds that would have succeeded are given up, for ~40 % fewer iterations;
+#: the next table seed solves most of those). None: never.
+_ABANDON: tuple[int, int, float, float] | None = (6, 3, 0.5, 1e-6)
 
 
 class PinocchioArm:
@@ -94,7 +100,8 @@ class PinocchioArm:
               max_step_rad: float = 0.5) -> tuple[Array, bool]:
         """Levenberg-Marquardt from ``q0`` (n,) towards ``T_base_tip`` (4, 4); returns the best joints and
         whether they are within the success tolerance (the caller still FK-checks the residual).
-        It stops early well inside the tolerance, after ``max_iters`` or when no step helps."""
+        It stops early well inside the tolerance, after ``max_iters``, when no step helps, or when the
+        cost stops halving far from the target (:data:`_ABANDON`)."""
         pin, model, data = self._pin, self.model, self.data
         Tw = self._T_world_base @ T_base_tip
         R_t, p_t = Tw[:3, :3], Tw[:3, 3]
@@ -106,9 +113,12 @@ class PinocchioArm:
         eye = np.eye(len(q))
         from scipy.linalg.lapack import dposv as _dposv  # here, not at import: `tooluse robots` starts without scipy
 
-        for _ in range(max_iters):
+        hist = [c]
+        for it in range(max_iters):
             if np.dot(e[:3], e[:3]) < _DONE_POS_M**2 and np.dot(e[3:], e[3:]) < _DONE_ROT_RAD**2:
                 return q, True
+            if _ABANDON is not None and it >= _ABANDON[0] and c > _ABANDON[3] and c > _ABANDON[2] * hist[it - _ABANDON[1]]:
+                break  # not converging: the next seed is cheaper than the rest of this one
             J = pin.computeFrameJacobian(model, data, self._full(q), self._tip, pin.LOCAL_WORLD_ALIGNED)
             Jw = J[:, self._idx] * _W[:, None]
             dq = _dposv(Jw.T @ Jw + lam * eye, Jw.T @ (_W * e))[1]
@@ -126,6 +136,7 @@ class PinocchioArm:
                 if lam > 1e6:
                     break
                 pin.framesForwardKinematics(model, data, self._full(q))
+            hist.append(c)
         ok = np.dot(e[:3], e[:3]) <= kin.IK_POSITION_TOL_M**2 and np.dot(e[3:], e[3:]) <= kin.IK_ROTATION_TOL_RAD**2
         return q, bool(ok)
 
