@@ -1,6 +1,6 @@
 """Baxter's single-target IK (issue 19, session 9): giving up a seed that stops converging keeps the
 success rate (>= 99 % within 1 mm and 0.5 degree, FK-checked) and loses almost none against never
-giving up, on the same poses."""
+giving up, on the same poses, nor sends more of them to the random restarts (~100 ms each)."""
 
 from __future__ import annotations
 
@@ -13,8 +13,14 @@ from tooluse.core import se3
 from tooluse.plugins.robots import baxter
 
 
-def _solve_all(robot, T):
-    return [robot.ik(t) for t in T]
+def _solve_all(robot, T, monkeypatch):
+    """Every pose by ``robot.ik``, and how many fell back to random restarts (no table seed solved it)."""
+    calls = []
+    real = ikn.solve_many
+    monkeypatch.setattr(ikn, "solve_many", lambda *a, **k: calls.append(1) or real(*a, **k))
+    out = [robot.ik(t) for t in T]
+    monkeypatch.setattr(ikn, "solve_many", real)
+    return out, len(calls)
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +32,7 @@ def poses():
 
 def test_giving_up_a_seed_keeps_the_successes(poses, monkeypatch):
     robot = baxter.create()
-    got = _solve_all(robot, poses)
+    got, fell = _solve_all(robot, poses, monkeypatch)
     ok = np.array([r.success for r in got])
     assert ok.mean() >= 0.99
     for r, T in zip(got, poses):  # FK-checked residuals, joints within limits
@@ -34,5 +40,8 @@ def test_giving_up_a_seed_keeps_the_successes(poses, monkeypatch):
         assert abs(dp - r.position_error_m) < 1e-9 and abs(dr - r.rotation_error_rad) < 1e-6
         assert robot.within_limits(r.q)
     monkeypatch.setattr(ikn, "_ABANDON", None)
-    ref = np.array([r.success for r in _solve_all(baxter.create(), poses)])
+    ref, fell_ref = _solve_all(baxter.create(), poses, monkeypatch)
+    ref = np.array([r.success for r in ref])
     assert ok.sum() >= ref.sum() - 1, (ok.sum(), ref.sum())
+    # and the seeds given up are solved by the next table seeds, not by the slow random restarts
+    assert fell <= fell_ref + 1, (fell, fell_ref)
