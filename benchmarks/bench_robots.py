@@ -1,8 +1,9 @@
 """Robot back-ends: IK per solve (median, 99th percentile, success) on random reachable poses per
 robot, and the time to choose among 360 contact-pose candidates, each beside its anchors in the
 same run: the previous implementation (damped least squares with random restarts, kept below as
-``OldIK``) and, for the UR5e, the bare library call (``ur_analytic_ik``). Prints medians and
-ratios; no assertions.
+``OldIK``, with the pose-by-pose choice ``execution._choose_tracked``), for Baxter also the
+pose-by-pose choice with today's IK, and, for the UR5e, the bare library call (``ur_analytic_ik``).
+Prints medians (wall and CPU) and ratios; no assertions.
 
 BLAS runs single-threaded here (threadpoolctl): on a shared 2-core machine its threads contend and
 a 4x4 product over a stack can take 30x longer.
@@ -24,6 +25,7 @@ from tooluse.core import kinematics as kin
 from tooluse.core import se3
 from tooluse.core.errors import TaskFailed
 from tooluse.core.robot import choose_candidate, top_down
+from tooluse.core import execution  # noqa: I001 (after core.robot: execution is imported through it)
 from tooluse.plugins.robots import baxter, ur5e, youbot
 
 ROBOTS = {"ur5e": ur5e.create, "baxter": baxter.create, "youbot": youbot.create}
@@ -76,13 +78,16 @@ def candidates(n: int = 360, centre=(0.42, 0.0), length=0.12) -> list:
     return out
 
 
-def _per_call(fn, items) -> tuple[np.ndarray, list]:
-    """Seconds per call of ``fn`` on each item, and the results."""
+def _per_call(fn, items, cpu: list | None = None) -> tuple[np.ndarray, list]:
+    """Seconds per call of ``fn`` on each item, and the results; CPU seconds per call appended to
+    ``cpu`` when given (``time.process_time``: on a shared machine wall time counts the others)."""
     ts, res = [], []
     for x in items:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res.append(fn(x))
         ts.append(time.perf_counter() - t0)
+        if cpu is not None:
+            cpu.append(time.process_time() - c0)
     return np.array(ts), res
 
 
@@ -91,8 +96,10 @@ def bench_ik(name: str, n: int, n_old: int, seed: int) -> None:
     q = kin.random_configurations(robot.chain, n, np.random.default_rng(seed))
     T = robot.fk(q)
     robot.ik(T[0])  # builds the seed table / pinocchio model once, outside the timing
-    ts, res = _per_call(robot.ik, T)
+    cpu: list = []
+    ts, res = _per_call(robot.ik, T, cpu)
     ok = np.array([r.success for r in res])
+    cpu = 1e3 * np.array(cpu)
     old_robot = ROBOTS[name]()
     old = OldIK(old_robot)
     ts_old, res_old = _per_call(old.ik, T[:n_old])
@@ -102,7 +109,10 @@ def bench_ik(name: str, n: int, n_old: int, seed: int) -> None:
     print(f"{name:8} ik(): median {med:7.3f} ms  p99 {p99:7.3f} ms  success {ok.mean():6.1%} of {n}   |  "
           f"old: median {med_o:7.2f} ms  p99 {p99_o:7.2f} ms  success {ok_old.mean():6.1%} of {n_old}  "
           f"(median {med_o / med:.0f}x)")
+    print(f"{'':8} CPU: median {np.median(cpu):7.3f} ms  p90 {np.percentile(cpu, 90):7.3f} ms  "
+          f"p99 {np.percentile(cpu, 99):7.3f} ms  max {cpu.max():7.1f} ms")
     record(SCRIPT, f"IK {name} median per solve", med, "ms", "previous IK (same poses)", med_o)
+    record(SCRIPT, f"IK {name} p99 per solve, CPU", float(np.percentile(cpu, 99)), "ms", "wall p99", p99)
     record(SCRIPT, f"IK {name} p99 per solve", p99, "ms", "previous IK (same poses)", p99_o)
     record(SCRIPT, f"IK {name} success (1 mm, 0.5 deg)", 100 * ok.mean(), "%", "previous IK", 100 * ok_old.mean())
     if name == "ur5e":
@@ -125,19 +135,24 @@ def bench_ik(name: str, n: int, n_old: int, seed: int) -> None:
 
 
 def bench_choice(name: str, cands: list, repeats: int, label: str = "") -> None:
+    """``choose_candidate`` (new) against the previous IK with the pose-by-pose choice (old); for a
+    numerical arm (Baxter) also the pose-by-pose choice with today's IK (tracked: the path before
+    session 9's batched choice), in the same run."""
     times, cpus, res = {}, {}, {}
-    for which in ("new", "old"):
+    kinds = ("new", "tracked", "old") if name == "baxter" else ("new", "old")
+    for which in kinds:
         robot = ROBOTS[name]()
         if which == "old":
             OldIK(robot)
+        choose = choose_candidate if which == "new" else execution._choose_tracked
         try:  # warm-up (tables, models)
-            choose_candidate(robot, cands[:4], GRASP)
+            choose(robot, cands[:4], GRASP)
         except TaskFailed:
             pass
         ts, cpu = [], []
-        for _ in range(repeats if which == "old" else 5 * repeats):  # the new choice is ms: more repeats
+        for _ in range(repeats if which != "new" else 5 * repeats):  # the new choice is ms: more repeats
             t0, c0 = time.perf_counter(), time.process_time()
-            res[which] = choose_candidate(robot, cands, GRASP)
+            res[which] = choose(robot, cands, GRASP)
             ts.append(time.perf_counter() - t0)
             cpu.append(time.process_time() - c0)
         times[which] = 1e3 * statistics.median(ts)
@@ -146,6 +161,14 @@ def bench_choice(name: str, cands: list, repeats: int, label: str = "") -> None:
     print(f"{name + label:8} new {times['new']:8.1f} ms (CPU {cpus['new']:.1f})  #{n.index:3d} {n.total_joint_motion:6.2f} rad "
           f"({n.fully_checked} tracked)   |  old {times['old']:8.1f} ms (CPU {cpus['old']:.1f})  #{o.index:3d} "
           f"{o.total_joint_motion:6.2f} rad ({o.fully_checked} tracked)  ({times['old'] / times['new']:.1f}x)")
+    if "tracked" in res:
+        t = res["tracked"]
+        print(f"{'':8} tracked pose by pose with today's IK: {times['tracked']:8.1f} ms (CPU {cpus['tracked']:.1f})  "
+              f"#{t.index:3d} {t.total_joint_motion:6.2f} rad ({t.fully_checked} tracked)  "
+              f"(CPU {cpus['tracked'] / cpus['new']:.1f}x the new)")
+        record(SCRIPT, f"choose among 360 candidates{label}, {name}, CPU, against pose-by-pose", cpus["new"], "ms",
+               "pose-by-pose choice, today's IK, CPU", cpus["tracked"],
+               note=f"motion {n.total_joint_motion:.2f} vs {t.total_joint_motion:.2f} rad")
     record(SCRIPT, f"choose among 360 candidates{label}, {name}", times["new"], "ms", "previous IK and choice", times["old"],
            note=f"motion {n.total_joint_motion:.2f} vs {o.total_joint_motion:.2f} rad")
     record(SCRIPT, f"choose among 360 candidates{label}, {name}, CPU", cpus["new"], "ms", "previous IK and choice, CPU",

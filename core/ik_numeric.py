@@ -162,10 +162,10 @@ class SeedTable:
 
 
 class BatchChain:
-    """A chain of revolute joints for batched FK and Jacobians in numpy (all joints' exponentials in
-    one pass, then one 3x3 product per joint): the same product of exponentials as
-    :func:`kinematics.fk_jacobian` (equal to ~1e-15), about 3x faster on small batches. The Jacobian
-    it gives is the one LM needs: the world-aligned Jacobian of the tip point."""
+    """A chain of revolute joints for batched FK and Jacobians in numpy: the same product of
+    exponentials as :func:`kinematics.fk_jacobian` (equal to ~1e-15), each joint's rotation applied
+    by two matrix products of the whole batch (:meth:`fk`). What it gives is what LM needs for the
+    world-aligned Jacobian of the tip point: each joint's world axis and a point on it."""
 
     def __init__(self, chain: kin.Chain) -> None:
         S = chain.Slist
@@ -179,26 +179,31 @@ class BatchChain:
         W[:, 0, 1], W[:, 0, 2], W[:, 1, 2] = -self.w[:, 2], self.w[:, 1], -self.w[:, 0]
         W[:, 1, 0], W[:, 2, 0], W[:, 2, 1] = self.w[:, 2], -self.w[:, 1], self.w[:, 0]
         self.W, self.W2 = W, W @ W
+        self.Wpt, self.W2pt = np.einsum("kij,kj->ki", W, self.pt), np.einsum("kij,kj->ki", self.W2, self.pt)
         self.MR, self.Mp = chain.M[:3, :3].copy(), chain.M[:3, 3].copy()
         self.lower, self.upper = chain.lower, chain.upper
 
     def fk(self, q: Array) -> tuple[Array, Array, Array, Array]:
         """At joints ``q`` (N, n): tip rotation (N, 3, 3) and position (N, 3), and per joint its world
-        axis (N, n, 3) and a point on it (N, n, 3)."""
+        axis (N, n, 3) and a point on it (N, n, 3). Joint i turns by Rodrigues' formula
+        ``E = I + s W + (1 - c) W^2`` (W the axis' cross-product matrix) and moves the frame by
+        ``(I - E) point``; with R the rotation so far, ``R E = R + s (R W) + (1 - c) (R W^2)``, and
+        ``R W`` is one matrix product of all N rotations (stacked as a 3N x 3 array) with W."""
         N, n = q.shape
-        s, c = np.sin(q)[:, :, None, None], (1.0 - np.cos(q))[:, :, None, None]
-        E = s * self.W + c * self.W2
-        E += np.eye(3)
-        tE = self.pt - (E @ self.pt[:, :, None])[..., 0]  # exp translation: (I - R) point
+        s, c = np.sin(q), 1.0 - np.cos(q)
         ws, a = np.empty((N, n, 3)), np.empty((N, n, 3))
         ws[:, 0], a[:, 0] = self.w[0], self.pt[0]
-        R, p = E[:, 0], tE[:, 0]
+        R = np.eye(3) + s[:, 0, None, None] * self.W[0] + c[:, 0, None, None] * self.W2[0]
+        p = -(s[:, :1] * self.Wpt[0] + c[:, :1] * self.W2pt[0])
         for i in range(1, n):
-            ws[:, i] = R @ self.w[i]
-            a[:, i] = R @ self.pt[i] + p
-            p = p + (R @ tE[:, i, :, None])[..., 0]
-            R = R @ E[:, i]
-        return R @ self.MR, R @ self.Mp + p, ws, a
+            R2 = R.reshape(-1, 3)
+            ws[:, i] = (R2 @ self.w[i]).reshape(N, 3)
+            a[:, i] = (R2 @ self.pt[i]).reshape(N, 3) + p
+            p = p - (s[:, i, None] * (R2 @ self.Wpt[i]).reshape(N, 3) + c[:, i, None] * (R2 @ self.W2pt[i]).reshape(N, 3))
+            R = R + s[:, i, None, None] * (R2 @ self.W[i]).reshape(N, 3, 3) + c[:, i, None, None] * (
+                R2 @ self.W2[i]).reshape(N, 3, 3)
+        R2 = R.reshape(-1, 3)
+        return (R2 @ self.MR).reshape(N, 3, 3), (R2 @ self.Mp).reshape(N, 3) + p, ws, a
 
 
 _JW = np.array([kin.ROTATION_WEIGHT_M] * 3 + [1.0] * 3)
