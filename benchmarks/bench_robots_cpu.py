@@ -1,0 +1,72 @@
+"""CPU-time figures of the robot back-ends for a before/after comparison of two versions of the code
+in the same shell loop (issue 19, session 9): IK per solve on random reachable poses (median, p90,
+p99, max, success within 1 mm and 0.5 degree) and the choice among bench_robots' 360 pushes (as
+arrays, what apply_skill gives: CPU median, the candidate chosen and its joint motion), per robot.
+
+The version measured is whichever ``tooluse`` is imported: this tree, or another commit put first on
+``PYTHONPATH`` (``git archive COMMIT | tar -x -C /tmp/old/tooluse``, then
+``PYTHONPATH=/tmp/old python benchmarks/bench_robots_cpu.py``). One JSON line per figure on stdout.
+
+Run: ``python benchmarks/bench_robots_cpu.py [--seed S] [--poses N] [--repeats R] [--robots baxter,ur5e]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_robots import GRASP, candidates  # noqa: E402
+
+from tooluse.core import kinematics as kin  # noqa: E402
+from tooluse.core import robot as robot_mod  # noqa: E402
+from tooluse.core.robot import choose_candidate  # noqa: E402
+from tooluse.plugins.robots import baxter, ur5e, youbot  # noqa: E402
+
+ROBOTS = {"ur5e": ur5e.create, "baxter": baxter.create, "youbot": youbot.create}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--poses", type=int, default=1000)
+    ap.add_argument("--repeats", type=int, default=5, help="choices timed per robot (Baxter's old path: 1 s each)")
+    ap.add_argument("--robots", default="ur5e,baxter,youbot")
+    args = ap.parse_args()
+    where = str(Path(robot_mod.__file__).resolve().parent.parent)
+    cands = [(np.asarray(p), c) for p, c in candidates()]
+    with threadpool_limits(1):
+        for name in args.robots.split(","):
+            robot = ROBOTS[name]()
+            q = kin.random_configurations(robot.chain, args.poses, np.random.default_rng(args.seed))
+            T = robot.fk(q)
+            robot.ik(T[0])  # seed table, pinocchio model
+            cpu, ok = [], []
+            for t in T:
+                c0 = time.process_time()
+                ok.append(robot.ik(t).success)
+                cpu.append(time.process_time() - c0)
+            ms = 1e3 * np.array(cpu)
+            print(json.dumps({"code": where, "seed": args.seed, "robot": name, "figure": "ik", "median_ms": np.median(ms),
+                              "p90_ms": np.percentile(ms, 90), "p99_ms": np.percentile(ms, 99), "max_ms": ms.max(),
+                              "success": float(np.mean(ok)), "poses": args.poses}), flush=True)
+            choose_candidate(robot, cands[::90], GRASP)  # warm-up
+            cpu = []
+            for _ in range(args.repeats):
+                c0 = time.process_time()
+                ch = choose_candidate(robot, cands, GRASP)
+                cpu.append(time.process_time() - c0)
+            print(json.dumps({"code": where, "seed": args.seed, "robot": name, "figure": "choice",
+                              "median_ms": 1e3 * statistics.median(cpu), "min_ms": 1e3 * min(cpu), "index": ch.index,
+                              "motion_rad": ch.total_joint_motion, "tracked": ch.fully_checked}), flush=True)
+
+
+if __name__ == "__main__":
+    main()
