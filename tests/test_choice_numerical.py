@@ -57,8 +57,8 @@ def test_batched_lm_solves_near_seeds_honestly(robot):
 
 @pytest.fixture(scope="module")
 def pushes():
-    """Every third of bench_robots' 360 pushes (120), as apply_skill gives them."""
-    return [(np.asarray(p), c) for p, c in candidates()[::3]]
+    """120 of bench_robots' pushes (every third direction), as apply_skill gives them."""
+    return [(np.asarray(p), c) for p, c in candidates(120)]
 
 
 def test_choice_is_executable_checked_continuous_and_moves_no_more_than_the_tracked_path(robot, pushes):
@@ -101,7 +101,7 @@ def test_nothing_reachable_is_said_by_the_tracked_path_too(robot):
 
 
 def _one_push(robot):
-    poses, comps = candidates()[170]
+    poses, comps = candidates(36)[17]  # bench_robots' push #170 of 360
     T = ex._flange_targets(robot, np.asarray(poses), GRASP)
     func = np.asarray(comps) == "functional"
     return T, func

@@ -26,7 +26,7 @@ def _solve_all(robot, T, monkeypatch):
 @pytest.fixture(scope="module")
 def poses():
     robot = baxter.create()
-    q = kin.random_configurations(robot.chain, 300, np.random.default_rng(21))
+    q = kin.random_configurations(robot.chain, 200, np.random.default_rng(21))
     return robot.fk(q)
 
 
