@@ -420,6 +420,15 @@ def _functional_samples(batch: _Batch, samples: int) -> tuple[Array | None, Arra
     return (batch.targets(where) if f_all.size else None), where, has
 
 
+def _chosen(robot: Robot, batch: _Batch, k: int, q: Array, pe: Array, re: Array, ok: Array, q0: Array,
+            checked: int) -> CandidateChoice:
+    """The choice of candidate ``k`` from its padded joints ``q`` (P, n), residuals and usable poses (P,)."""
+    n = batch.size[k]
+    a = batch.start[k]
+    rep = _report(robot, np.asarray(COMPONENTS)[batch.code[a:a + n]], q[:n], pe[:n], re[:n], ok[:n], q0)
+    return CandidateChoice(k, rep.joints, rep.flange_poses, rep, rep.total_joint_motion, len(batch.size), checked)
+
+
 def _choose_by_branches(robot: Robot, batch: _Batch, q0: Array, samples: int,
                         full_checks: int) -> CandidateChoice:
     """:func:`choose_candidate` for a robot with closed-form IK. All candidates at once: every branch
@@ -450,11 +459,7 @@ def _choose_by_branches(robot: Robot, batch: _Batch, q0: Array, samples: int,
         full = np.all(ok | ~func, axis=1)
         if full.any():
             i = int(np.flatnonzero(full)[np.argmin(motion[full])])
-            n = lengths[i]
-            a = batch.start[ks[i]]
-            rep = _report(robot, np.asarray(COMPONENTS)[batch.code[a:a + n]], q[i, :n], pe[i, :n], re[i, :n],
-                          ok[i, :n], q0)
-            return CandidateChoice(int(ks[i]), rep.joints, rep.flange_poses, rep, rep.total_joint_motion, K, checked)
+            return _chosen(robot, batch, int(ks[i]), q[i], pe[i], re[i], ok[i], q0, checked)
     raise TaskFailed(f"no candidate's functional part is fully reachable ({K} candidates, "
                      f"{checked} fully checked)", robot=robot.name)
 
@@ -640,11 +645,7 @@ def _choose_numerical(robot: Robot, batch: _Batch, q0: Array, samples: int, full
         if full.any():
             motion = _path_motion(q, ok & (np.arange(T.shape[1])[None, :] < lengths[:, None]), q0[None, :])
             i = int(np.flatnonzero(full)[np.argmin(motion[full])])
-            n = lengths[i]
-            a = batch.start[ks[i]]
-            rep = _report(robot, np.asarray(COMPONENTS)[batch.code[a:a + n]], q[i, :n], pe[i, :n], re[i, :n],
-                          ok[i, :n], q0)
-            return CandidateChoice(int(ks[i]), rep.joints, rep.flange_poses, rep, rep.total_joint_motion, K, checked)
+            return _chosen(robot, batch, int(ks[i]), q[i], pe[i], re[i], ok[i], q0, checked)
     raise TaskFailed(f"no candidate's functional part is fully reachable ({K} candidates, "
                      f"{checked} fully checked)", robot=robot.name)
 
