@@ -54,7 +54,8 @@ def main() -> None:
                 ok.append(robot.ik(t).success)
                 cpu.append(time.process_time() - c0)
             ms = 1e3 * np.array(cpu)
-            print(json.dumps({"code": where, "seed": args.seed, "robot": name, "figure": "ik", "median_ms": np.median(ms),
+            print(json.dumps({"code": where, "seed": args.seed, "robot": name, "figure": "ik",
+                              "median_ms": np.median(ms),
                               "p90_ms": np.percentile(ms, 90), "p99_ms": np.percentile(ms, 99), "max_ms": ms.max(),
                               "success": float(np.mean(ok)), "poses": args.poses}), flush=True)
             choose_candidate(robot, cands[::90], GRASP)  # warm-up

@@ -692,7 +692,8 @@ def _prefilter(robot: Robot, Ts: list[Array], labels: list[Array], q0: Array, sa
 
 
 def choose_candidate(robot: Robot, candidates: list[tuple[list[ArrayLike], list[str]]], T_flange_tool: ArrayLike,
-                     q_start: ArrayLike | None = None, samples: int = 6, full_checks: int | None = None) -> CandidateChoice:
+                     q_start: ArrayLike | None = None, samples: int = 6,
+                     full_checks: int | None = None) -> CandidateChoice:
     """Choose among contact-pose candidates, each ``(T_world_tools, components)`` (4x4 world poses
     and their component labels), for a tool held at ``T_flange_tool`` (4, 4).
 
@@ -714,12 +715,13 @@ def choose_candidate(robot: Robot, candidates: list[tuple[list[ArrayLike], list[
     if getattr(robot, "analytic", None) is not None:
         return _choose_by_branches(robot, batch, q0, samples, _ANALYTIC_FULL_CHECKS)
     try:
-        return _choose_numerical(robot, batch, q0, samples, _NUMERICAL_FULL_CHECKS if full_checks is None else full_checks)
+        full = _NUMERICAL_FULL_CHECKS if full_checks is None else full_checks
+        return _choose_numerical(robot, batch, q0, samples, full)
     except TaskFailed:
         # the batched pass rejects a candidate whose samples its seeded solves cannot connect; tracking
         # pose by pose from the preparation may still follow it (a redundant arm's other posture), so
         # "nothing reachable" is only said after the pose-by-pose path has looked too
-        return _choose_tracked(robot, candidates, T_flange_tool, q0, samples, 32 if full_checks is None else full_checks)
+        return _choose_tracked(robot, candidates, T_flange_tool, q0, samples, 32 if full_checks is None else full)
 
 
 def _choose_tracked(robot: Robot, candidates: list, T_flange_tool: ArrayLike, q_start: ArrayLike | None = None,

@@ -117,7 +117,8 @@ class PinocchioArm:
         for it in range(max_iters):
             if np.dot(e[:3], e[:3]) < _DONE_POS_M**2 and np.dot(e[3:], e[3:]) < _DONE_ROT_RAD**2:
                 return q, True
-            if _ABANDON is not None and it >= _ABANDON[0] and c > _ABANDON[3] and c > _ABANDON[2] * hist[it - _ABANDON[1]]:
+            ab = _ABANDON
+            if ab is not None and it >= ab[0] and c > ab[3] and c > ab[2] * hist[it - ab[1]]:
                 break  # not converging: the next seed is cheaper than the rest of this one
             J = pin.computeFrameJacobian(model, data, self._full(q), self._tip, pin.LOCAL_WORLD_ALIGNED)
             Jw = J[:, self._idx] * _W[:, None]
@@ -199,7 +200,8 @@ class BatchChain:
             R2 = R.reshape(-1, 3)
             ws[:, i] = (R2 @ self.w[i]).reshape(N, 3)
             a[:, i] = (R2 @ self.pt[i]).reshape(N, 3) + p
-            p = p - (s[:, i, None] * (R2 @ self.Wpt[i]).reshape(N, 3) + c[:, i, None] * (R2 @ self.W2pt[i]).reshape(N, 3))
+            p = p - (s[:, i, None] * (R2 @ self.Wpt[i]).reshape(N, 3)
+                     + c[:, i, None] * (R2 @ self.W2pt[i]).reshape(N, 3))
             R = R + s[:, i, None, None] * (R2 @ self.W[i]).reshape(N, 3, 3) + c[:, i, None, None] * (
                 R2 @ self.W2[i]).reshape(N, 3, 3)
         R2 = R.reshape(-1, 3)
@@ -350,7 +352,8 @@ def solve_one(arm: PinocchioArm, chain: kin.Chain, T: Array, q_seed: Array, tabl
     10 cm and 30 degrees of the target (``seed_iters`` iterations: a seed near the answer converges
     in a few), then from the nearest
     ``table_seeds`` table configurations in turn (the first success is kept); a target none of them
-    reaches goes to :func:`solve_many` (three rounds of restarts) for its least-squares best. A batch of one, FK-checked."""
+    reaches goes to :func:`solve_many` (three rounds of restarts) for its least-squares best. A batch
+    of one, FK-checked. A seed that stops converging is given up early (:data:`_ABANDON`)."""
     dp, dr = arm.residual(q_seed, T)
     ok = False
     if dp < _NEAR_M and dr < _NEAR_RAD:  # a far seed would spend its iterations travelling
