@@ -39,6 +39,8 @@ def main() -> None:
     ap.add_argument("--poses", type=int, default=1000)
     ap.add_argument("--repeats", type=int, default=5, help="choices timed per robot (Baxter's old path: 1 s each)")
     ap.add_argument("--robots", default="ur5e,baxter,youbot")
+    ap.add_argument("--truth", action="store_true",
+                    help="Baxter: also track all 360 pose by pose (the least motion any candidate has that way)")
     args = ap.parse_args()
     where = str(Path(robot_mod.__file__).resolve().parent.parent)
     cands = [(np.asarray(p), c) for p, c in candidates()]
@@ -67,6 +69,34 @@ def main() -> None:
             print(json.dumps({"code": where, "seed": args.seed, "robot": name, "figure": "choice",
                               "median_ms": 1e3 * statistics.median(cpu), "min_ms": 1e3 * min(cpu), "index": ch.index,
                               "motion_rad": ch.total_joint_motion, "tracked": ch.fully_checked}), flush=True)
+
+            if args.truth and name == "baxter":
+                print(json.dumps(truth(robot, cands, ch.index)), flush=True)
+
+
+def truth(robot, cands: list, chosen: int) -> dict:
+    """Every candidate tracked pose by pose (execution._choose_tracked with all of them in full):
+    how many are fully executable, the least motion among them, and the chosen one's motion there."""
+    from tooluse.core import execution as ex
+
+    c0 = time.process_time()
+    batch = ex._flange_targets_many(robot, cands, GRASP)
+    Ts, labels = batch.Ts, batch.labels
+    keep, q_first, _ = ex._prefilter(robot, Ts, labels, robot.home, 6)
+    P = max(len(t) for t in Ts)
+    T = np.stack([np.concatenate([Ts[k], np.repeat(Ts[k][-1:], P - len(Ts[k]), axis=0)]) for k in keep])
+    lab = np.stack([np.concatenate([labels[k], np.repeat(labels[k][-1:], P - len(labels[k]))]) for k in keep])
+    lengths = np.array([len(Ts[k]) for k in keep])
+    q, pe, re, ok = ex._track(robot, T, lengths, q_first, lab == "functional")
+    motion = {}
+    for i, k in enumerate(keep):
+        n = lengths[i]
+        rep = ex._report(robot, labels[k], q[i, :n], pe[i, :n], re[i, :n], ok[i, :n], robot.home)
+        if not rep.aborted:
+            motion[int(k)] = rep.total_joint_motion
+    best = min(motion, key=motion.get)
+    return {"figure": "all tracked pose by pose", "executable": len(motion), "of": len(cands), "best_index": best,
+            "best_motion_rad": motion[best], "chosen_there_rad": motion.get(chosen), "cpu_s": time.process_time() - c0}
 
 
 if __name__ == "__main__":
