@@ -4,7 +4,9 @@
 when the functional component cannot be executed in full, otherwise execute what is reachable);
 :func:`choose_candidate` picks, among contact-pose candidates, the reachable one with least joint
 motion. Robots with a closed form (``UrdfRobot.analytic``) are tracked branch by branch in
-vectorised passes; the others pose by pose with seeded IK. Re-exported by :mod:`tooluse.core.robot`.
+vectorised passes; the others by batched numerical IK (a sampled pass over all candidates, then a few
+solved with every pose at once); :func:`execute_trajectory` follows a path pose by pose with seeded
+IK. Re-exported by :mod:`tooluse.core.robot`.
 """
 
 from __future__ import annotations

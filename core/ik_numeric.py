@@ -7,6 +7,8 @@ error as :func:`tooluse.core.kinematics.solve_ik` (orientation weighted
 error, joints clipped to the limits. :class:`SeedTable` holds FK of a fixed set of random
 configurations (seeded, so answers are reproducible) in a k-d tree over position and orientation,
 so a solve starts from configurations whose flange pose is already near the target.
+:class:`BatchChain` and :func:`solve_batch` are the same Levenberg-Marquardt for many targets at once
+in numpy (the batched solves of candidate choice and path tracking).
 """
 
 from __future__ import annotations
