@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from . import ik_rollfixed
 from . import kinematics as kin
 from . import se3
 
@@ -36,6 +37,30 @@ _FIRST_SEEDS = 4
 #: benchmark's: 2-5 % of seeds that would have succeeded are given up, for ~40 % fewer iterations;
 #: the next table seed solves most of those). None: never.
 _ABANDON: tuple[int, int, float, float] | None = (6, 3, 0.5, 1e-6)
+#: where a single solve tries the closed-form seeds of a chain :mod:`.ik_rollfixed` accepts (Baxter's):
+#: after this many table seeds failed (0: before the table); None: never
+_CLOSED_AFTER: int | None = 1
+#: closed-form branches tried at most (nearest the seed first)
+_CLOSED_TRIES = 3
+#: before the random restarts, a target no table seed solved gets the closed form with the third joint
+#: swept over its range (12 values), this many branches tried; 0: not
+_SWEEP = 6
+
+
+def closed_seeds(chain: kin.Chain, T: Array, q_seed: Array, q_others: Array) -> Array:
+    """Closed-form seeds (M, n) for target ``T`` (4, 4) of a chain :func:`ik_rollfixed.for_chain`
+    accepts, else (0, n): the third joint held at ``q_seed``'s, at 0 and at each of ``q_others``' (k, n)
+    (the fifth first guessed from the same), branches within the limits only, nearest ``q_seed``
+    first. One batched call for all of them (its cost is numpy's per-call overhead, ~1 ms)."""
+    cf = ik_rollfixed.for_chain(chain)
+    if cf is None:
+        return np.empty((0, chain.dof))
+    q_others = np.asarray(q_others, dtype=float).reshape(-1, chain.dof)
+    e0 = np.concatenate([[q_seed[2], 0.0], q_others[:, 2]])
+    w0 = np.concatenate([[q_seed[4], 0.0], q_others[:, 4]])
+    Q, ok = cf.solve(np.broadcast_to(T, (e0.size, 4, 4)), e0, w0, passes=1)
+    Q = Q[ok]
+    return Q[np.argsort(np.abs(Q - q_seed).sum(axis=1), kind="stable")]
 
 
 class PinocchioArm:
@@ -347,6 +372,25 @@ def solve_many(chain: kin.Chain, T: Array, q_pref: Array, table: SeedTable, rng:
     return best
 
 
+def _sweep_configs(chain: kin.Chain, q_seed: Array, k: int = 12) -> Array:
+    """``k`` copies of ``q_seed`` with the third joint swept over its range (the fifth at 0)."""
+    q = np.repeat(q_seed[None], k, axis=0)
+    q[:, 2] = np.linspace(chain.lower[2], chain.upper[2], k)
+    q[:, 4] = 0.0
+    return q
+
+
+def _closed(arm: PinocchioArm, chain: kin.Chain, T: Array, q_seed: Array, q_others: Array,
+            tries: int | None = None) -> tuple[Array, bool]:
+    """LM from the first ``tries`` (:data:`_CLOSED_TRIES`) of :func:`closed_seeds` in turn (the first success)."""
+    q, ok = q_seed, False
+    for s in closed_seeds(chain, T, q_seed, q_others)[:tries or _CLOSED_TRIES]:
+        q, ok = arm.solve(T, s)
+        if ok:
+            break
+    return q, ok
+
+
 def solve_one(arm: PinocchioArm, chain: kin.Chain, T: Array, q_seed: Array, table: SeedTable,
               rng: np.random.Generator, restarts: int = 12, table_seeds: int = 16,
               seed_iters: int = 5) -> kin.IKSolution:
@@ -362,8 +406,15 @@ def solve_one(arm: PinocchioArm, chain: kin.Chain, T: Array, q_seed: Array, tabl
         q, ok = arm.solve(T, q_seed, max_iters=seed_iters)
     if not ok:  # the nearest few first (most targets converge from the first): a small query is cheaper
         few = min(_FIRST_SEEDS, table_seeds)
-        for s in table.nearest(T[None], few)[0]:
+        near = table.nearest(T[None], few)[0]
+        tried = 0
+        for s in near:
+            if tried == _CLOSED_AFTER:
+                q, ok = _closed(arm, chain, T, q_seed, near[:3])
+                if ok:
+                    break
             q, ok = arm.solve(T, s)
+            tried += 1
             if ok:
                 break
         if not ok and table_seeds > few:
@@ -371,6 +422,8 @@ def solve_one(arm: PinocchioArm, chain: kin.Chain, T: Array, q_seed: Array, tabl
                 q, ok = arm.solve(T, s)
                 if ok:
                     break
+    if not ok and _SWEEP and _CLOSED_AFTER is not None and ik_rollfixed.for_chain(chain) is not None:
+        q, ok = _closed(arm, chain, T, q_seed, _sweep_configs(chain, q_seed), tries=_SWEEP)
     if not ok:
         return solve_many(chain, T[None], q_seed[None], table, rng, restarts, table_seeds=0, rounds=3)
     dp, dr = arm.residual(q, T)
