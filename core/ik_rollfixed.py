@@ -61,6 +61,7 @@ class RollFixed:
         self.MR, self.Mp = chain.M[:3, :3].copy(), chain.M[:3, 3].copy()
         self.lower, self.upper = chain.lower.copy(), chain.upper.copy()
         self.hat = [_hat(w) for w in self.w]
+        self.wxu = np.cross(self.w[5], self.w[6])
         w0, w1 = self.w[0], self.w[1]
         self.e2 = np.cross(w1, w0)
         g = self.pt[1] - self.pt[0]
@@ -142,17 +143,16 @@ class RollFixed:
         R456 = np.swapaxes(R, -1, -2) @ R_t @ self.MR.T
         u = w[6]
         v = R456 @ u
-        c5 = np.clip(v @ u, -1.0, 1.0)
+        vT = np.swapaxes(R456, -1, -2) @ u
+        q5 = np.arccos(np.clip(v @ u, -1.0, 1.0))[..., None] * np.array([1.0, -1.0])  # (..., 2)
+        # joint 6 about w5 (normal to u): R5 u = cos u + sin (w5 x u); joints 5 and 7 about u then
+        # take R5 u to v = R456 u, and R456^T u to R5^T u (as R456 = R5' R6 R7' with R5' u = u)
+        c, s_ = np.cos(q5)[..., None], np.sin(q5)[..., None]
+        m, mT = c * u + s_ * self.wxu, c * u - s_ * self.wxu
         out = np.repeat(q[..., None, :], 2, axis=-2)
-        for k, sgn in enumerate((1.0, -1.0)):
-            q5 = sgn * np.arccos(c5)
-            R5 = _rot(self.hat[5], q5)
-            m = R5 @ u
-            q4 = _angle(u, m, v)
-            R45 = _rot(self.hat[4], q4) @ R5
-            R6 = np.swapaxes(R45, -1, -2) @ R456
-            q6 = _angle(u, np.broadcast_to(w[5], v.shape), R6 @ w[5])
-            out[..., k, 4], out[..., k, 5], out[..., k, 6] = q4, q5, q6
+        out[..., 4] = _angle(u, m, v[..., None, :])
+        out[..., 5] = q5
+        out[..., 6] = _angle(u, np.broadcast_to(vT[..., None, :], m.shape), mT)
         return out, np.ones(out.shape[:-1], bool)
 
     def solve(self, T: Array, q2: Array, q4: Array, passes: int = 2) -> tuple[Array, Array]:
