@@ -6,7 +6,8 @@ error as :func:`tooluse.core.kinematics.solve_ik` (orientation weighted
 :data:`~tooluse.core.kinematics.ROTATION_WEIGHT_M` m/rad), a step kept only when it lowers the
 error, joints clipped to the limits. :class:`SeedTable` holds FK of a fixed set of random
 configurations (seeded, so answers are reproducible) in a k-d tree over position and orientation,
-so a solve starts from configurations whose flange pose is already near the target.
+so a solve starts from configurations whose flange pose is already near the target; where the
+chain has the closed form of :mod:`.ik_rollfixed` (Baxter's), its branches seed it too.
 :class:`BatchChain` and :func:`solve_batch` are the same Levenberg-Marquardt for many targets at once
 in numpy (the batched solves of candidate choice and path tracking).
 """
@@ -39,12 +40,14 @@ _FIRST_SEEDS = 4
 _ABANDON: tuple[int, int, float, float] | None = (6, 3, 0.5, 1e-6)
 #: where a single solve tries the closed-form seeds of a chain :mod:`.ik_rollfixed` accepts (Baxter's):
 #: after this many table seeds failed (0: before the table); None: never
-_CLOSED_AFTER: int | None = 1
+_CLOSED_AFTER: int | None = 3
 #: closed-form branches tried at most (nearest the seed first)
 _CLOSED_TRIES = 3
+#: a closed-form branch this far outside a joint limit is still a seed (clipped)
+_CLOSED_MARGIN_RAD = 0.1
 #: before the random restarts, a target no table seed solved gets the closed form with the third joint
-#: swept over its range (12 values), this many branches tried; 0: not
-_SWEEP = 6
+#: swept over its range (``[0]`` values), the ``[1]`` branches nearest the seed tried; None: not
+_SWEEP: tuple[int, int] | None = (24, 8)
 
 
 def closed_seeds(chain: kin.Chain, T: Array, q_seed: Array, q_others: Array) -> Array:
@@ -58,8 +61,8 @@ def closed_seeds(chain: kin.Chain, T: Array, q_seed: Array, q_others: Array) -> 
     q_others = np.asarray(q_others, dtype=float).reshape(-1, chain.dof)
     e0 = np.concatenate([[q_seed[2], 0.0], q_others[:, 2]])
     w0 = np.concatenate([[q_seed[4], 0.0], q_others[:, 4]])
-    Q, ok = cf.solve(np.broadcast_to(T, (e0.size, 4, 4)), e0, w0, passes=1)
-    Q = Q[ok]
+    Q, ok = cf.solve(np.broadcast_to(T, (e0.size, 4, 4)), e0, w0, passes=1, margin=_CLOSED_MARGIN_RAD)
+    Q = np.clip(Q[ok], chain.lower, chain.upper)
     return Q[np.argsort(np.abs(Q - q_seed).sum(axis=1), kind="stable")]
 
 
@@ -396,10 +399,13 @@ def solve_one(arm: PinocchioArm, chain: kin.Chain, T: Array, q_seed: Array, tabl
               seed_iters: int = 5) -> kin.IKSolution:
     """IK for one target ``T`` (4, 4) with pinocchio: from ``q_seed`` (n,) when its flange is within
     10 cm and 30 degrees of the target (``seed_iters`` iterations: a seed near the answer converges
-    in a few), then from the nearest
-    ``table_seeds`` table configurations in turn (the first success is kept); a target none of them
-    reaches goes to :func:`solve_many` (three rounds of restarts) for its least-squares best. A batch
-    of one, FK-checked. A seed that stops converging is given up early (:data:`_ABANDON`)."""
+    in a few), then from the nearest ``table_seeds`` table configurations in turn (the first success
+    is kept). Where the chain has the closed form of :mod:`.ik_rollfixed` (Baxter), its branches are
+    tried after :data:`_CLOSED_AFTER` table seeds (the third joint held at the seed's, 0 and the
+    three nearest table seeds'), and a target no table seed reached gets them with the third joint
+    swept over its range (:data:`_SWEEP`). A target none of them reaches goes to :func:`solve_many`
+    (three rounds of restarts) for its least-squares best. A batch of one, FK-checked: a closed-form
+    branch is only a seed. A seed that stops converging is given up early (:data:`_ABANDON`)."""
     dp, dr = arm.residual(q_seed, T)
     ok = False
     if dp < _NEAR_M and dr < _NEAR_RAD:  # a far seed would spend its iterations travelling
@@ -417,13 +423,15 @@ def solve_one(arm: PinocchioArm, chain: kin.Chain, T: Array, q_seed: Array, tabl
             tried += 1
             if ok:
                 break
+        if not ok and _CLOSED_AFTER is not None and _CLOSED_AFTER >= tried:
+            q, ok = _closed(arm, chain, T, q_seed, near[:3])
         if not ok and table_seeds > few:
             for s in table.nearest(T[None], table_seeds)[0][few:]:
                 q, ok = arm.solve(T, s)
                 if ok:
                     break
     if not ok and _SWEEP and _CLOSED_AFTER is not None and ik_rollfixed.for_chain(chain) is not None:
-        q, ok = _closed(arm, chain, T, q_seed, _sweep_configs(chain, q_seed), tries=_SWEEP)
+        q, ok = _closed(arm, chain, T, q_seed, _sweep_configs(chain, q_seed, _SWEEP[0]), tries=_SWEEP[1])
     if not ok:
         return solve_many(chain, T[None], q_seed[None], table, rng, restarts, table_seeds=0, rounds=3)
     dp, dr = arm.residual(q, T)
@@ -433,5 +441,5 @@ def solve_one(arm: PinocchioArm, chain: kin.Chain, T: Array, q_seed: Array, tabl
     return sol
 
 
-__all__ = ["BatchChain", "PinocchioArm", "SeedTable", "batch_chain", "pose_features", "seed_table", "solve_batch",
-           "solve_ik", "solve_many", "solve_one"]
+__all__ = ["BatchChain", "PinocchioArm", "SeedTable", "batch_chain", "closed_seeds", "pose_features", "seed_table",
+           "solve_batch", "solve_ik", "solve_many", "solve_one"]

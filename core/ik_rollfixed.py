@@ -137,9 +137,11 @@ class RollFixed:
 
     # -- orientation: joints 5, 6, 7
     def wrist(self, q: Array, R_t: Array) -> tuple[Array, Array]:
-        """Joints (..., 2, 7): ``q`` (..., 7) with 5-7 from the wrist rotation (both signs of joint 6)."""
+        """Joints (..., 2, 7): ``q`` (..., 7) with 5-7 from the wrist rotation ``R_t`` (..., 3, 3) (the
+        target flange's, base frame), both signs of joint 6. Always a solution (valid: all True)."""
         w = self.w
-        R = _rot(self.hat[0], q[..., 0]) @ _rot(self.hat[1], q[..., 1]) @ _rot(self.hat[2], q[..., 2]) @ _rot(self.hat[3], q[..., 3])
+        R = _rot(self.hat[0], q[..., 0]) @ _rot(self.hat[1], q[..., 1])
+        R = R @ _rot(self.hat[2], q[..., 2]) @ _rot(self.hat[3], q[..., 3])
         R456 = np.swapaxes(R, -1, -2) @ R_t @ self.MR.T
         u = w[6]
         v = R456 @ u
@@ -155,9 +157,11 @@ class RollFixed:
         out[..., 6] = _angle(u, np.broadcast_to(vT[..., None, :], m.shape), mT)
         return out, np.ones(out.shape[:-1], bool)
 
-    def solve(self, T: Array, q2: Array, q4: Array, passes: int = 2) -> tuple[Array, Array]:
+    def solve(self, T: Array, q2: Array, q4: Array, passes: int = 2, margin: float = 0.0) -> tuple[Array, Array]:
         """Candidate joints (N, B, 7) for targets ``T`` (N, 4, 4) with joint 3 held at ``q2`` (N,),
-        joint 5 first guessed ``q4`` (N,); valid (N, B): a root found and every joint within its limits.
+        joint 5 first guessed ``q4`` (N,); valid (N, B): a root found and every joint within its limits
+        widened by ``margin`` (rad; a seed a little outside is clipped by LM, and near a limit the held
+        third joint may put the answer just outside).
         ``passes`` > 1 re-solves each branch with its own joint 5 (keeping the root nearest its joint 4)."""
         T = np.asarray(T, dtype=float).reshape(-1, 4, 4)
         N = len(T)
@@ -186,7 +190,7 @@ class RollFixed:
             flat = np.where(got[:, None], new, flat)
             q = flat.reshape(N, 2 * B, 7)
         q = _wrap(q)
-        ok &= np.all((q >= self.lower - _TOL) & (q <= self.upper + _TOL), axis=-1)
+        ok &= np.all((q >= self.lower - _TOL - margin) & (q <= self.upper + _TOL + margin), axis=-1)
         return q, ok
 
 
