@@ -73,3 +73,20 @@ def test_seeded_solve_keeps_the_successes(arm):
         dp, dr = se3.pose_distance(robot.fk(r.q), t)
         assert abs(dp - r.position_error_m) < 1e-9 and abs(dr - r.rotation_error_rad) < 1e-6
         assert robot.within_limits(r.q)
+
+
+def test_sweep_solves_a_target_by_two_limits_without_restarts(monkeypatch):
+    """A pose with s1 and e1 within 0.06 and 0.02 rad of their limits (bench_robots_cpu seed 1, #248):
+    no table seed reaches it and the random restarts did not either (HEAD: failed after ~110 ms); the
+    closed form with the third joint swept over its range, branches just outside a limit clipped, does."""
+    robot = baxter.create()
+    q = kin.random_configurations(robot.chain, 1000, np.random.default_rng(1))[248]
+    T = robot.fk(q)
+    calls = []
+    real = ikn.solve_many
+    monkeypatch.setattr(ikn, "solve_many", lambda *a, **k: calls.append(1) or real(*a, **k))
+    res = robot.ik(T)
+    assert res.success and not calls
+    monkeypatch.setattr(ikn, "_SWEEP", None)  # without the sweep it goes to the restarts
+    robot.ik(T)
+    assert calls
