@@ -39,8 +39,10 @@ _FIRST_SEEDS = 4
 #: the next table seed solves most of those). None: never.
 _ABANDON: tuple[int, int, float, float] | None = (6, 3, 0.5, 1e-6)
 #: where a single solve tries the closed-form seeds of a chain :mod:`.ik_rollfixed` accepts (Baxter's):
-#: after this many table seeds failed (0: before the table); None: never
-_CLOSED_AFTER: int | None = 3
+#: after this many table seeds failed (0: before the table); None: only in the sweep (:data:`_SWEEP`).
+#: Measured (issue 19, session 9 h19b, 1,000 poses x seeds 1-3, twice): after 1 seed p99 ~10 % lower
+#: but p90 1.45 -> 2.0 ms; after 3, p99 and p90 as without (fewer LM runs, each call ~1 ms of numpy)
+_CLOSED_AFTER: int | None = None
 #: closed-form branches tried at most (nearest the seed first)
 _CLOSED_TRIES = 3
 #: a closed-form branch this far outside a joint limit is still a seed (clipped)
@@ -400,10 +402,10 @@ def solve_one(arm: PinocchioArm, chain: kin.Chain, T: Array, q_seed: Array, tabl
     """IK for one target ``T`` (4, 4) with pinocchio: from ``q_seed`` (n,) when its flange is within
     10 cm and 30 degrees of the target (``seed_iters`` iterations: a seed near the answer converges
     in a few), then from the nearest ``table_seeds`` table configurations in turn (the first success
-    is kept). Where the chain has the closed form of :mod:`.ik_rollfixed` (Baxter), its branches are
-    tried after :data:`_CLOSED_AFTER` table seeds (the third joint held at the seed's, 0 and the
-    three nearest table seeds'), and a target no table seed reached gets them with the third joint
-    swept over its range (:data:`_SWEEP`). A target none of them reaches goes to :func:`solve_many`
+    is kept). Where the chain has the closed form of :mod:`.ik_rollfixed` (Baxter), a target no table
+    seed reached gets its branches with the third joint swept over its range (:data:`_SWEEP`), and,
+    if :data:`_CLOSED_AFTER` says so, earlier ones with it held at the seed's, 0 and the three
+    nearest table seeds'. A target none of them reaches goes to :func:`solve_many`
     (three rounds of restarts) for its least-squares best. A batch of one, FK-checked: a closed-form
     branch is only a seed. A seed that stops converging is given up early (:data:`_ABANDON`)."""
     dp, dr = arm.residual(q_seed, T)
@@ -430,7 +432,7 @@ def solve_one(arm: PinocchioArm, chain: kin.Chain, T: Array, q_seed: Array, tabl
                 q, ok = arm.solve(T, s)
                 if ok:
                     break
-    if not ok and _SWEEP and _CLOSED_AFTER is not None and ik_rollfixed.for_chain(chain) is not None:
+    if not ok and _SWEEP and ik_rollfixed.for_chain(chain) is not None:
         q, ok = _closed(arm, chain, T, q_seed, _sweep_configs(chain, q_seed, _SWEEP[0]), tries=_SWEEP[1])
     if not ok:
         return solve_many(chain, T[None], q_seed[None], table, rng, restarts, table_seeds=0, rounds=3)

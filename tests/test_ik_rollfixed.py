@@ -67,7 +67,7 @@ def test_seeded_solve_keeps_the_successes(arm):
         seeds = ikn.closed_seeds(robot.chain, t, robot.home, table.nearest(t[None], 3)[0])
         alone.append(any(pin.solve(t, s)[1] for s in seeds[:3]))
     assert np.mean(alone) >= 0.93, np.mean(alone)
-    got = [robot.ik(t) for t in T]  # the default path: table seed, closed form, table, sweep, restarts
+    got = [robot.ik(t) for t in T]  # the default path: table seeds, the closed-form sweep, restarts
     assert np.mean([r.success for r in got]) >= 0.99
     for r, t in zip(got, T):
         dp, dr = se3.pose_distance(robot.fk(r.q), t)
