@@ -25,7 +25,7 @@ from .synthetic import Rx, Rz, Tr, add_noise
 if TYPE_CHECKING:  # trimesh and pybullet are imported where they are used (both are slow to import)
     import trimesh
 
-__all__ = ["NOISE_DEG", "NOISE_M", "Part", "ToolModel", "TaskBase", "Rx", "Rz", "Tr", "add_noise", "grasp",
+__all__ = ["NOISE_DEG", "NOISE_M", "TABLE_XY", "on_table", "Part", "ToolModel", "TaskBase", "Rx", "Rz", "Tr", "add_noise", "grasp",
            "noisy_demo", "sample_xy", "contact_points", "flange_box", "shape_arrays", "goal_square",
            "default_goal_geometry"]
 
@@ -137,6 +137,18 @@ def flange_box(workspace: Any | None, default: tuple[tuple[float, float], tuple[
     if workspace is None:
         return np.array([default[0][0], default[1][0]]), np.array([default[0][1], default[1][1]])
     return np.array(workspace.lower[:2], dtype=float), np.array(workspace.upper[:2], dtype=float)
+
+
+#: the top of ``World.add_table()``'s default table: (x, y) of its lower and upper corners (m)
+TABLE_XY = ((0.25, -0.6), (0.95, 0.6))
+
+
+def on_table(points_xy: np.ndarray, table_xy: tuple = TABLE_XY) -> bool:
+    """Whether every x-y point (N, 2) lies on the table's top (an object whose footprint has a
+    point off it overhangs the edge, and one whose centre does falls off)."""
+    P = np.asarray(points_xy, dtype=float).reshape(-1, 2)
+    lo, hi = np.asarray(table_xy[0]), np.asarray(table_xy[1])
+    return bool(np.all(P >= lo) and np.all(P <= hi))
 
 
 def sample_xy(rng: np.random.Generator, lower: np.ndarray, upper: np.ndarray, margin: float) -> np.ndarray:

@@ -42,6 +42,40 @@ def test_configurations_lie_in_the_workspace():
             assert robot.workspace.contains([p[0], p[1], 0.1])
 
 
+def _footprint(T: np.ndarray) -> np.ndarray:
+    corners = np.array([[a, b, 0.0] for a in (-0.02, 0.02) for b in (-0.02, 0.02)])
+    return (T[:3, :3] @ corners.T).T[:, :2] + T[:2, 3]
+
+
+@pytest.mark.parametrize("robot_name", ["ur5e", "baxter", "youbot"])
+def test_the_block_starts_and_ends_wholly_on_the_table(robot_name):
+    """Every sampled start and goal keeps the whole 4 cm block on the table's top. Before, a goal
+    could lie up to 1.75 cm past the rake's box, and the UR5e's box begins at the table's edge: seed
+    2's trial 7 asked for a goal at x = 0.244 m, off the table (x >= 0.25), and the block pushed
+    there fell (a 626 cm "error")."""
+    from tooluse.core.taskkit import TABLE_XY, on_table
+    import importlib
+
+    robot = importlib.import_module(f"tooluse.plugins.robots.{robot_name}").create()
+    assert not on_table(_footprint(Pose(position=[0.244, -0.077, 0.02], quaternion=[0, 0, 0, 1]).matrix()))
+    for seed in range(3):
+        for i in range(100):
+            cfg = TASK.sample_config(trial_rng(seed, "push", i), robot.workspace)
+            for pose in (cfg.manipulandum_start, cfg.manipulandum_goal):
+                feet = _footprint(pose.matrix())
+                assert on_table(feet), (robot_name, seed, i, feet, TABLE_XY)
+
+
+def test_the_table_constant_is_the_default_tables_top():
+    from tooluse.core.sim import World
+    from tooluse.core.taskkit import TABLE_XY
+
+    world = World()
+    lo, hi = world.client.getAABB(world.add_table())
+    assert np.allclose([lo[0], lo[1]], TABLE_XY[0], atol=1e-3) and np.allclose([hi[0], hi[1]], TABLE_XY[1], atol=1e-3)
+    assert abs(hi[2]) < 1e-3
+
+
 def test_evaluator_fails_on_a_trajectory_for_the_wrong_goal(learned):
     _, skill = learned
     robot = ur5e.create()

@@ -18,7 +18,7 @@ from tooluse.core.hookspecs import hookimpl
 from tooluse.core.interfaces import TrialResult
 from tooluse.core.tristar.frames import goal_directed_frame
 
-from ._common import Part, TaskBase, ToolModel, Rz, Tr, flange_box, grasp, noisy_demo, sample_xy
+from ._common import Part, TaskBase, ToolModel, Rz, Tr, flange_box, grasp, noisy_demo, on_table, sample_xy
 
 BLOCK_M = 0.04
 BLOCK_MASS_KG = 0.2
@@ -57,7 +57,7 @@ class Push(TaskBase):
     # ------------------------------------------------------------------ configurations
     def _place(self, rng: np.random.Generator, lower: np.ndarray, upper: np.ndarray,
                dist: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
-        """A start and a goal on the table whose rake path stays inside the x-y box."""
+        """A start and a goal with the whole block on the table, the rake path inside the x-y box."""
         back = BLOCK_M / 2 + BAR[0] / 2
         for shrink in (1.0, 0.7, 0.5, 0.3):
             for _ in range(200):
@@ -67,7 +67,12 @@ class Push(TaskBase):
                 d = rng.uniform(dist[0], dist[1]) * shrink
                 u = np.array([np.cos(ang), np.sin(ang)])
                 ends = [xy - back * u, xy + (d - back) * u]
-                if all(np.all(e >= lower + 0.01) and np.all(e <= upper - 0.01) for e in ends):
+                # the block itself, at the start and at the goal, wholly on the table: a goal past
+                # the table's edge is one no push can reach (the block falls)
+                c, s_ = np.cos(yaw), np.sin(yaw)
+                feet = [q + BLOCK_M / 2 * np.array([[c, s_], [-s_, c]]) @ np.array([a, b])
+                        for q in (xy, xy + d * u) for a in (-1, 1) for b in (-1, 1)]
+                if on_table(np.array(feet)) and all(np.all(e >= lower + 0.01) and np.all(e <= upper - 0.01) for e in ends):
                     return _box_pose(xy, yaw), _box_pose(xy + d * u, yaw)
         xy = (lower + upper) / 2
         return _box_pose(xy - [0.02, 0], 0.0), _box_pose(xy + [0.02, 0], 0.0)
