@@ -111,6 +111,17 @@ class Container:
         r, a = np.hypot(d[:, 0], d[:, 1]), np.arctan2(d[:, 1], d[:, 0])
         return (r < self.wall_radius(a, P[:, 2])) & (P[:, 2] < self.rim) & (P[:, 2] > self.floor - below_floor_m)
 
+    @property
+    def has_inside(self) -> bool:
+        """Whether a floor was found below the rim and the wall met all round at every measured height."""
+        return bool(self.rim - self.floor > 1e-3 and np.all(self.radii > 0.0))
+
+    def inner_radius(self) -> float:
+        """The largest circle about the axis that fits inside the wall just above the floor (m): the least
+        of the wall's distances at the lowest measured height (a square box's half side, a round bowl's
+        inner radius; 0 without an inside)."""
+        return float(self.radii[0].min()) if self.has_inside else 0.0
+
     @classmethod
     def cylinder(cls, radius: float, floor: float, rim: float) -> "Container":
         """A round container of inner ``radius`` about the frame's z axis (a task's own bowl)."""

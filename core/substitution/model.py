@@ -67,8 +67,8 @@ class ObjectAlignment(_Model):
 
 class Substitution(_Model):
     """What made a skill a substitute skill: the source skill, the tool's and the manipulandum's
-    alignment, and the scale of the functional part (ratio of the manipulanda's longest sides,
-    non-pose-based tasks only; 1 otherwise)."""
+    alignment, and the scale of the functional part (ratio of the manipulanda's longest sides, or of
+    their cavities' inner radii between two containers; non-pose-based tasks only; 1 otherwise)."""
 
     source_skill: Annotated[str, Field(min_length=1, max_length=300)]
     source_hash: Annotated[str, Field(pattern=r"^sha256:[0-9a-f]{64}$")] | None = None

@@ -10,11 +10,18 @@ the same trajectories from the unchanged applier (:func:`tooluse.core.tristar.ap
 * preparation, finishing (tool-frame transforms ``X``): ``inv(A) @ X @ A``; functional body
   screws: ``Ad(inv(A)) @ S``; the learned effect (manipulandum frame): ``Ad(inv(M)) @ S``.
 
-Non-pose-based tasks scale with the manipulandum: ``s`` = ratio of the substitute's longest box
-side to the source's; the functional part is scaled by ``s`` (as ``params.scale`` would) and the
-tool's contact point is moved by ``s`` about the manipulandum's origin, and the substitute is
-aligned to the source manipulandum scaled by ``s`` (a bowl twice as wide gets a stir twice as
-wide, around its own centre). Infinite-effects manipulanda are not aligned (the goal decides):
+Non-pose-based tasks scale with the manipulandum: ``s`` = the ratio of the substitute's size to the
+source's; the functional part is scaled by ``s`` (as ``params.scale`` would) and the tool's contact
+point is moved by ``s`` about the manipulandum's origin, and the substitute is aligned to the source
+manipulandum scaled by ``s`` (a bowl twice as wide gets a stir twice as wide, around its own centre).
+The size is the longest box side (the paper's rule), except between two containers (:data:`SCALE_RULE`,
+docs/star2.md): there the functional part acts inside the cavity, so ``s`` is the ratio of the
+cavities' inner radii above the floor (:meth:`~.cavity.Container.inner_radius`; a mug's handle or a
+square box's diagonal is not the size of what is stirred), the alignment's translation puts the source's
+cavity axis and floor on the substitute's (:func:`cavity_frame`: the stir about the substitute's own
+axis), and the tool is set as far above the floor at its lowest as the source tool was
+(:func:`lowest_point`: a substitute that reaches further past its contact area than the source, a
+whisk's wires, does not plough into the floor). Infinite-effects manipulanda are not aligned (the goal decides):
 ``M`` is the identity, moved along the direction of motion when the substitute is larger or
 smaller, so the tool still meets its back face ("shifted").
 """
@@ -33,10 +40,16 @@ from ..documents import ObjectRef, Pose, Skill
 from ..errors import DocumentError
 from ._geometry import DEFAULT, AlignSettings, contact_area, diagonal, oriented_box
 from .align import Alignment, Cloud, align
+from .cavity import Container, container
 from .model import MAX_CONTACT_POINTS, AlignedPose, ObjectAlignment, Substitution
 
 #: the goal-directed frame has z down; a manipulandum pushed face-on stands in it turned about x
 T_GD_MAN = se3.transform_from(np.diag([1.0, -1.0, -1.0]))
+
+#: the size a non-pose-based skill is scaled by (see the module docstring): ``"cavity"``, the cavities' inner
+#: radii when both manipulanda are containers (else the longest sides), or ``"longest"``, the longest box
+#: sides always (the paper's rule as written, section 3.2.4; before issue 14's stop 20)
+SCALE_RULE = "cavity"
 
 
 @dataclass
@@ -190,6 +203,52 @@ def _horizontal(skill: Skill) -> bool:
     return all(np.linalg.norm(S[:3]) > 0.5 or abs(S[5]) < 0.3 for S in screws)
 
 
+def containers(src_man: trimesh.Trimesh | Cloud, sub_man: trimesh.Trimesh) -> tuple[Container, Container] | None:
+    """The insides of the source and substitute manipulanda (each in its convention frame, z up) when both
+    are containers under :data:`SCALE_RULE` ``"cavity"``; None otherwise (a scanned source comes as a
+    cloud, which has no surface to measure the inside of)."""
+    if SCALE_RULE != "cavity" or not isinstance(src_man, trimesh.Trimesh):
+        return None
+    a, b = container(src_man), container(sub_man)
+    return (a, b) if a.has_inside and b.has_inside and a.inner_radius() > 0.0 else None
+
+
+def cavity_frame(M: np.ndarray, src: Container, sub: Container, scale: float) -> np.ndarray:
+    """``M = T_srcman_subman`` with its rotation kept and its translation set so that the substitute's
+    cavity axis at its floor lands on the source's scaled by ``scale`` (the point the source's stir
+    circles above): ``M @ [sub.centre, sub.floor] == scale * [src.centre, src.floor]``."""
+    p_src = scale * np.r_[src.centre, src.floor]
+    p_sub = np.r_[sub.centre, sub.floor]
+    out = np.array(M, dtype=float)
+    out[:3, 3] = p_src - out[:3, :3] @ p_sub
+    return out
+
+
+def functional_scale(src_man: np.ndarray, sub_man: np.ndarray, boxes: tuple[Container, Container] | None = None) -> float:
+    """``s`` of a non-pose-based skill (see the module docstring): the ratio of the substitute's inner radius to
+    the source's when both are containers (``boxes``, from :func:`containers`), else of the longest sides of the
+    manipulanda's minimum-volume boxes (points (N, 3) of each)."""
+    if boxes is not None:
+        return float(boxes[1].inner_radius() / boxes[0].inner_radius())
+    longest = [oriented_box(P, "min_volume")[1][0] for P in (sub_man, src_man)]
+    return float(longest[0] / longest[1])
+
+
+def _extreme_points(obj: trimesh.Trimesh | Cloud) -> np.ndarray:
+    """The points a tool's lowest point is among: a mesh's vertices (a linear height is least at one), a
+    cloud's points."""
+    return np.asarray(obj.vertices if isinstance(obj, trimesh.Trimesh) else obj.points, dtype=float)
+
+
+def lowest_point(skill: Skill, points: np.ndarray) -> float:
+    """The lowest height (m; the manipulandum frame's z) that ``points`` (K, 3; the skill's tool frame)
+    reach over the skill's functional part, from its contact origin. The contact class turns about the
+    vertical for a stir, which leaves heights alone."""
+    T_man_fs = se3.inv(skill.contact.origin.matrix())
+    P = np.asarray(points, dtype=float)
+    return float(min((P @ T[2, :3] + T[2, 3]).min() for T in (T_man_fs @ X for X in _chain(skill))))
+
+
 def _name(ref: ObjectRef | str) -> ObjectRef:
     return ref if isinstance(ref, ObjectRef) else ObjectRef(name=ref)
 
@@ -223,7 +282,7 @@ def substitute_skill(skill: Skill, src_tool: trimesh.Trimesh | Cloud, sub_tool: 
     toward = -n_man / np.linalg.norm(n_man) if np.linalg.norm(n_man) > 0.3 else None
     tool_al = align(clouds["src_tool"], clouds["sub_tool"], t_idx, settings, seed, approach=approach, toward=toward, held=held)
     A = tool_al.T_src_sub
-    M, scale, man_al = np.eye(4), 1.0, None
+    M, scale, man_al, boxes = np.eye(4), 1.0, None, None
     man_ref = _name(sub_man_ref) if sub_man_ref is not None else skill.manipulandum
     method = "identity"
     if sub_man is not None:
@@ -232,13 +291,20 @@ def substitute_skill(skill: Skill, src_tool: trimesh.Trimesh | Cloud, sub_tool: 
             M = _push_shift(clouds["src_man"], clouds["sub_man"]) if _horizontal(skill) else np.eye(4)
             method = "shifted" if np.linalg.norm(M[:3, 3]) > 1e-4 else "identity"
         else:
+            boxes = containers(src_man, sub_man) if skill.task_type == "non_pose_based" else None
             if skill.task_type == "non_pose_based":
-                longest = [oriented_box(clouds[k].points, "min_volume")[1][0] for k in ("sub_man", "src_man")]
-                scale = float(longest[0] / longest[1])
+                scale = functional_scale(clouds["src_man"].points, clouds["sub_man"].points, boxes)
             src_scaled = Cloud(clouds["src_man"].points * scale, clouds["src_man"].normals)
             man_al = align(src_scaled, clouds["sub_man"], m_idx, settings, seed, upright=True)
             M, method = man_al.T_src_sub, "three_step"
+            if boxes is not None:
+                M = cavity_frame(M, *boxes, scale)
     new = transform_skill(skill, A, M, scale, c_tool)
+    if sub_man is not None and boxes is not None:  # the tool as far above the floor as the source's
+        gap = lowest_point(skill, _extreme_points(src_tool)) - boxes[0].floor
+        lift = boxes[1].floor + gap - lowest_point(new, _extreme_points(sub_tool))
+        M = M @ se3.transform_from(p=[0.0, 0.0, -lift])
+        new = transform_skill(skill, A, M, scale, c_tool)
     tool_ref = _name(sub_tool_ref)
     sub_rec = Substitution(
         source_skill=f"{skill.name}@{skill.version}", source_hash=skill.content_hash,
@@ -259,4 +325,6 @@ def substitute_skill(skill: Skill, src_tool: trimesh.Trimesh | Cloud, sub_tool: 
     return SubstituteResult(new.with_hash(), tool_al, man_al, clouds, t_idx, m_idx, A, M, scale, skill)
 
 
-__all__ = ["SubstituteResult", "T_GD_MAN", "approach_direction", "source_contact", "substitute_skill", "transform_skill"]
+__all__ = ["SCALE_RULE", "SubstituteResult", "T_GD_MAN", "approach_direction", "cavity_frame", "containers", "functional_scale",
+           "lowest_point",
+           "source_contact", "substitute_skill", "transform_skill"]

@@ -60,7 +60,8 @@ class SubstituteDemoStep:
               f"{skill.manipulandum.name} is applied to a **{tool.name}** ({tool.source}) in a **{man.name}** "
               f"({man.source}), neither seen in the demonstrations. The tool aligns by its {sub.tool.step} step "
               f"(score {sub.tool.score_m * 1000:.1f} mm), the bowl by its {sub.manipulandum.step} step; the stir is "
-              f"scaled by {sub.functional_scale:.2f}, the ratio of the bowls' longest sides. "
+              f"scaled by {sub.functional_scale:.2f}, the ratio of the bowls' inner radii, about the bowl's own axis "
+              f"(docs/star2.md, section 3). "
               f"{trials} trial(s) per condition on the UR5e in pybullet ({time.perf_counter() - t0:.0f} s; the "
               f"full figures: `python benchmarks/bench_star2.py`).", "",
               f"| condition | {runs['method'].metric} ({runs['method'].unit}) |", "|---|---|",
