@@ -249,6 +249,15 @@ def lowest_point(skill: Skill, points: np.ndarray) -> float:
     return float(min((P @ T[2, :3] + T[2, 3]).min() for T in (T_man_fs @ X for X in _chain(skill))))
 
 
+def clearance_lift(skill: Skill, new: Skill, src_tool: trimesh.Trimesh | Cloud, sub_tool: trimesh.Trimesh | Cloud,
+                   boxes: tuple[Container, Container]) -> float:
+    """How far (m, up the substitute's z) to raise the substitute skill ``new`` so that the substitute tool's
+    lowest point over the functional part is as far above the substitute's floor as the source tool's is
+    above the source's (``skill``; ``boxes``: the source's and the substitute's insides)."""
+    gap = lowest_point(skill, _extreme_points(src_tool)) - boxes[0].floor
+    return float(boxes[1].floor + gap - lowest_point(new, _extreme_points(sub_tool)))
+
+
 def _name(ref: ObjectRef | str) -> ObjectRef:
     return ref if isinstance(ref, ObjectRef) else ObjectRef(name=ref)
 
@@ -301,9 +310,7 @@ def substitute_skill(skill: Skill, src_tool: trimesh.Trimesh | Cloud, sub_tool: 
                 M = cavity_frame(M, *boxes, scale)
     new = transform_skill(skill, A, M, scale, c_tool)
     if sub_man is not None and boxes is not None:  # the tool as far above the floor as the source's
-        gap = lowest_point(skill, _extreme_points(src_tool)) - boxes[0].floor
-        lift = boxes[1].floor + gap - lowest_point(new, _extreme_points(sub_tool))
-        M = M @ se3.transform_from(p=[0.0, 0.0, -lift])
+        M = M @ se3.transform_from(p=[0.0, 0.0, -clearance_lift(skill, new, src_tool, sub_tool, boxes)])
         new = transform_skill(skill, A, M, scale, c_tool)
     tool_ref = _name(sub_tool_ref)
     sub_rec = Substitution(
@@ -325,6 +332,6 @@ def substitute_skill(skill: Skill, src_tool: trimesh.Trimesh | Cloud, sub_tool: 
     return SubstituteResult(new.with_hash(), tool_al, man_al, clouds, t_idx, m_idx, A, M, scale, skill)
 
 
-__all__ = ["SCALE_RULE", "SubstituteResult", "T_GD_MAN", "approach_direction", "cavity_frame", "containers", "functional_scale",
+__all__ = ["SCALE_RULE", "SubstituteResult", "T_GD_MAN", "approach_direction", "cavity_frame", "clearance_lift", "containers", "functional_scale",
            "lowest_point",
            "source_contact", "substitute_skill", "transform_skill"]
