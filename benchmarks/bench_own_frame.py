@@ -14,6 +14,7 @@ demonstrations and configurations), three ways through the CLI:
 Prints per task and way the success rate over trials per seed (per mesh and seed also the stir's mixing
 index of each trial, which must reach 0.6), its mean and SD over seeds, the mean
 metric, and the CPU time. ``nice -n 10 .venv/bin/python benchmarks/bench_own_frame.py --trials 3 --seeds 3 --raw``
+(``--scale-rule longest``: the stir scaled as before issue 14's stop 20).
 """
 
 from __future__ import annotations
@@ -45,7 +46,14 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--trials", type=int, default=3)
     ap.add_argument("--raw", action="store_true", help="also the random-frame mesh taken in its raw frame")
+    ap.add_argument("--scale-rule", default=None, choices=("cavity", "longest"),
+                    help="core.substitution.skill.SCALE_RULE for the runs (default the library's, cavity; longest: the "
+                         "paper's longest-side rule, as before issue 14's stop 20)")
     args = ap.parse_args()
+    if args.scale_rule:
+        from tooluse.core.substitution import skill as skill_mod
+
+        skill_mod.SCALE_RULE = args.scale_rule
 
     from typer.testing import CliRunner
 

@@ -309,8 +309,16 @@ def main() -> None:
                     help="with --generated: the manipulandum's frame as the method estimates it (aligned to the source, "
                          "up as seen on the table; the default), its mesh's raw frame taken as the convention's (the bug; "
                          "a check), or known (only with --convention-manipulanda, its default: the reference)")
+    ap.add_argument("--scale-rule", default=None, choices=("cavity", "longest"),
+                    help="the functional scale of non-pose-based skills (core.substitution.skill.SCALE_RULE; default the "
+                         "library's, cavity); longest: the paper's longest-side rule, as before issue 14's stop 20 (this "
+                         "process only, not --ray nodes)")
     ap.add_argument("--out", type=Path, default=Path("star2-bench"))
     args = ap.parse_args()
+    if args.scale_rule:
+        from tooluse.core.substitution import skill as skill_mod
+
+        skill_mod.SCALE_RULE = args.scale_rule
     if args.man_frame is None:
         args.man_frame = "known" if args.convention_manipulanda else "estimated"
     if args.man_frame == "known" and not args.convention_manipulanda:

@@ -15,6 +15,13 @@ parts, what physics has and the stir's judge uses) and against the beads the jud
   ``hit``: the share of the beads whose centre lies within a bead radius of that band (the beads the tool
   runs through), ``clear``: the narrowest gap left between the tool and the wall at the beads' height.
 
+``--bowls R1,R2,...`` runs physics instead (``--trials`` trials per bowl, the substitutes plugin's stir judged by
+the source's criterion): one tool (``--tool src``, a generated spatula of the source's blade, 3 x 3.5 cm; or
+``gen:SEED:I``, tool I of the generator's set at SEED) in generated round bowls of those inner radii (m),
+5 cm high, in the convention frame, with ``--rule`` and ``--rule unit`` (no scaling, the stir's own 3 cm):
+whether a stir fails in a wide bowl because of its scale.
+``nice -n 10 .venv/bin/python benchmarks/bench_stir_scale.py --bowls 0.045,0.055,0.068 --trials 4 --rule unit``
+
 The source (the spatula in the task's own bowl, the source skill) is printed first as the reference: it
 runs a 3 cm blade radially through a 4.6 cm bead layer, meeting almost every bead. ``--rule`` picks the
 scale rule (``longest``: the ratio of the manipulanda's longest box sides, before issue 14's stop 20;
@@ -100,14 +107,54 @@ def _row(name: str, s: float, m: dict) -> str:
             f"  clear {cm(m['clear'])} cm")
 
 
+def bowls(args) -> None:
+    """The ``--bowls`` physics runs (see the module docstring)."""
+    from tooluse.core.substitution.evaluate import evaluate_substitute
+    from tooluse.core.tristar import learn_skill
+    from tooluse.plugins.robots import ur5e
+    from tooluse.plugins.tasks import stir
+    from tooluse.plugins.tasks.substitutes import held_points, make_task, source_meshes
+    from tooluse.plugins.tasks.substitutes.generate import build, generate
+
+    if args.rule == "unit":
+        skill_mod.functional_scale = lambda a, b, boxes=None: 1.0
+    skill = learn_skill(stir.TASK.demonstrate(20, args.seed))
+    st, sm = source_meshes("stir")
+    robot = ur5e.create()
+    if args.tool == "src":
+        tool = build("stir", "tool", "spatula", {"handle_m": stir.HANDLE_M, "handle_r": 0.006, "a": 0.0125, "b": 0.004,
+                                                 "c": 0.0125}, "source-like-spatula", 7)
+    else:
+        _, gs, gi = args.tool.split(":")
+        tool = generate("stir", int(gi) + 1, int(gs))[int(gi)][0]
+    print(f"rule {args.rule or skill_mod.SCALE_RULE}; tool {tool.name} {getattr(tool, 'params', '')}")
+    for R in (float(r) for r in args.bowls.split(",")):
+        man = build("stir", "manipulandum", "bowl", {"inner": R, "height": 0.05, "wall": 0.005}, f"bowl-{R}")
+        res = substitute_skill(skill, st, tool.mesh(), sm, man.mesh(), tool.name, man.name, seed=0, held=held_points("stir", tool))
+        run = evaluate_substitute(make_task("stir", tool, man), robot, res.skill, args.trials, args.seed, "method")
+        mix = [t.result.details.get("mixing_index", 0.0) for t in run.trials]
+        slip = [t.result.details.get("grasp_slip_mm", 0.0) for t in run.trials]
+        print(f"R_in {100 * R:4.1f} cm  s {res.functional_scale:.3f}  success {sum(t.result.success for t in run.trials)}/"
+              f"{len(run.trials)}  mixing {' '.join(f'{m:.2f}' for m in mix)}  inside "
+              f"{np.mean([t.result.value for t in run.trials]):.1f} %  grasp slip max {max(slip):.1f} mm", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--generated", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--rule", default=None, choices=("longest", "cavity"), help="the functional scale rule (default: the library's)")
+    ap.add_argument("--rule", default=None, choices=("longest", "cavity", "unit"),
+                    help="the functional scale rule (default: the library's; unit: no scaling, --bowls only)")
+    ap.add_argument("--bowls", default=None, help="physics: inner radii (m) of generated round bowls, comma-separated")
+    ap.add_argument("--tool", default="src", help="with --bowls: src (a spatula of the source's blade) or gen:SEED:I")
+    ap.add_argument("--trials", type=int, default=4, help="with --bowls: trials per bowl")
     args = ap.parse_args()
-    if args.rule:
+    if args.rule in ("longest", "cavity"):
         skill_mod.SCALE_RULE = args.rule
+    if args.bowls:
+        return bowls(args)
+    if args.rule == "unit":
+        ap.error("--rule unit is for --bowls")
     b = _bench()
     from tooluse.plugins.robots import ur5e
     from tooluse.plugins.tasks.stir import TASK as STIR, TIP_Z
