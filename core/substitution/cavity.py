@@ -117,10 +117,10 @@ class Container:
         return bool(self.rim - self.floor > 1e-3 and np.all(self.radii > 0.0))
 
     def inner_radius(self) -> float:
-        """The largest circle about the axis that fits inside the wall just above the floor (m): the least
-        of the wall's distances at the lowest measured height (a square box's half side, a round bowl's
-        inner radius; 0 without an inside)."""
-        return float(self.radii[0].min()) if self.has_inside else 0.0
+        """The size of the inside just above the floor (m): the radius of the circle with the area of its
+        cross-section at the lowest measured height, ``sqrt(mean(r**2))`` over the evenly spread directions
+        (a round bowl's inner radius; 1.128 times a square box's half side; 0 without an inside)."""
+        return float(np.sqrt(np.mean(self.radii[0] ** 2))) if self.has_inside else 0.0
 
     @classmethod
     def cylinder(cls, radius: float, floor: float, rim: float) -> "Container":
