@@ -51,7 +51,9 @@ def _mug():
     return man
 
 
-def test_a_mugs_handle_does_not_scale_the_stir(skill, monkeypatch):
+def _mug_stir(skill) -> tuple[float, float, float, float, object]:
+    """The spatula's substitute stir in :func:`_mug`: the planned tip circle's radius over the source's, its
+    centre off the mug's cavity axis (m), the cavities' size ratio, and the substitute result."""
     st_mesh, sm_mesh = source_meshes("stir")
     mug = _mug().mesh()
     box, src_box = container(mug), container(sm_mesh)
@@ -59,56 +61,49 @@ def test_a_mugs_handle_does_not_scale_the_stir(skill, monkeypatch):
     r_src, _ = _circle(_functional(skill), tip, src_box.centre)
     res = substitute_skill(skill, st_mesh, st_mesh, sm_mesh, mug, "spatula", "mug", seed=0)
     r, off = _circle(_functional(res.skill), tip, box.centre)
-    ratio = box.inner_radius() / src_box.inner_radius()
+    return r / r_src, off, box.inner_radius() / src_box.inner_radius(), res
+
+
+def _whisk_depths(skill) -> tuple[float, float, float, float]:
+    """A whisk aligned with its tip 1.7 cm past the spatula's, stirring the source bowl: the lowest height
+    (m, above the floor) the spatula reaches over the source stir, the whisk over its substitute stir, the
+    whisk's tip over it, and the floor's height."""
+    st_mesh, sm_mesh = source_meshes("stir")
+    whisk = make("stir", "tool", "whisk", 2)
+    floor = container(sm_mesh).floor
+    res = substitute_skill(skill, st_mesh, whisk.mesh(), sm_mesh, sm_mesh, whisk.name, "bowl", seed=0,
+                           held=held_points("stir", whisk))
+
+    def lowest(sk, P: np.ndarray) -> float:
+        return min(float((np.atleast_2d(P) @ T[2, :3] + T[2, 3]).min()) for T in _functional(sk)) - floor
+
+    tip = whisk.to_obj(whisk.truth["tip"])[0]
+    return (lowest(skill, st_mesh.vertices), lowest(res.skill, whisk.mesh().vertices), lowest(res.skill, tip), floor)
+
+
+def test_a_mugs_handle_does_not_scale_the_stir(skill, monkeypatch):
+    rel, off, ratio, res = _mug_stir(skill)
     assert abs(ratio - 1.0) < 0.03  # the same cavity
     # the circle keeps the source's radius in the same cavity, about the cavity's axis (not the mug's box centre)
-    assert abs(r / r_src - ratio) < 0.05, (r, r_src, res.functional_scale)
+    assert abs(rel - ratio) < 0.05, (rel, res.functional_scale)
     assert off < 0.003, off
-    # the paper's rule read as written: the handle widens the stir by its share of the longest side
-    monkeypatch.setattr(skill_mod, "SCALE_RULE", "longest")
-    old = substitute_skill(skill, st_mesh, st_mesh, sm_mesh, mug, "spatula", "mug", seed=0)
-    assert old.functional_scale > 1.07, old.functional_scale
 
 
 def test_a_tool_reaching_further_than_the_source_keeps_its_clearance_above_the_floor(skill):
-    st_mesh, sm_mesh = source_meshes("stir")
-    whisk = make("stir", "tool", "whisk", 2)  # aligned with its tip 1.7 cm past the spatula's
-    floor = container(sm_mesh).floor
-    V = np.asarray(whisk.mesh().vertices)
-
-    def lowest(res) -> float:
-        return min(float((V @ T[2, :3] + T[2, 3]).min()) for T in _functional(res.skill)) - floor
-
-    src_gap = min(float((st_mesh.vertices @ T[2, :3] + T[2, 3]).min()) for T in _functional(skill)) - floor
-    res = substitute_skill(skill, st_mesh, whisk.mesh(), sm_mesh, sm_mesh, whisk.name, "bowl", seed=0,
-                           held=held_points("stir", whisk))
-    assert 0.0 < lowest(res) and abs(lowest(res) - src_gap) < 0.0015, (lowest(res), src_gap)
-    # the tip the evaluator follows stays above the floor's 2 mm tolerance
-    tip = whisk.to_obj(whisk.truth["tip"])[0]
-    z_tip = min(float(T[2, :3] @ tip + T[2, 3]) for T in _functional(res.skill))
-    assert z_tip > floor, (z_tip, floor)
+    src_gap, sub_gap, tip_gap, _ = _whisk_depths(skill)
+    assert 0.0 < sub_gap and abs(sub_gap - src_gap) < 0.0015, (sub_gap, src_gap)
+    assert tip_gap > 0.0, tip_gap  # the tip the evaluator follows stays above the floor (its tolerance is 2 mm below)
 
 
 def test_old_rules_fail_these_checks(skill, monkeypatch):
     """The checks above can fail: with the rule before (``SCALE_RULE = "longest"``: the longest sides, the
     manipulandum's alignment as found, no clearance) the mug's stir is 10 % too wide and the whisk reaches
-    below the source's clearance."""
+    1 cm into the floor."""
     monkeypatch.setattr(skill_mod, "SCALE_RULE", "longest")
-    st_mesh, sm_mesh = source_meshes("stir")
-    mug = _mug().mesh()
-    box, src_box = container(mug), container(sm_mesh)
-    tip = np.array([0.0, 0.0, stir.TIP_Z])
-    r_src, _ = _circle(_functional(skill), tip, src_box.centre)
-    res = substitute_skill(skill, st_mesh, st_mesh, sm_mesh, mug, "spatula", "mug", seed=0)
-    r, _ = _circle(_functional(res.skill), tip, box.centre)
-    assert r / r_src > 1.07, r / r_src
-    whisk = make("stir", "tool", "whisk", 2)  # aligned with its tip 1.7 cm past the spatula's
-    res = substitute_skill(skill, st_mesh, whisk.mesh(), sm_mesh, sm_mesh, whisk.name, "bowl", seed=0,
-                           held=held_points("stir", whisk))
-    V = np.asarray(whisk.mesh().vertices)
-    src_gap = min(float((st_mesh.vertices @ T[2, :3] + T[2, 3]).min()) for T in _functional(skill))
-    sub_low = min(float((V @ T[2, :3] + T[2, 3]).min()) for T in _functional(res.skill))
-    assert src_gap - sub_low > 0.01, (src_gap, sub_low)  # 1 cm into the floor
+    rel, _, _, res = _mug_stir(skill)
+    assert res.functional_scale > 1.07 and rel > 1.07, (res.functional_scale, rel)
+    src_gap, sub_gap, _, _ = _whisk_depths(skill)
+    assert src_gap - sub_gap > 0.01, (src_gap, sub_gap)
 
 
 def test_a_solid_manipulandum_keeps_the_longest_side_rule():
