@@ -54,6 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = ["| robot | level | tool / task | condition | wrist rot. (deg) | wrist transl. (cm) | RULA take | RULA task "
             "| task success | s | why it failed (first trial) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     agg: dict[tuple[str, str, str], list[dict]] = {}
+    per_case: dict[tuple[str, str, str], list[dict]] = {}
     t_all = time.perf_counter()
     for robot in args.robots:
         for case in TEST_SET:
@@ -85,6 +86,7 @@ def main(argv: list[str] | None = None) -> int:
                 if not v:
                     continue
                 agg.setdefault((robot, case.level, c), []).extend(v)
+                per_case[(robot, case.label, c)] = v
 
                 def mean(key: str, scale: float = 1.0, fmt: str = ".1f") -> str:
                     xs = [d[key] for d in v if d.get(key) is not None]
@@ -117,6 +119,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {robot} | {level} | {c} | {m('wrist_rotation_deg')} ({m('wrist_rotation_raw_deg')}) | "
               f"{m('wrist_translation_m', 100.0)} | "
               f"{m('rula_take')} | {m('rula_task')} | {ok}/{len(v)} ({100.0 * ok / len(v):.0f} %) |")
+    print("\nThe task evaluator's measurements per case (mean [min, max] over the trials that ran the task):\n")
+    for (robot, label, c), v in per_case.items():
+        keys = sorted({k_ for d in v for k_ in d.get("details", {}) if k_ != "wrist_rotation_raw_deg"})
+        parts = []
+        for k_ in keys:
+            xs = np.array([d["details"][k_] for d in v if k_ in d.get("details", {})])
+            parts.append(f"{k_} {xs.mean():.2f} [{xs.min():.2f}, {xs.max():.2f}]")
+        print(f"- {robot} {label} {c}: " + ("; ".join(parts) or "none"))
     print(f"\ntotal {time.perf_counter() - t_all:.0f} s")
     return 0
 

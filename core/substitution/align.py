@@ -286,6 +286,35 @@ def global_step(src: Cloud, sub: Cloud, src_contact: np.ndarray, s: AlignSetting
     return best
 
 
+def global_hypotheses(src: Cloud, sub: Cloud, src_contact: np.ndarray, s: AlignSettings = DEFAULT,
+                      seed: int = 0) -> list[Candidate]:
+    """Every box-to-box map step 1 weighs (the 24 of each box kind of ``s.global_box``), each finished
+    (its contact area on the substitute and the contact score, as :func:`global_step` scores its
+    near-ties) and with its ``shape_score`` the box score step 1 ranks by, best first. Step 1 keeps
+    one of them; these are the others a task-driven criterion may weigh (docs/star2.md, "Which
+    hypotheses step 1 keeps")."""
+    kinds = ("auto", "min_volume") if s.global_box == "both" else (s.global_box,)
+    diag = diagonal(src.points)
+    out = []
+    for kind in kinds:
+        for score, L, t, R in _box_candidates(src.points, sub.points, uniform=False, seed=seed, kind=kind):
+            out.append(_finish(Candidate(f"global ({kind})", L, t, R, shape_score=float(score)), src, sub, src_contact,
+                               s, diag))
+    return sorted(out, key=lambda c: c.shape_score)
+
+
+def placed(c: Candidate, src_contact_centre: np.ndarray) -> np.ndarray:
+    """``T_src_sub`` (4, 4) of a candidate as :func:`align` places the chosen one (before the surface and
+    rim shifts): its rotation re-orthonormalised, and the substitute's point the scaled map sends to
+    the source's contact centre (3,) put on that centre."""
+    U, _, Vt = np.linalg.svd(c.R)
+    R = U @ Vt
+    c_src = np.asarray(src_contact_centre, dtype=float)
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, c_src - R @ np.linalg.solve(c.L, c_src - c.t)
+    return T
+
+
 def local_step(src: Cloud, sub: Cloud, src_contact: np.ndarray, src_action: np.ndarray, sub_action: np.ndarray,
                R_global: np.ndarray, s: AlignSettings = DEFAULT, seed: int = 0, upright: bool = False,
                ok: Callable[[np.ndarray], bool] | None = None) -> Candidate:
@@ -379,13 +408,9 @@ def align(src: Cloud, sub: Cloud, src_contact: np.ndarray, settings: AlignSettin
     chosen = loc if loc.score < settings.local_margin * g.score else g
     if hold is not None and chosen is loc and not hold(loc.L, loc.t) and hold(g.L, g.t):
         chosen = g  # the local step turned the held end away
-    U, _, Vt = np.linalg.svd(chosen.R)  # re-orthonormalise
-    R = U @ Vt
     c_src = src.points[src_contact].mean(axis=0)
-    # the substitute's point the source's contact centre corresponds to, under the (scaled) map
-    c_sub = np.linalg.solve(chosen.L, c_src - chosen.t)
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = R, c_src - R @ c_sub
+    T = placed(chosen, c_src)
+    R = T[:3, :3]
     diag = diagonal(src.points)
     turned = sub.points @ R.T
     c_line = c_src
@@ -398,5 +423,5 @@ def align(src: Cloud, sub: Cloud, src_contact: np.ndarray, settings: AlignSettin
                      chosen.score, time.perf_counter() - t0)
 
 
-__all__ = ["Alignment", "Candidate", "Cloud", "action_part", "align", "estimate_normals", "global_step", "held_rule", "local_step",
-           "opening_rule"]
+__all__ = ["Alignment", "Candidate", "Cloud", "action_part", "align", "estimate_normals", "global_hypotheses", "global_step",
+           "held_rule", "local_step", "opening_rule", "placed"]
