@@ -1,0 +1,118 @@
+"""What part of a novel tool could carry a cut: the edge Star 2's alignment hypotheses put on the cut line.
+
+A cut needs a sharp edge (section 3.1: "a sharp edge of a tool in the case of a cutting task"), and a
+blade that passes the kerf the edge opens. Given a tool placed in the source knife's frame, along the
+knife's edge (its ends ``edge`` and the way it faces, ``outward``, both in the knife's frame):
+
+* the **tip** is the tool's thickness across the edge within ``band_m`` of its lowest point along
+  ``outward`` (the cut evaluator's own measure, :func:`tooluse.core.cli.substitute_eval.substitute_thickness`,
+  at the evaluator's 1.5 mm band and at :data:`FINE_BAND_M`, the material's edge tolerance);
+* the **body** is the widest the tool is across the edge within ``depth_m`` above that lowest point,
+  what must pass the kerf for the edge to go that deep;
+* the **dip** is how far any point of the whole tool lies below the edge's lowest point: a part
+  hanging below the edge meets the block or the table first (the receiver's table lift then raises
+  the whole cut by it).
+
+All three are taken over the tool's points within the contact area's span along the edge, 5 mm
+around (as the evaluator takes the edge, :func:`.next_task.measured_as_substitute`), except the dip
+(the whole tool). :func:`cut_hypotheses` measures them for every box-to-box hypothesis of Star 2's
+global step (:func:`tooluse.core.substitution.align.global_hypotheses`), so which part each would
+put on the line, and whether any is thinner than the one chosen, can be read off (docs/star2.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+
+from tooluse.core.documents import Skill
+
+__all__ = ["EdgeProfile", "edge_profile", "cut_hypotheses", "EVAL_BAND_M", "FINE_BAND_M", "SPAN_MARGIN_M"]
+
+#: the cut evaluator's band for the edge (m; substitute_thickness's default)
+EVAL_BAND_M = 0.0015
+#: a finer band: the material counts a contact as the edge's within 0.6 mm of it (the putty's EDGE_TOL_M)
+FINE_BAND_M = 0.0006
+#: the edge is taken over the contact area's span along it, this much around (m)
+SPAN_MARGIN_M = 0.005
+#: surface samples per tool
+SAMPLES = 20000
+
+
+@dataclass(frozen=True)
+class EdgeProfile:
+    """A tool's edge along the knife's (all m): ``tip`` (at :data:`EVAL_BAND_M`), ``fine_tip`` (at
+    :data:`FINE_BAND_M`), ``body`` (widest within the depth asked), ``dip`` (the whole tool below the
+    edge's lowest point, >= 0) and ``lowest`` (tool's own frame, (3,): the middle of its lowest points
+    along the edge, to name the part that carries the cut)."""
+
+    tip: float
+    fine_tip: float
+    body: float
+    dip: float
+    lowest: np.ndarray
+
+
+def _axes(edge: tuple, outward: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    n = np.asarray(outward, dtype=float)
+    n = n / np.linalg.norm(n)
+    d = np.asarray(edge[1], dtype=float) - np.asarray(edge[0], dtype=float)
+    d = d - (d @ n) * n
+    d /= np.linalg.norm(d)
+    return d, n, np.cross(n, d)
+
+
+def edge_profile(points: np.ndarray, span: tuple[float, float] | None, edge: tuple, outward: np.ndarray, depth_m: float,
+                 own: np.ndarray | None = None) -> EdgeProfile:
+    """The :class:`EdgeProfile` of a tool whose surface samples ``points`` (N, 3) are in the knife's frame;
+    ``span`` (lo, hi, m) is the contact area's extent along the edge (None: that of the whole tool's
+    lowest points, within :data:`EVAL_BAND_M`, the part that meets the material first; the dip is then
+    0), ``depth_m`` how deep the body is taken; ``own`` (N, 3): the same samples in the tool's own frame
+    (for ``lowest``; default ``points``)."""
+    P = np.asarray(points, dtype=float)
+    d, n, side = _axes(edge, outward)
+    u, h, w = P @ d, P @ n, P @ side
+    if span is None:
+        first = u[h >= h.max() - EVAL_BAND_M]
+        span = (float(first.min()) + SPAN_MARGIN_M, float(first.max()) - SPAN_MARGIN_M)
+    sel = (u >= span[0] - SPAN_MARGIN_M) & (u <= span[1] + SPAN_MARGIN_M)
+    if np.count_nonzero(sel) < 10:
+        raise ValueError(f"edge_profile: expected at least 10 points along the contact span, got {np.count_nonzero(sel)}")
+    top = float(h[sel].max())
+
+    def across(band: float) -> float:
+        k = sel & (h >= top - band)
+        return float(np.ptp(w[k]))
+
+    low = sel & (h >= top - EVAL_BAND_M)
+    mine = np.asarray(P if own is None else own, dtype=float)
+    return EdgeProfile(across(EVAL_BAND_M), across(FINE_BAND_M), across(depth_m), max(0.0, float(h.max()) - top),
+                       mine[low].mean(axis=0))
+
+
+def cut_hypotheses(skill: Skill, source_mesh: trimesh.Trimesh, man_mesh: trimesh.Trimesh, tool_mesh: trimesh.Trimesh,
+                   edge: tuple, outward: np.ndarray, depth_m: float) -> list[tuple]:
+    """For every hypothesis of Star 2's global step aligning ``tool_mesh`` to the knife ``source_mesh``
+    of the cut ``skill`` (learned on ``man_mesh``), best box score first: ``(candidate, T_src_sub,
+    profile)``, the hypothesis placed as the alignment places its choice
+    (:func:`tooluse.core.substitution.align.placed`) and its :class:`EdgeProfile` (``depth_m``: how deep
+    the body is taken). Deterministic given the meshes (seed 0, as Star 2's ``seed_free``)."""
+    from tooluse.core.substitution import DEFAULT, Cloud, source_contact
+    from tooluse.core.substitution.align import global_hypotheses, placed
+
+    src = Cloud.from_mesh(source_mesh, DEFAULT, 0)
+    man = Cloud.from_mesh(man_mesh, DEFAULT, 0, segmented=False)
+    sub = Cloud.from_mesh(tool_mesh, DEFAULT, 1)
+    t_idx, _, _ = source_contact(skill, src, man, DEFAULT)
+    centre = src.points[t_idx].mean(axis=0)
+    d, _, _ = _axes(edge, outward)
+    u = src.points[t_idx] @ d
+    own = np.asarray(tool_mesh.sample(SAMPLES, seed=0), dtype=float)
+    out = []
+    for c in global_hypotheses(src, sub, t_idx, DEFAULT, 0):
+        T = placed(c, centre)
+        out.append((c, T, edge_profile(own @ T[:3, :3].T + T[:3, 3], (float(u.min()), float(u.max())), edge, outward,
+                                       depth_m, own)))
+    return out
