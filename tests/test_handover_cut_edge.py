@@ -107,3 +107,25 @@ def test_star2_keeps_thinner_rims_but_no_hypothesis_passes_the_kerf(src, chosen)
     assert all(f.dip == 0.0 for f in first)
     assert all(f.body > KERF_M for f in first), [(round(1e3 * f.body, 1), f.lowest.round(3)) for f in first]
     assert all(f.lowest[0] > BOWL_START_M for f in first if f.fine_tip < p_chosen.fine_tip)
+
+
+def test_the_thinnest_kept_edge_is_the_bowls_rim_placed_where_it_meets_the_block(src) -> None:
+    """What ``bench_handover.py --cut-edge thinnest`` runs in physics: the kept hypothesis with the
+    thinnest edge at 0.6 mm is a bowl rim (1.4 mm), placed so that the part meeting the block first
+    sits on the knife's edge at the contact centre; its body within the knife's depth is the bowl's
+    14 mm (the figure: it parts the top cells, 10.4 % of the line, and wedges)."""
+    from tooluse.plugins.tasks.handover.cut_edge import thinnest_kept_edge
+
+    e, n = src.task.edge, np.asarray(src.task.edge_outward, float)
+    T, contact, c, p = thinnest_kept_edge(src.skill, src.tool_mesh, src.contact_points, src.man_mesh, spoon_mesh(), e, n,
+                                          DEPTH_M)
+    assert p.lowest[0] > BOWL_START_M and p.fine_tip < 2 * cut.BLADE[1], p
+    own = np.asarray(spoon_mesh().sample(20000, seed=0))
+    P = own @ T[:3, :3].T + T[:3, 3]
+    assert float((P @ n).max()) == pytest.approx(float(np.asarray(e[0]) @ n), abs=1e-6)
+    placed = contact @ T[:3, :3].T + T[:3, 3]
+    centre = src.contact_points.mean(axis=0)
+    assert np.allclose(placed.mean(axis=0)[:2], centre[:2], atol=1e-6), (placed.mean(axis=0), centre)
+    assert np.all(contact[:, 0] > BOWL_START_M)
+    f = edge_profile(P, None, e, n, DEPTH_M, own)
+    assert f.body > KERF_M and f.dip == 0.0, f

@@ -29,7 +29,8 @@ import trimesh
 
 from tooluse.core.documents import Skill
 
-__all__ = ["EdgeProfile", "edge_profile", "cut_hypotheses", "EVAL_BAND_M", "FINE_BAND_M", "SPAN_MARGIN_M"]
+__all__ = ["EdgeProfile", "edge_profile", "cut_hypotheses", "on_first_contact", "thinnest_kept_edge", "EVAL_BAND_M", "FINE_BAND_M",
+           "SPAN_MARGIN_M"]
 
 #: the cut evaluator's band for the edge (m; substitute_thickness's default)
 EVAL_BAND_M = 0.0015
@@ -116,3 +117,41 @@ def cut_hypotheses(skill: Skill, source_mesh: trimesh.Trimesh, man_mesh: trimesh
         out.append((c, T, edge_profile(own @ T[:3, :3].T + T[:3, 3], (float(u.min()), float(u.max())), edge, outward,
                                        depth_m, own)))
     return out
+
+
+def on_first_contact(T: np.ndarray, own: np.ndarray, edge: tuple, outward: np.ndarray, centre: np.ndarray,
+                     level: float) -> np.ndarray:
+    """``T`` (4, 4, tool -> knife frame) moved so that the part of the tool that meets the block first
+    (its samples ``own`` (N, 3, own frame) within :data:`EVAL_BAND_M` of its lowest along ``outward``)
+    has its middle, along and across the edge, on the contact centre ``centre`` (3,) and its lowest
+    point at ``level`` (m along ``outward``: the knife's edge)."""
+    d, n, side = _axes(edge, outward)
+    P = own @ T[:3, :3].T + T[:3, 3]
+    h = P @ n
+    mid = P[h >= h.max() - EVAL_BAND_M].mean(axis=0)
+    c = np.asarray(centre, dtype=float)
+    shift = ((c - mid) @ d) * d + ((c - mid) @ side) * side + (level - h.max()) * n
+    out = np.array(T, dtype=float)
+    out[:3, 3] += shift
+    return out
+
+
+def thinnest_kept_edge(skill: Skill, source_mesh: trimesh.Trimesh, source_contact: np.ndarray,
+                       man_mesh: trimesh.Trimesh, tool_mesh: trimesh.Trimesh, edge: tuple, outward: np.ndarray,
+                       depth_m: float, tie: float = 1.25) -> tuple:
+    """The hypothesis "the thinnest edge along the contact line" would choose: of Star 2's global
+    hypotheses within ``tie`` of the best box score, the one with the thinnest edge at
+    :data:`FINE_BAND_M` along the contact (then the better box score), placed on its first contact
+    (:func:`on_first_contact`: the knife's edge level and contact centre, from ``source_contact`` (K, 3)
+    and ``edge``). Returns ``(T_srctool_subtool, contact points (J, 3, own frame: the part that meets
+    the block first), candidate, profile along the contact)``. For a benchmark of that choice: the
+    handover does not use it (docs/star2.md, "Which hypotheses step 1 keeps, and a cut's edge")."""
+    rows = cut_hypotheses(skill, source_mesh, man_mesh, tool_mesh, edge, outward, depth_m)
+    best = rows[0][0].shape_score
+    c, T, p = min((r for r in rows if r[0].shape_score <= tie * best), key=lambda r: (round(r[2].fine_tip, 5), r[0].shape_score))
+    own = np.asarray(tool_mesh.sample(SAMPLES, seed=0), dtype=float)
+    _, n, _ = _axes(edge, outward)
+    T = on_first_contact(T, own, edge, outward, np.asarray(source_contact, float).mean(axis=0),
+                         float((np.asarray(edge[0], float) + np.asarray(edge[1], float)) @ n / 2))
+    h = (own @ T[:3, :3].T + T[:3, 3]) @ n
+    return T, own[h >= h.max() - EVAL_BAND_M], c, p
