@@ -186,6 +186,43 @@ def test_contact_outliers_dropped():
     assert abs(abs(cc.axis[2]) - 1) < 1e-6
 
 
+def test_a_contact_class_turns_about_a_line_without_sliding_along_it():
+    """The members of a class are turns about one line (no pitch), so a member at 2 pi - 0.05 rad is the
+    one at -0.05 rad. Noisy contacts give the pairwise average a pitch; kept, it slid the members far from
+    the origin's angle along the axis (the push of seed 2 at paper realism: 6 cm up, the rake over the block)."""
+    rng = np.random.default_rng(3)
+    line = np.array([0.0, 0.0, 1.0, 0.05, 0.0, 0.0])  # the vertical through (0, 0.05, *)
+    base = se3.transform_from(p=[0.02, 0.0, 0.11])
+    poses = [base @ se3.se3_exp(line, a) @ se3.se3_exp(np.r_[rng.normal(0, 0.01, 3), rng.normal(0, 0.002, 3)], 1.0)
+             for a in rng.uniform(-0.06, 0.06, 20)]
+    cc = learn_contact_class(poses)
+    assert cc.kind in ("range", "discrete")
+    w, v = cc.axis[:3], cc.axis[3:]
+    assert abs(w @ v) < 1e-12  # a line, no pitch
+    near = cc.origin @ se3.se3_exp(cc.axis, -0.05)
+    far = cc.origin @ se3.se3_exp(cc.axis, 2 * np.pi - 0.05)
+    assert np.linalg.norm(near[:3, 3] - far[:3, 3]) < 1e-9
+
+
+def test_the_push_skill_taught_at_paper_realism_keeps_the_rake_at_the_block():
+    """Seed 2's push demonstrations with the paper profile's teaching noise learn a 5.6 degree range of
+    contacts whose angles lie near 2 pi; every candidate's rake stays at the ideal skill's height."""
+    from tooluse.core.evaluation import trial_rng
+    from tooluse.core.evaluation.realism import PAPER, teach
+    from tooluse.plugins.robots import ur5e
+    from tooluse.plugins.tasks.push import TASK
+
+    demos = TASK.demonstrate(20, seed=2)
+    ideal, paper = learn_skill(demos), learn_skill(teach(demos, PAPER, 2))
+    assert paper.contact.kind == "range" and min(paper.contact.angles) > np.pi  # the case this guards
+    cfg = TASK.sample_config(trial_rng(2, "push", 0), ur5e.create().workspace)
+    c0 = apply_skill(ideal, cfg).candidates[0]
+    z0 = np.asarray(c0.poses)[c0.functional_slice(), 2, 3].mean()
+    for c in apply_skill(paper, cfg).candidates:
+        z = np.asarray(c.poses)[c.functional_slice(), 2, 3]
+        assert np.all(np.abs(z - z0) < 0.003), (c.contact_angle, z.min() - z0, z.max() - z0)
+
+
 @pytest.mark.parametrize("task, frame", [("push", "any"), ("screw", "manipulandum"), ("stir", "none")])
 def test_possible_affordances_frame(learned, task, frame):
     skill, _, _ = learned[task, 0]

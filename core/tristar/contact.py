@@ -114,11 +114,24 @@ def _majority_axis(contacts: list[np.ndarray], s: LearnSettings) -> tuple[np.nda
     return axis, share, xis[:n - 1, :3]
 
 
+def rotation_axis(S: np.ndarray) -> np.ndarray:
+    """The screw ``S`` (6,) (unit rotation part) made a pure rotation about the same line: its pitch
+    ``w . v`` removed from the moment, ``v - (w . v) w``.
+
+    The poses of a contact class are one another turned about a line, so its axis has no pitch. The
+    average of noisy pairwise screws has a small one (millimetres per radian), and an angle's turn then
+    also slides along the axis by pitch x angle: a class member at 6.24 rad (the same turn as -0.04 rad)
+    slid 6 cm (the push skill of seed 2 at paper realism, whose contact came out a 5.6 degree range).
+    """
+    w, v = S[:3], S[3:]
+    return np.concatenate([w, v - (w @ v) * w])
+
+
 def learn_contact_class(contacts: list[np.ndarray] | np.ndarray, s: LearnSettings = DEFAULT) -> ContactClassResult:
     """The class of contact poses behind demonstrated ``T_tool_man`` poses.
 
     1. Pairwise relative poses give rotation axes; poses whose axes mostly disagree with the
-       majority axis are dropped. No pair turning more than ``contact_same_rad``: unique.
+       majority axis are dropped. The majority axis is taken as a line (:func:`rotation_axis`: no pitch). No pair turning more than ``contact_same_rad``: unique.
     2. Angles about the axis are measured from the first valid pose (the paper's origin).
     3. Angles spread less than ``contact_same_rad``: unique. Otherwise, a Kolmogorov-Smirnov test
        against the uniform distribution on the full circle, then on [min, max], keeps a range
@@ -131,6 +144,8 @@ def learn_contact_class(contacts: list[np.ndarray] | np.ndarray, s: LearnSetting
         raise ValueError("contacts: expected at least one contact pose, got none")
     C_all = np.asarray(contacts, dtype=float)  # (n, 4, 4), converted once
     axis, share, w0 = _majority_axis(C_all, s)
+    if axis is not None:
+        axis = rotation_axis(axis)
     if axis is None:
         T, q = _mean_pose(C_all)
         return ContactClassResult(T, np.array([0, 0, 1.0, 0, 0, 0]), "unique", [0.0], n, 0, q)

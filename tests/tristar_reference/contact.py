@@ -100,6 +100,8 @@ def learn_contact_class(contacts: list[np.ndarray], s: LearnSettings = DEFAULT) 
     if n == 0:
         raise ValueError("contacts: expected at least one contact pose, got none")
     axis, share = _majority_axis(contacts, s)
+    if axis is not None:  # a line, no pitch (the method's rule since stop 20: contact.rotation_axis)
+        axis = np.concatenate([axis[:3], axis[3:] - (axis[:3] @ axis[3:]) * axis[:3]])
     if axis is None:
         return ContactClassResult(se3.average_poses(np.array(contacts)), np.array([0, 0, 1.0, 0, 0, 0]), "unique", [0.0], n, 0)
     keep = [c for c, sh in zip(contacts, share) if sh >= s.contact_agree_share]
