@@ -302,7 +302,7 @@ _BATCH: dict[bytes, BatchChain | None] = {}
 
 def batch_chain(chain: kin.Chain) -> BatchChain | None:
     """The :class:`BatchChain` of ``chain`` (built once), or None when a joint is prismatic."""
-    key = chain.Slist.tobytes() + chain.M.tobytes() + chain.lower.tobytes() + chain.upper.tobytes()
+    key = chain.cache_key
     if key not in _BATCH:
         try:
             _BATCH[key] = BatchChain(chain)
@@ -325,7 +325,7 @@ _TABLES: dict[tuple, SeedTable] = {}
 
 def seed_table(chain: kin.Chain, size: int = 50_000, seed: int = 123) -> SeedTable:
     """A :class:`SeedTable` for ``chain``, built once per chain (its numbers), size and seed."""
-    key = (chain.Slist.tobytes(), chain.M.tobytes(), chain.lower.tobytes(), chain.upper.tobytes(), size, seed)
+    key = (chain.cache_key, size, seed)
     if key not in _TABLES:
         from scipy.spatial import cKDTree
 

@@ -216,7 +216,7 @@ _CACHE: dict[bytes, RollFixed | None] = {}
 
 def for_chain(chain: kin.Chain) -> RollFixed | None:
     """:func:`rollfixed` of ``chain``, built once."""
-    key = chain.Slist.tobytes() + chain.M.tobytes() + chain.joint_points.tobytes() + chain.lower.tobytes()
+    key = chain.cache_key
     if key not in _CACHE:
         _CACHE[key] = rollfixed(chain)
     return _CACHE[key]

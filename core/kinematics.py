@@ -159,6 +159,13 @@ class Chain:
         return len(self.joint_names)
 
     @cached_property
+    def cache_key(self) -> bytes:
+        """The chain's numbers (screws, home pose, limits, joint points) as bytes: the key of what is
+        built once per chain (seed tables, batched and closed-form solvers)."""
+        return b"".join(np.ascontiguousarray(a, dtype=float).tobytes()
+                        for a in (self.Slist, self.M, self.lower, self.upper, self.joint_points))
+
+    @cached_property
     def screw_terms(self) -> list:
         """Per joint the constant parts of its exponential (see :func:`_screw_terms`)."""
         return [_screw_terms(self.Slist[:, i]) for i in range(self.dof)]
