@@ -723,7 +723,7 @@ def choose_candidate(robot: Robot, candidates: list[tuple[list[ArrayLike], list[
         # the batched pass rejects a candidate whose samples its seeded solves cannot connect; tracking
         # pose by pose from the preparation may still follow it (a redundant arm's other posture), so
         # "nothing reachable" is only said after the pose-by-pose path has looked too
-        return _choose_tracked(robot, candidates, T_flange_tool, q0, samples, 32 if full_checks is None else full)
+        return _choose_tracked_batch(robot, batch, q0, samples, 32 if full_checks is None else full)
 
 
 def _choose_tracked(robot: Robot, candidates: list, T_flange_tool: ArrayLike, q_start: ArrayLike | None = None,
@@ -732,14 +732,20 @@ def _choose_tracked(robot: Robot, candidates: list, T_flange_tool: ArrayLike, q_
     of ``benchmarks/bench_robots.py`` and of its tests): the reach bound and seeded IK at ``samples``
     functional poses (:func:`_prefilter`), then the ``full_checks`` best estimates tracked pose by pose
     (:func:`_track`, each pose seeded from the one before)."""
-    from .errors import TaskFailed
-
     batch = _flange_targets_many(robot, candidates, T_flange_tool)
     q0 = robot.home if q_start is None else np.asarray(q_start, dtype=float).reshape(robot.dof)
+    return _choose_tracked_batch(robot, batch, q0, samples, full_checks)
+
+
+def _choose_tracked_batch(robot: Robot, batch: _Batch, q0: Array, samples: int, full_checks: int) -> CandidateChoice:
+    """:func:`_choose_tracked` on flange targets already converted (``choose_candidate``'s fallback
+    passes its own)."""
+    from .errors import TaskFailed
+
     Ts, labels = batch.Ts, batch.labels
     keep, q_first, estimate = _prefilter(robot, Ts, labels, q0, samples)
     if keep.size == 0:
-        raise TaskFailed(f"no candidate's functional part is reachable ({len(candidates)} candidates, "
+        raise TaskFailed(f"no candidate's functional part is reachable ({len(batch.size)} candidates, "
                          "all rejected by the reach bound or sampled IK)", robot=robot.name)
     order = np.argsort(estimate, kind="stable")
     checked = 0
@@ -760,8 +766,8 @@ def _choose_tracked(robot: Robot, candidates: list, T_flange_tool: ArrayLike, q_
                 best = (rep.total_joint_motion, int(k), rep)
         if best is not None:
             motion, k, rep = best
-            return CandidateChoice(k, rep.joints, rep.flange_poses, rep, motion, len(candidates), checked)
-    raise TaskFailed(f"no candidate's functional part is fully reachable ({len(candidates)} candidates, "
+            return CandidateChoice(k, rep.joints, rep.flange_poses, rep, motion, len(batch.size), checked)
+    raise TaskFailed(f"no candidate's functional part is fully reachable ({len(batch.size)} candidates, "
                      f"{checked} fully checked)", robot=robot.name)
 
 
