@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from tooluse.core.cli.substitute_eval import substitute_thickness
 from tooluse.core.documents import Skill
 
 __all__ = ["EdgeProfile", "edge_profile", "cut_hypotheses", "on_first_contact", "thinnest_kept_edge", "EVAL_BAND_M", "FINE_BAND_M",
@@ -73,8 +74,8 @@ def edge_profile(points: np.ndarray, span: tuple[float, float] | None, edge: tup
     0), ``depth_m`` how deep the body is taken; ``own`` (N, 3): the same samples in the tool's own frame
     (for ``lowest``; default ``points``)."""
     P = np.asarray(points, dtype=float)
-    d, n, side = _axes(edge, outward)
-    u, h, w = P @ d, P @ n, P @ side
+    d, n, _ = _axes(edge, outward)
+    u, h = P @ d, P @ n
     if span is None:
         first = u[h >= h.max() - EVAL_BAND_M]
         span = (float(first.min()) + SPAN_MARGIN_M, float(first.max()) - SPAN_MARGIN_M)
@@ -84,8 +85,7 @@ def edge_profile(points: np.ndarray, span: tuple[float, float] | None, edge: tup
     top = float(h[sel].max())
 
     def across(band: float) -> float:
-        k = sel & (h >= top - band)
-        return float(np.ptp(w[k]))
+        return substitute_thickness(P[sel], edge, n, band)
 
     low = sel & (h >= top - EVAL_BAND_M)
     mine = np.asarray(P if own is None else own, dtype=float)
@@ -93,13 +93,19 @@ def edge_profile(points: np.ndarray, span: tuple[float, float] | None, edge: tup
                        mine[low].mean(axis=0))
 
 
+def _samples(tool_mesh: trimesh.Trimesh) -> np.ndarray:
+    """The tool's :data:`SAMPLES` surface samples (its own frame, seed 0)."""
+    return np.asarray(tool_mesh.sample(SAMPLES, seed=0), dtype=float)
+
+
 def cut_hypotheses(skill: Skill, source_mesh: trimesh.Trimesh, man_mesh: trimesh.Trimesh, tool_mesh: trimesh.Trimesh,
-                   edge: tuple, outward: np.ndarray, depth_m: float) -> list[tuple]:
+                   edge: tuple, outward: np.ndarray, depth_m: float, own: np.ndarray | None = None) -> list[tuple]:
     """For every hypothesis of Star 2's global step aligning ``tool_mesh`` to the knife ``source_mesh``
     of the cut ``skill`` (learned on ``man_mesh``), best box score first: ``(candidate, T_src_sub,
     profile)``, the hypothesis placed as the alignment places its choice
     (:func:`tooluse.core.substitution.align.placed`) and its :class:`EdgeProfile` (``depth_m``: how deep
-    the body is taken). Deterministic given the meshes (seed 0, as Star 2's ``seed_free``)."""
+    the body is taken; ``own``: the tool's surface samples, default :func:`_samples`). Deterministic given
+    the meshes (seed 0, as Star 2's ``seed_free``)."""
     from tooluse.core.substitution import DEFAULT, Cloud, source_contact
     from tooluse.core.substitution.align import global_hypotheses, placed
 
@@ -110,7 +116,7 @@ def cut_hypotheses(skill: Skill, source_mesh: trimesh.Trimesh, man_mesh: trimesh
     centre = src.points[t_idx].mean(axis=0)
     d, _, _ = _axes(edge, outward)
     u = src.points[t_idx] @ d
-    own = np.asarray(tool_mesh.sample(SAMPLES, seed=0), dtype=float)
+    own = _samples(tool_mesh) if own is None else own
     out = []
     for c in global_hypotheses(src, sub, t_idx, DEFAULT, 0):
         T = placed(c, centre)
@@ -146,10 +152,10 @@ def thinnest_kept_edge(skill: Skill, source_mesh: trimesh.Trimesh, source_contac
     and ``edge``). Returns ``(T_srctool_subtool, contact points (J, 3, own frame: the part that meets
     the block first), candidate, profile along the contact)``. For a benchmark of that choice: the
     handover does not use it (docs/star2.md, "Which hypotheses step 1 keeps, and a cut's edge")."""
-    rows = cut_hypotheses(skill, source_mesh, man_mesh, tool_mesh, edge, outward, depth_m)
+    own = _samples(tool_mesh)
+    rows = cut_hypotheses(skill, source_mesh, man_mesh, tool_mesh, edge, outward, depth_m, own)
     best = rows[0][0].shape_score
     c, T, p = min((r for r in rows if r[0].shape_score <= tie * best), key=lambda r: (round(r[2].fine_tip, 5), r[0].shape_score))
-    own = np.asarray(tool_mesh.sample(SAMPLES, seed=0), dtype=float)
     _, n, _ = _axes(edge, outward)
     T = on_first_contact(T, own, edge, outward, np.asarray(source_contact, float).mean(axis=0),
                          float((np.asarray(edge[0], float) + np.asarray(edge[1], float)) @ n / 2))
