@@ -48,6 +48,27 @@ def test_a_pen_fit_flipped_end_over_end_is_turned_back_by_the_offered_grasps():
     assert not was and np.allclose(T, near)
     # no model or no grasps: nothing to decide by
     assert E.unflip_by_grasps(flipped, None, grasps)[1] is False
+
+
+@pytest.mark.parametrize("order", [(0, 1, 2), (0, 2, 1)])
+def test_the_unflip_of_a_round_pen_does_not_depend_on_the_order_the_svd_gives_its_equal_short_axes(monkeypatch, order):
+    """The pen's two short spreads are equal (a round barrel), so any pair across its long axis is
+    principal and LAPACK builds differ in the pair they return: the answer must not."""
+    mesh = PEN.mesh()
+    grasps = WRITE.grasps()
+    true = grasps[1]
+    c = np.asarray(mesh.bounds).mean(axis=0)
+    R = np.diag([1.0, -1.0, -1.0])
+    flipped = true @ se3.transform_from(R, c - R @ c)
+    svd = np.linalg.svd
+
+    def reordered(a, *args, **kw):
+        u, s, vt = svd(a, *args, **kw)
+        return u[:, list(order)], s[list(order)], vt[list(order)]
+
+    monkeypatch.setattr(np.linalg, "svd", reordered)
+    T, was = E.unflip_by_grasps(flipped, mesh, grasps)
+    assert was and np.allclose(T, true, atol=1e-9)
     assert E.unflip_by_grasps(flipped, mesh, [])[1] is False
 
 

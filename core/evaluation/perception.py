@@ -382,19 +382,44 @@ def unflip_by_grasps(T_flange_tool: np.ndarray, tool_mesh: Any, grasps: Any) -> 
     d0 = _grasp_distance(T, grasps)
     if d0 < GRASP_PRIOR_M:
         return T, False
-    v = np.asarray(tool_mesh.vertices, dtype=float)
     c = np.asarray(tool_mesh.bounds, dtype=float).mean(axis=0)  # what a fit flipped on its points turns about
-    _, _, Vt = np.linalg.svd(v - v.mean(axis=0), full_matrices=False)
-    best, best_d = T, d0
-    for k in (1, 2):  # half turns about the two short axes (the long axis is Vt[0])
-        R = 2.0 * np.outer(Vt[k], Vt[k]) - np.eye(3)
+    best, best_key = T, (d0, 0.0)
+    for a in _short_axes(np.asarray(tool_mesh.vertices, dtype=float)):  # half turns about the two short axes
+        R = 2.0 * np.outer(a, a) - np.eye(3)
         Tf = T @ se3.transform_from(R, c - R @ c)
-        d = _grasp_distance(Tf, grasps)
-        if d < best_d:
-            best, best_d = Tf, d
-    if best_d <= GRASP_PRIOR_GAIN * d0:
+        # nearest an offered grasp first; two flips equally near (a round barrel: they differ by a turn
+        # about the tool's long axis, which the distance does not see) by the whole orientation's angle
+        key = (round(_grasp_distance(Tf, grasps), 9), _grasp_angle(Tf, grasps))
+        if key < best_key:
+            best, best_key = Tf, key
+    if best_key[0] <= GRASP_PRIOR_GAIN * d0:
         return best, True
     return T, False
+
+
+def _short_axes(v: np.ndarray) -> np.ndarray:
+    """The two short principal axes (2, 3) of points ``v`` (N, 3) in the model's frame. Where the two short
+    spreads are equal within 1 % (a round section: any pair across the long axis is principal, and which
+    pair the SVD returns is up to the LAPACK build), the model's own frame axes most across the long axis,
+    made orthogonal to it: the same pair on every machine."""
+    _, s, Vt = np.linalg.svd(v - v.mean(axis=0), full_matrices=False)
+    if s[1] - s[2] > 0.01 * s[1]:
+        return Vt[1:3]
+    long = Vt[0]
+    axes = []
+    for k in sorted(np.argsort(np.abs(long))[:2]):  # the frame's two axes least along the long axis, x before y before z
+        a = np.eye(3)[k] - (np.eye(3)[k] @ long) * long
+        for b in axes:
+            a = a - (a @ b) * b
+        axes.append(a / np.linalg.norm(a))
+    return np.array(axes)
+
+
+def _grasp_angle(T_flange_tool: np.ndarray, grasps: Any) -> float:
+    """The rotation angle (rad) from ``T_flange_tool`` to the offered grasp nearest it in position."""
+    G = min(grasps, key=lambda G: float(np.linalg.norm(T_flange_tool[:3, 3] - G[:3, 3])))
+    cos = (np.trace(T_flange_tool[:3, :3].T @ G[:3, :3]) - 1.0) / 2.0
+    return float(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
 #: joint offsets (rad) from the home joints at which the robot shows the held tool to the cameras:
