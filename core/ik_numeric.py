@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from . import ik_rollfixed
+from . import ik_jit, ik_rollfixed
 from . import kinematics as kin
 from . import se3
 
@@ -50,6 +50,26 @@ _CLOSED_MARGIN_RAD = 0.1
 #: before the random restarts, a target no table seed solved gets the closed form with the third joint
 #: swept over its range (``[0]`` values), the ``[1]`` branches nearest the seed tried; None: not
 _SWEEP: tuple[int, int] | None = (24, 8)
+#: whether the LM runs of :func:`solve_one` and :func:`solve_batch` use the compiled kernels of
+#: :mod:`.ik_jit` where numba is installed (False: pinocchio's and numpy's calls, the anchor)
+JIT = True
+
+
+def jit_chain(chain: kin.Chain) -> ik_jit.JitChain | None:
+    """The :class:`ik_jit.JitChain` of ``chain`` (built once), or None when :data:`JIT` is off,
+    numba is missing or a joint is prismatic."""
+    if not JIT or ik_jit.kernels() is None:
+        return None
+    key = chain.cache_key
+    if key not in _JIT_CHAINS:
+        try:
+            _JIT_CHAINS[key] = ik_jit.JitChain.from_chain(chain)
+        except ValueError:
+            _JIT_CHAINS[key] = None
+    return _JIT_CHAINS[key]
+
+
+_JIT_CHAINS: dict[bytes, ik_jit.JitChain | None] = {}
 
 
 def closed_seeds(chain: kin.Chain, T: Array, q_seed: Array, q_others: Array) -> Array:
@@ -254,12 +274,20 @@ def solve_batch(bc: BatchChain, T_target: Array, q_seed: Array, max_iters: int =
     converged, stalled or damped past 1e6), solved in the dual form ``J^T (J J^T + lam I)^-1 e``
     (6 x 6 instead of n x n; the same step). A row is done within ``done_scale`` times the success
     tolerance in position (the weighted cost, as kinematics.solve_ik). Residuals are those of the last
-    FK (FK-checked)."""
+    FK (FK-checked). Where :func:`jit_chain` gives a compiled chain, each row runs the same iterations
+    in :mod:`.ik_jit`'s kernel (the same answers to rounding), else in numpy, all rows at once."""
     Tt = np.asarray(T_target, dtype=float).reshape(-1, 4, 4)
     q = np.clip(np.asarray(q_seed, dtype=float).reshape(-1, bc.n), bc.lower, bc.upper)
     N, n = q.shape
     if Tt.shape[0] != N:
         raise ValueError(f"T_target: expected {N} poses to match q_seed, got {Tt.shape[0]}")
+    jc = jit_chain(bc.chain)
+    if jc is not None:
+        Q, pe, re = np.empty((N, n)), np.empty(N), np.empty(N)
+        ik_jit.kernels()["solve_rows"](*jc.args, np.ascontiguousarray(Tt[:, :3, :3]), np.ascontiguousarray(Tt[:, :3, 3]),
+                                       q, int(max_iters), float(max_step_rad), kin.ROTATION_WEIGHT_M,
+                                       float((done_scale * kin.IK_POSITION_TOL_M) ** 2), Q, pe, re)
+        return kin.IKSolution(Q, pe, re)
     R_t, p_t = Tt[:, :3, :3], Tt[:, :3, 3]
     R, p, ws, a = bc.fk(q)
     e_rot, e_pos = _errors(R, p, R_t, p_t)
@@ -385,15 +413,33 @@ def _sweep_configs(chain: kin.Chain, q_seed: Array, k: int = 12) -> Array:
     return q
 
 
+def _lm_seeds(arm: PinocchioArm, jc: ik_jit.JitChain | None, T: Array, seeds: Array, q_none: Array,
+              max_iters: int = 20) -> tuple[Array, bool]:
+    """LM (:meth:`PinocchioArm.solve`'s rules) towards ``T`` (4, 4) from each of ``seeds`` (k, n) in
+    turn: the first answer within tolerance and True, else the last answer (``q_none`` when k is 0)
+    and False. By :mod:`.ik_jit`'s kernel where ``jc`` is given (one call for all the seeds), else by
+    pinocchio. Either way the caller FK-checks the answer."""
+    if len(seeds) == 0:
+        return q_none, False
+    if jc is None:
+        for s in seeds:
+            q, ok = arm.solve(T, s, max_iters=max_iters)
+            if ok:
+                break
+        return q, ok
+    ab = _ABANDON if _ABANDON is not None else (-1, 1, 0.0, 0.0)
+    q, e = np.empty(len(q_none)), np.empty(6)
+    j = ik_jit.kernels()["first_success"](
+        *jc.args, np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]), np.ascontiguousarray(seeds),
+        int(max_iters), 0.5, kin.ROTATION_WEIGHT_M, _DONE_POS_M**2, _DONE_ROT_RAD**2, kin.IK_POSITION_TOL_M**2,
+        float(kin.IK_ROTATION_TOL_RAD) ** 2, int(ab[0]), int(ab[1]), float(ab[2]), float(ab[3]), q, e)
+    return q, j >= 0
+
+
 def _closed(arm: PinocchioArm, chain: kin.Chain, T: Array, q_seed: Array, q_others: Array,
-            tries: int | None = None) -> tuple[Array, bool]:
+            tries: int | None = None, jc: ik_jit.JitChain | None = None) -> tuple[Array, bool]:
     """LM from the first ``tries`` (:data:`_CLOSED_TRIES`) of :func:`closed_seeds` in turn (the first success)."""
-    q, ok = q_seed, False
-    for s in closed_seeds(chain, T, q_seed, q_others)[:tries or _CLOSED_TRIES]:
-        q, ok = arm.solve(T, s)
-        if ok:
-            break
-    return q, ok
+    return _lm_seeds(arm, jc, T, closed_seeds(chain, T, q_seed, q_others)[:tries or _CLOSED_TRIES], q_seed)
 
 
 def solve_one(arm: PinocchioArm, chain: kin.Chain, T: Array, q_seed: Array, table: SeedTable,
@@ -408,32 +454,24 @@ def solve_one(arm: PinocchioArm, chain: kin.Chain, T: Array, q_seed: Array, tabl
     nearest table seeds'. A target none of them reaches goes to :func:`solve_many`
     (three rounds of restarts) for its least-squares best. A batch of one, FK-checked: a closed-form
     branch is only a seed. A seed that stops converging is given up early (:data:`_ABANDON`)."""
+    jc = jit_chain(chain)
     dp, dr = arm.residual(q_seed, T)
-    ok = False
+    q, ok = q_seed, False
     if dp < _NEAR_M and dr < _NEAR_RAD:  # a far seed would spend its iterations travelling
-        q, ok = arm.solve(T, q_seed, max_iters=seed_iters)
+        q, ok = _lm_seeds(arm, jc, T, q_seed[None], q_seed, max_iters=seed_iters)
     if not ok:  # the nearest few first (most targets converge from the first): a small query is cheaper
         few = min(_FIRST_SEEDS, table_seeds)
         near = table.nearest(T[None], few)[0]
-        tried = 0
-        for s in near:
-            if tried == _CLOSED_AFTER:
-                q, ok = _closed(arm, chain, T, q_seed, near[:3])
-                if ok:
-                    break
-            q, ok = arm.solve(T, s)
-            tried += 1
-            if ok:
-                break
-        if not ok and _CLOSED_AFTER is not None and _CLOSED_AFTER >= tried:
-            q, ok = _closed(arm, chain, T, q_seed, near[:3])
+        split = few if _CLOSED_AFTER is None else min(_CLOSED_AFTER, few)
+        q, ok = _lm_seeds(arm, jc, T, near[:split], q)
+        if not ok and _CLOSED_AFTER is not None:
+            q, ok = _closed(arm, chain, T, q_seed, near[:3], jc=jc)
+            if not ok:
+                q, ok = _lm_seeds(arm, jc, T, near[split:], q)
         if not ok and table_seeds > few:
-            for s in table.nearest(T[None], table_seeds)[0][few:]:
-                q, ok = arm.solve(T, s)
-                if ok:
-                    break
+            q, ok = _lm_seeds(arm, jc, T, table.nearest(T[None], table_seeds)[0][few:], q)
     if not ok and _SWEEP and ik_rollfixed.for_chain(chain) is not None:
-        q, ok = _closed(arm, chain, T, q_seed, _sweep_configs(chain, q_seed, _SWEEP[0]), tries=_SWEEP[1])
+        q, ok = _closed(arm, chain, T, q_seed, _sweep_configs(chain, q_seed, _SWEEP[0]), tries=_SWEEP[1], jc=jc)
     if not ok:
         return solve_many(chain, T[None], q_seed[None], table, rng, restarts, table_seeds=0, rounds=3)
     dp, dr = arm.residual(q, T)
@@ -444,4 +482,4 @@ def solve_one(arm: PinocchioArm, chain: kin.Chain, T: Array, q_seed: Array, tabl
 
 
 __all__ = ["BatchChain", "PinocchioArm", "SeedTable", "batch_chain", "closed_seeds", "pose_features", "seed_table",
-           "solve_batch", "solve_ik", "solve_many", "solve_one"]
+           "jit_chain", "solve_batch", "solve_ik", "solve_many", "solve_one"]

@@ -1,0 +1,254 @@
+"""The compiled kernels of :mod:`.ik_jit` (numba, imported here at module level so that
+``cache=True`` can store them on disk; :func:`ik_jit.kernels` imports this module only when numba is
+installed). Revolute chains only; see :mod:`.ik_jit` for the conventions."""
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def fk_into(w, pt, MR, Mp, q, R, p, ws, a):
+    """Tip rotation R (3, 3), position p (3,), each joint's axis ws (n, 3) and point a (n, 3) at q
+    (no allocation: the frame so far is held in scalars)."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    px, py, pz = 0.0, 0.0, 0.0
+    for i in range(q.shape[0]):
+        x, y, z = w[i, 0], w[i, 1], w[i, 2]
+        u0, u1, u2 = pt[i, 0], pt[i, 1], pt[i, 2]
+        ws[i, 0] = r00 * x + r01 * y + r02 * z
+        ws[i, 1] = r10 * x + r11 * y + r12 * z
+        ws[i, 2] = r20 * x + r21 * y + r22 * z
+        a0 = r00 * u0 + r01 * u1 + r02 * u2 + px
+        a1 = r10 * u0 + r11 * u1 + r12 * u2 + py
+        a2 = r20 * u0 + r21 * u1 + r22 * u2 + pz
+        a[i, 0], a[i, 1], a[i, 2] = a0, a1, a2
+        s, c = np.sin(q[i]), 1.0 - np.cos(q[i])
+        # E = I + s W + c W^2, W = [w]x, W^2 = w w^T - I (unit w)
+        e00, e11, e22 = 1.0 + c * (x * x - 1.0), 1.0 + c * (y * y - 1.0), 1.0 + c * (z * z - 1.0)
+        e01, e10 = -s * z + c * x * y, s * z + c * x * y
+        e02, e20 = s * y + c * x * z, -s * y + c * x * z
+        e12, e21 = -s * x + c * y * z, s * x + c * y * z
+        n00, n01, n02 = r00 * e00 + r01 * e10 + r02 * e20, r00 * e01 + r01 * e11 + r02 * e21, r00 * e02 + r01 * e12 + r02 * e22
+        n10, n11, n12 = r10 * e00 + r11 * e10 + r12 * e20, r10 * e01 + r11 * e11 + r12 * e21, r10 * e02 + r11 * e12 + r12 * e22
+        n20, n21, n22 = r20 * e00 + r21 * e10 + r22 * e20, r20 * e01 + r21 * e11 + r22 * e21, r20 * e02 + r21 * e12 + r22 * e22
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = n00, n01, n02, n10, n11, n12, n20, n21, n22
+        # the frame turns about the joint's point: p <- a - R E pt
+        px = a0 - (r00 * u0 + r01 * u1 + r02 * u2)
+        py = a1 - (r10 * u0 + r11 * u1 + r12 * u2)
+        pz = a2 - (r20 * u0 + r21 * u1 + r22 * u2)
+    for k in range(3):
+        R[0, k] = r00 * MR[0, k] + r01 * MR[1, k] + r02 * MR[2, k]
+        R[1, k] = r10 * MR[0, k] + r11 * MR[1, k] + r12 * MR[2, k]
+        R[2, k] = r20 * MR[0, k] + r21 * MR[1, k] + r22 * MR[2, k]
+    p[0] = r00 * Mp[0] + r01 * Mp[1] + r02 * Mp[2] + px
+    p[1] = r10 * Mp[0] + r11 * Mp[1] + r12 * Mp[2] + py
+    p[2] = r20 * Mp[0] + r21 * Mp[1] + r22 * Mp[2] + pz
+
+
+@njit(cache=True)
+def log_error(R_t, p_t, R, p, e):
+    """e[:3] = log(R_t R^T) (as se3.so3_log: accurate near 0 and near pi), e[3:] = p_t - p."""
+    d00 = R_t[0, 0] * R[0, 0] + R_t[0, 1] * R[0, 1] + R_t[0, 2] * R[0, 2]
+    d11 = R_t[1, 0] * R[1, 0] + R_t[1, 1] * R[1, 1] + R_t[1, 2] * R[1, 2]
+    d22 = R_t[2, 0] * R[2, 0] + R_t[2, 1] * R[2, 1] + R_t[2, 2] * R[2, 2]
+    d01 = R_t[0, 0] * R[1, 0] + R_t[0, 1] * R[1, 1] + R_t[0, 2] * R[1, 2]
+    d10 = R_t[1, 0] * R[0, 0] + R_t[1, 1] * R[0, 1] + R_t[1, 2] * R[0, 2]
+    d02 = R_t[0, 0] * R[2, 0] + R_t[0, 1] * R[2, 1] + R_t[0, 2] * R[2, 2]
+    d20 = R_t[2, 0] * R[0, 0] + R_t[2, 1] * R[0, 1] + R_t[2, 2] * R[0, 2]
+    d12 = R_t[1, 0] * R[2, 0] + R_t[1, 1] * R[2, 1] + R_t[1, 2] * R[2, 2]
+    d21 = R_t[2, 0] * R[1, 0] + R_t[2, 1] * R[1, 1] + R_t[2, 2] * R[1, 2]
+    v0, v1, v2 = d21 - d12, d02 - d20, d10 - d01
+    c = min(1.0, max(-1.0, (d00 + d11 + d22 - 1.0) / 2.0))
+    sn = 0.5 * np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    th = np.arctan2(sn, c)
+    if th < 1e-4:
+        f = 0.5 * (1.0 + th * th / 6.0)
+    else:
+        f = th / (2.0 * (sn if sn > 0 else 1.0))
+    e[0], e[1], e[2] = v0 * f, v1 * f, v2 * f
+    if np.pi - th < 1e-2:  # the axis from the symmetric part's column of largest diagonal, signed by v
+        D = np.array([[d00, d01, d02], [d10, d11, d12], [d20, d21, d22]])
+        k = 0
+        for j in range(1, 3):
+            if D[j, j] > D[k, k]:
+                k = j
+        ax = np.empty(3)
+        for r in range(3):
+            ax[r] = (0.5 * (D[r, k] + D[k, r]) - (c if r == k else 0.0)) / (1.0 - c)
+        sc = np.sqrt(max(ax[k], 1e-300))
+        nrm = 0.0
+        for r in range(3):
+            ax[r] /= sc
+            nrm += ax[r] * ax[r]
+        nrm = np.sqrt(nrm)
+        sg = -1.0 if ax[0] * v0 + ax[1] * v1 + ax[2] * v2 < 0 else 1.0
+        for r in range(3):
+            e[r] = sg * ax[r] / nrm * th
+    e[3], e[4], e[5] = p_t[0] - p[0], p_t[1] - p[1], p_t[2] - p[2]
+
+
+@njit(cache=True)
+def step(ws, a, p, e, lam, wrot, dq, J, A, b):
+    """The damped least-squares step dq (n,) for the weighted error (rot * wrot, pos):
+    J^T (J J^T + lam I)^-1 e with J (6, n) the weighted tip Jacobian, rows (omega, v); J, A (6, 6)
+    and b (6,) are work space."""
+    n = ws.shape[0]
+    for i in range(n):
+        dx, dy, dz = p[0] - a[i, 0], p[1] - a[i, 1], p[2] - a[i, 2]
+        x, y, z = ws[i, 0], ws[i, 1], ws[i, 2]
+        J[0, i], J[1, i], J[2, i] = wrot * x, wrot * y, wrot * z
+        J[3, i], J[4, i], J[5, i] = y * dz - z * dy, z * dx - x * dz, x * dy - y * dx
+    for r in range(3):
+        b[r] = wrot * e[r]
+        b[3 + r] = e[3 + r]
+    for r in range(6):
+        for k in range(r + 1):
+            s = 0.0
+            for i in range(n):
+                s += J[r, i] * J[k, i]
+            A[r, k] = s
+        A[r, r] += lam
+    # Cholesky A = L L^T in place (lower triangle), then forward and back substitution
+    for j in range(6):
+        s = A[j, j]
+        for k in range(j):
+            s -= A[j, k] * A[j, k]
+        A[j, j] = np.sqrt(s)
+        for r in range(j + 1, 6):
+            s = A[r, j]
+            for k in range(j):
+                s -= A[r, k] * A[j, k]
+            A[r, j] = s / A[j, j]
+    for r in range(6):
+        s = b[r]
+        for k in range(r):
+            s -= A[r, k] * b[k]
+        b[r] = s / A[r, r]
+    for r in range(5, -1, -1):
+        s = b[r]
+        for k in range(r + 1, 6):
+            s -= A[k, r] * b[k]
+        b[r] = s / A[r, r]
+    for i in range(n):
+        s = 0.0
+        for r in range(6):
+            s += J[r, i] * b[r]
+        dq[i] = s
+
+
+@njit(cache=True)
+def workspace(n, max_iters):
+    """The arrays one LM run works in (allocated once per kernel call, not per iteration)."""
+    return (np.empty(n), np.empty((3, 3)), np.empty(3), np.empty((n, 3)), np.empty((n, 3)),
+            np.empty(n), np.empty((3, 3)), np.empty(3), np.empty((n, 3)), np.empty((n, 3)),
+            np.empty(6), np.empty(6), np.empty(n), np.empty(max_iters + 1),
+            np.empty((6, n)), np.empty((6, 6)), np.empty(6))
+
+
+@njit(cache=True)
+def _cost(e, w2):
+    return w2 * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]) + e[3] * e[3] + e[4] * e[4] + e[5] * e[5]
+
+
+@njit(cache=True)
+def lm(w, pt, MR, Mp, lower, upper, R_t, p_t, q0, max_iters, max_step, wrot, single,
+       done_cost, done_pos2, done_rot2, ab_it, ab_lag, ab_ratio, ab_cost, q_out, e_out, wk):
+    """One Levenberg-Marquardt run from q0 towards (R_t, p_t); q_out, e_out take the best joints
+    and their error (rot, pos); ``wk`` from :func:`workspace`. ``single``: PinocchioArm.solve's rules
+    (done when position and rotation are each within done_pos2 / done_rot2 (squared), given up by
+    the ab_* rule, stopped once lam passes 1e6); else solve_batch's (done below done_cost, stalled
+    when a kept step lowers the cost by less than 0.1 %, stopped once lam reaches 1e6)."""
+    q, R, p, ws, a, qn, Rn, pn, wn, an, e, en, dq, hist, J, A, b = wk
+    n = q0.shape[0]
+    for i in range(n):
+        q[i] = min(max(q0[i], lower[i]), upper[i])
+    fk_into(w, pt, MR, Mp, q, R, p, ws, a)
+    log_error(R_t, p_t, R, p, e)
+    w2 = wrot * wrot
+    c = _cost(e, w2)
+    lam = 1e-3
+    hist[0] = c
+    for it in range(max_iters):
+        if single:
+            if (e[3] * e[3] + e[4] * e[4] + e[5] * e[5] < done_pos2
+                    and e[0] * e[0] + e[1] * e[1] + e[2] * e[2] < done_rot2):
+                break
+            if ab_it >= 0 and it >= ab_it and c > ab_cost and c > ab_ratio * hist[it - ab_lag]:
+                break  # not converging: the next seed is cheaper than the rest of this one
+        elif not (c > done_cost and lam < 1e6):
+            break
+        step(ws, a, p, e, lam, wrot, dq, J, A, b)
+        big = 0.0
+        for i in range(n):
+            big = max(big, abs(dq[i]))
+        sc = max_step / big if big > max_step else 1.0
+        for i in range(n):
+            qn[i] = min(max(q[i] + dq[i] * sc, lower[i]), upper[i])
+        fk_into(w, pt, MR, Mp, qn, Rn, pn, wn, an)
+        log_error(R_t, p_t, Rn, pn, en)
+        cn = _cost(en, w2)
+        if cn < c:
+            stalled = cn > 0.999 * c
+            q[:] = qn
+            R[:, :] = Rn
+            p[:] = pn
+            ws[:, :] = wn
+            a[:, :] = an
+            e[:] = en
+            c = cn
+            lam = max(lam * 0.3, 1e-7)
+            if stalled and not single:
+                break
+        else:
+            lam *= 10.0
+            if single and lam > 1e6:
+                break
+        hist[it + 1] = c
+    q_out[:] = q
+    e_out[:] = e
+
+
+@njit(cache=True)
+def first_success(w, pt, MR, Mp, lower, upper, R_t, p_t, seeds, max_iters, max_step, wrot,
+                  done_pos2, done_rot2, tol_pos2, tol_rot2, ab_it, ab_lag, ab_ratio, ab_cost, q_out, e_out):
+    """LM (single rules) from each seed (k, n) in turn; the index of the first whose answer is
+    within tol_pos2 / tol_rot2 (squared), or -1 (q_out, e_out then the last seed's answer)."""
+    wk = workspace(seeds.shape[1], max_iters)
+    for j in range(seeds.shape[0]):
+        lm(w, pt, MR, Mp, lower, upper, R_t, p_t, seeds[j], max_iters, max_step, wrot, True,
+           0.0, done_pos2, done_rot2, ab_it, ab_lag, ab_ratio, ab_cost, q_out, e_out, wk)
+        if (e_out[3] * e_out[3] + e_out[4] * e_out[4] + e_out[5] * e_out[5] <= tol_pos2
+                and e_out[0] * e_out[0] + e_out[1] * e_out[1] + e_out[2] * e_out[2] <= tol_rot2):
+            return j
+    return -1
+
+
+@njit(cache=True)
+def solve_rows(w, pt, MR, Mp, lower, upper, R_t, p_t, Q0, max_iters, max_step, wrot, done_cost, Q, pe, re):
+    """LM (batch rules) for each row: targets R_t (N, 3, 3), p_t (N, 3), seeds Q0 (N, n); joints
+    Q (N, n), position and rotation errors pe, re (N,)."""
+    e = np.empty(6)
+    wk = workspace(Q0.shape[1], max_iters)
+    for k in range(Q0.shape[0]):
+        lm(w, pt, MR, Mp, lower, upper, R_t[k], p_t[k], Q0[k], max_iters, max_step, wrot, False,
+           done_cost, 0.0, 0.0, -1, 1, 0.0, 0.0, Q[k], e, wk)
+        pe[k] = np.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5])
+        re[k] = np.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+
+
+@njit(cache=True)
+def fk_jacobian(w, pt, MR, Mp, q, J):
+    """T (4, 4) at q (n,) and the tip Jacobian J (6, n), rows (omega, v of the tip point)."""
+    n = q.shape[0]
+    R, p = np.empty((3, 3)), np.empty(3)
+    ws, a = np.empty((n, 3)), np.empty((n, 3))
+    fk_into(w, pt, MR, Mp, q, R, p, ws, a)
+    for i in range(n):
+        dx, dy, dz = p[0] - a[i, 0], p[1] - a[i, 1], p[2] - a[i, 2]
+        x, y, z = ws[i, 0], ws[i, 1], ws[i, 2]
+        J[0, i], J[1, i], J[2, i] = x, y, z
+        J[3, i], J[4, i], J[5, i] = y * dz - z * dy, z * dx - x * dz, x * dy - y * dx
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = p
+    return T

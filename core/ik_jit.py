@@ -1,0 +1,94 @@
+"""Compiled Levenberg-Marquardt for all-revolute chains (numba), the kernels behind :mod:`.ik_numeric`.
+
+Numerical IK here is bound by per-call overhead, not arithmetic: one LM iteration of a 7-joint arm
+is a few hundred floating-point operations, but pinocchio's Python bindings or numpy's batched
+calls cost microseconds each, tens of them per iteration. These kernels run the same iterations as
+:meth:`ik_numeric.PinocchioArm.solve` (one target, seeds in turn) and :func:`ik_numeric.solve_batch`
+(many targets, one row at a time) as compiled scalar loops:
+
+- FK by the product of exponentials with the chain's space-frame screw axes (``(omega, v)``; a
+  revolute joint as its unit axis ``w`` and a point ``pt`` on it at q = 0) and home pose ``M``;
+  joint i turns the frame so far by Rodrigues' ``E = I + sin(q) W + (1 - cos(q)) W^2`` about its
+  point, so ``R <- R E`` and ``p <- (R pt + p) - R E pt``;
+- the Jacobian of the tip point in base-aligned axes, rows ``(omega, v)``: column i is
+  ``(w_i, w_i x (p_tip - a_i))`` with ``w_i``, ``a_i`` joint i's current axis and point;
+- the step in the dual form ``J^T (J J^T + lam I)^-1 e`` (a 6 x 6 Cholesky solve).
+
+numba is imported only when :func:`kernels` is first called (it costs ~0.4 s to import, and the
+first call of a process loads the compiled code from numba's cache, or compiles it once per
+machine: see :func:`kernels`). Where numba is missing, :func:`kernels` returns None and the callers
+keep their numpy and pinocchio paths. Residuals are the callers' to check: these kernels only
+propose joints (:func:`ik_numeric.solve_one` FK-checks every answer with pinocchio).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class JitChain:
+    """A chain of revolute joints as the kernels take it: unit axes ``w`` (n, 3) and a point on each
+    ``pt`` (n, 3) at q = 0, the home rotation ``MR`` (3, 3) and position ``Mp`` (3,) of the tip, and
+    the joint limits (n,), all in the chain's base frame, C-contiguous float64."""
+
+    w: Array
+    pt: Array
+    MR: Array
+    Mp: Array
+    lower: Array
+    upper: Array
+
+    @classmethod
+    def from_chain(cls, chain) -> JitChain:
+        """From a :class:`kinematics.Chain`; ``ValueError`` when a joint is prismatic."""
+        S = np.asarray(chain.Slist, dtype=float)
+        if np.any(np.einsum("ij,ij->j", S[:3], S[:3]) < 1e-12):
+            raise ValueError("JitChain: revolute joints only")
+        c = np.ascontiguousarray
+        return cls(c(S[:3].T), c(np.asarray(chain.joint_points, dtype=float)), c(chain.M[:3, :3], dtype=float),
+                   c(chain.M[:3, 3], dtype=float), c(chain.lower, dtype=float), c(chain.upper, dtype=float))
+
+    @property
+    def args(self) -> tuple[Array, ...]:
+        return self.w, self.pt, self.MR, self.Mp, self.lower, self.upper
+
+
+_KERNELS: dict | None = None
+_TRIED = False
+
+
+def kernels() -> dict | None:
+    """The compiled kernels (a dict of name -> numba dispatcher), or None where numba cannot be
+    imported. The first call imports numba and defines them; each kernel is compiled on its first
+    call, or loaded from numba's on-disk cache (``cache=True``: compiled once per machine)."""
+    global _KERNELS, _TRIED
+    if not _TRIED:
+        _TRIED = True
+        try:
+            from . import _ik_kernels as kern
+        except ImportError:  # numba (or llvmlite) missing
+            _KERNELS = None
+        else:
+            _KERNELS = {name: getattr(kern, name) for name in ("lm", "first_success", "solve_rows", "fk_jacobian")}
+    return _KERNELS
+
+
+def fk_jacobian(jc: JitChain, q: Array) -> tuple[Array, Array]:
+    """``T_base_tip`` (4, 4) at joints ``q`` (n,) and the Jacobian (6, n) of the tip point in base
+    axes, rows ``(omega, v)``, by the compiled kernel (RuntimeError where numba is missing)."""
+    k = kernels()
+    if k is None:
+        raise RuntimeError("numba is not installed")
+    q = np.ascontiguousarray(q, dtype=float)
+    J = np.empty((6, q.size))
+    T = k["fk_jacobian"](jc.w, jc.pt, jc.MR, jc.Mp, q, J)
+    return T, J
+
+
+__all__ = ["JitChain", "fk_jacobian", "kernels"]
