@@ -88,16 +88,23 @@ def log_error(R_t, p_t, R, p, e):
 
 
 @njit(cache=True)
+def tip_jacobian(ws, a, p, wrot, J):
+    """J (6, n): the Jacobian of the tip point p (3,) from each joint's axis ws (n, 3) and point
+    a (n, 3), rows (wrot * omega, v): column i is (wrot * w_i, w_i x (p - a_i))."""
+    for i in range(ws.shape[0]):
+        dx, dy, dz = p[0] - a[i, 0], p[1] - a[i, 1], p[2] - a[i, 2]
+        x, y, z = ws[i, 0], ws[i, 1], ws[i, 2]
+        J[0, i], J[1, i], J[2, i] = wrot * x, wrot * y, wrot * z
+        J[3, i], J[4, i], J[5, i] = y * dz - z * dy, z * dx - x * dz, x * dy - y * dx
+
+
+@njit(cache=True)
 def step(ws, a, p, e, lam, wrot, dq, J, A, b):
     """The damped least-squares step dq (n,) for the weighted error (rot * wrot, pos):
     J^T (J J^T + lam I)^-1 e with J (6, n) the weighted tip Jacobian, rows (omega, v); J, A (6, 6)
     and b (6,) are work space."""
     n = ws.shape[0]
-    for i in range(n):
-        dx, dy, dz = p[0] - a[i, 0], p[1] - a[i, 1], p[2] - a[i, 2]
-        x, y, z = ws[i, 0], ws[i, 1], ws[i, 2]
-        J[0, i], J[1, i], J[2, i] = wrot * x, wrot * y, wrot * z
-        J[3, i], J[4, i], J[5, i] = y * dz - z * dy, z * dx - x * dz, x * dy - y * dx
+    tip_jacobian(ws, a, p, wrot, J)
     for r in range(3):
         b[r] = wrot * e[r]
         b[3 + r] = e[3 + r]
@@ -238,16 +245,13 @@ def solve_rows(w, pt, MR, Mp, lower, upper, R_t, p_t, Q0, max_iters, max_step, w
 
 @njit(cache=True)
 def fk_jacobian(w, pt, MR, Mp, q, J):
-    """T (4, 4) at q (n,) and the tip Jacobian J (6, n), rows (omega, v of the tip point)."""
+    """T (4, 4) at q (n,) and the tip Jacobian J (6, n), rows (omega, v of the tip point): the same
+    code as the LM's (fk_into, tip_jacobian), so testing these tests the solver's."""
     n = q.shape[0]
     R, p = np.empty((3, 3)), np.empty(3)
     ws, a = np.empty((n, 3)), np.empty((n, 3))
     fk_into(w, pt, MR, Mp, q, R, p, ws, a)
-    for i in range(n):
-        dx, dy, dz = p[0] - a[i, 0], p[1] - a[i, 1], p[2] - a[i, 2]
-        x, y, z = ws[i, 0], ws[i, 1], ws[i, 2]
-        J[0, i], J[1, i], J[2, i] = x, y, z
-        J[3, i], J[4, i], J[5, i] = y * dz - z * dy, z * dx - x * dz, x * dy - y * dx
+    tip_jacobian(ws, a, p, 1.0, J)
     T = np.eye(4)
     T[:3, :3] = R
     T[:3, 3] = p

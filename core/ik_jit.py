@@ -75,7 +75,7 @@ def kernels() -> dict | None:
         except ImportError:  # numba (or llvmlite) missing
             _KERNELS = None
         else:
-            _KERNELS = {name: getattr(kern, name) for name in ("lm", "first_success", "solve_rows", "fk_jacobian")}
+            _KERNELS = {name: getattr(kern, name) for name in ("lm", "first_success", "solve_rows", "fk_jacobian", "log_error")}
     return _KERNELS
 
 
