@@ -6,6 +6,9 @@ arrays, what apply_skill gives: CPU median, the candidate chosen and its joint m
 The version measured is whichever ``tooluse`` is imported: this tree, or another commit put first on
 ``PYTHONPATH`` (``git archive COMMIT | tar -x -C /tmp/old/tooluse``, then
 ``PYTHONPATH=/tmp/old python benchmarks/bench_robots_cpu.py``). One JSON line per figure on stdout.
+Where the code has compiled IK kernels (issue 19, session 10) and a robot uses them (Baxter), the
+same figures follow without them (``"figure": "ik, no jit"``, ``"choice, no jit"``: pinocchio's LM
+call and numpy's batched LM), in the same process, as the anchor.
 
 Run: ``python benchmarks/bench_robots_cpu.py [--seed S] [--poses N] [--repeats R] [--robots baxter,ur5e]``.
 """
@@ -26,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_robots import GRASP, candidates  # noqa: E402
 
 from tooluse.core import kinematics as kin  # noqa: E402
+from tooluse.core import ik_numeric  # noqa: E402
 from tooluse.core import robot as robot_mod  # noqa: E402
 from tooluse.core.robot import choose_candidate  # noqa: E402
 from tooluse.plugins.robots import baxter, ur5e, youbot  # noqa: E402
@@ -41,6 +45,8 @@ def main() -> None:
     ap.add_argument("--robots", default="ur5e,baxter,youbot")
     ap.add_argument("--truth", action="store_true",
                     help="Baxter: also track all 360 pose by pose (the least motion any candidate has that way)")
+    ap.add_argument("--no-anchor", action="store_true",
+                    help="without the anchor rows (code with compiled IK kernels: the same figures by pinocchio and numpy)")
     args = ap.parse_args()
     where = str(Path(robot_mod.__file__).resolve().parent.parent)
     cands = [(np.asarray(p), c) for p, c in candidates()]
@@ -49,29 +55,48 @@ def main() -> None:
             robot = ROBOTS[name]()
             q = kin.random_configurations(robot.chain, args.poses, np.random.default_rng(args.seed))
             T = robot.fk(q)
-            robot.ik(T[0])  # seed table, pinocchio model
-            cpu, ok = [], []
-            for t in T:
-                c0 = time.process_time()
-                ok.append(robot.ik(t).success)
-                cpu.append(time.process_time() - c0)
-            ms = 1e3 * np.array(cpu)
-            print(json.dumps({"code": where, "seed": args.seed, "robot": name, "figure": "ik",
-                              "median_ms": np.median(ms),
-                              "p90_ms": np.percentile(ms, 90), "p99_ms": np.percentile(ms, 99), "max_ms": ms.max(),
-                              "success": float(np.mean(ok)), "poses": args.poses}), flush=True)
-            choose_candidate(robot, cands[::90], GRASP)  # warm-up
-            cpu = []
-            for _ in range(args.repeats):
-                c0 = time.process_time()
-                ch = choose_candidate(robot, cands, GRASP)
-                cpu.append(time.process_time() - c0)
-            print(json.dumps({"code": where, "seed": args.seed, "robot": name, "figure": "choice",
-                              "median_ms": 1e3 * statistics.median(cpu), "min_ms": 1e3 * min(cpu), "index": ch.index,
-                              "motion_rad": ch.total_joint_motion, "tracked": ch.fully_checked}), flush=True)
-
+            robot.ik(T[0])  # seed table, pinocchio model, compiled kernels
+            # where the code has compiled IK kernels and this robot uses them: the same figures without
+            # them, in the same process (the anchor: pinocchio's LM call and numpy's batched LM)
+            anchor = (not args.no_anchor and getattr(ik_numeric, "JIT", None) is not None and robot.analytic is None
+                      and ik_numeric.jit_chain(robot.chain) is not None)
+            for jit in (True, False) if anchor else (True,):
+                if anchor:
+                    ik_numeric.JIT = jit
+                label = "" if jit else ", no jit"
+                print(json.dumps({"code": where, "seed": args.seed, "robot": name, "figure": "ik" + label,
+                                  **ik_figures(robot, T)}), flush=True)
+                print(json.dumps({"code": where, "seed": args.seed, "robot": name, "figure": "choice" + label,
+                                  **choice_figures(robot, cands, args.repeats)}), flush=True)
+            if anchor:
+                ik_numeric.JIT = True
             if args.truth and name == "baxter":
-                print(json.dumps(truth(robot, cands, ch.index)), flush=True)
+                print(json.dumps(truth(robot, cands, choose_candidate(robot, cands, GRASP).index)), flush=True)
+
+
+def ik_figures(robot, T) -> dict:
+    """CPU per ``robot.ik`` over the poses ``T`` (median, p90, p99, max, ms) and the success rate."""
+    cpu, ok = [], []
+    for t in T:
+        c0 = time.process_time()
+        ok.append(robot.ik(t).success)
+        cpu.append(time.process_time() - c0)
+    ms = 1e3 * np.array(cpu)
+    return {"median_ms": np.median(ms), "p90_ms": np.percentile(ms, 90), "p99_ms": np.percentile(ms, 99),
+            "max_ms": ms.max(), "success": float(np.mean(ok)), "poses": len(T)}
+
+
+def choice_figures(robot, cands: list, repeats: int) -> dict:
+    """CPU of ``choose_candidate`` among ``cands`` (median and min of ``repeats``, ms), the candidate
+    chosen, its joint motion and how many were tracked in full."""
+    choose_candidate(robot, cands[::90], GRASP)  # warm-up
+    cpu = []
+    for _ in range(repeats):
+        c0 = time.process_time()
+        ch = choose_candidate(robot, cands, GRASP)
+        cpu.append(time.process_time() - c0)
+    return {"median_ms": 1e3 * statistics.median(cpu), "min_ms": 1e3 * min(cpu), "index": ch.index,
+            "motion_rad": ch.total_joint_motion, "tracked": ch.fully_checked}
 
 
 def truth(robot, cands: list, chosen: int) -> dict:
