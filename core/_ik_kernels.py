@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def fk_into(w, pt, MR, Mp, q, R, p, ws, a):
     """Tip rotation R (3, 3), position p (3,), each joint's axis ws (n, 3) and point a (n, 3) at q
     (no allocation: the frame so far is held in scalars)."""
@@ -45,7 +45,7 @@ def fk_into(w, pt, MR, Mp, q, R, p, ws, a):
     p[2] = r20 * Mp[0] + r21 * Mp[1] + r22 * Mp[2] + pz
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def log_error(R_t, p_t, R, p, e):
     """e[:3] = log(R_t R^T) (as se3.so3_log: accurate near 0 and near pi), e[3:] = p_t - p."""
     d00 = R_t[0, 0] * R[0, 0] + R_t[0, 1] * R[0, 1] + R_t[0, 2] * R[0, 2]
@@ -87,77 +87,107 @@ def log_error(R_t, p_t, R, p, e):
     e[3], e[4], e[5] = p_t[0] - p[0], p_t[1] - p[1], p_t[2] - p[2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def column(ws, a, p, wrot, i):
+    """Column i of the Jacobian of the tip point p (3,), rows (wrot * omega, v): (wrot * w_i,
+    w_i x (p - a_i)), from joint i's axis ws[i] and point a[i] (the solver's and the test's one code)."""
+    dx, dy, dz = p[0] - a[i, 0], p[1] - a[i, 1], p[2] - a[i, 2]
+    x, y, z = ws[i, 0], ws[i, 1], ws[i, 2]
+    return wrot * x, wrot * y, wrot * z, y * dz - z * dy, z * dx - x * dz, x * dy - y * dx
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def tip_jacobian(ws, a, p, wrot, J):
     """J (6, n): the Jacobian of the tip point p (3,) from each joint's axis ws (n, 3) and point
-    a (n, 3), rows (wrot * omega, v): column i is (wrot * w_i, w_i x (p - a_i))."""
+    a (n, 3), rows (wrot * omega, v), by :func:`column`."""
     for i in range(ws.shape[0]):
-        dx, dy, dz = p[0] - a[i, 0], p[1] - a[i, 1], p[2] - a[i, 2]
-        x, y, z = ws[i, 0], ws[i, 1], ws[i, 2]
-        J[0, i], J[1, i], J[2, i] = wrot * x, wrot * y, wrot * z
-        J[3, i], J[4, i], J[5, i] = y * dz - z * dy, z * dx - x * dz, x * dy - y * dx
+        J[0, i], J[1, i], J[2, i], J[3, i], J[4, i], J[5, i] = column(ws, a, p, wrot, i)
 
 
-@njit(cache=True)
-def step(ws, a, p, e, lam, wrot, dq, J, A, b):
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def step(ws, a, p, e, lam, wrot, dq):
     """The damped least-squares step dq (n,) for the weighted error (rot * wrot, pos):
-    J^T (J J^T + lam I)^-1 e with J (6, n) the weighted tip Jacobian, rows (omega, v); J, A (6, 6)
-    and b (6,) are work space."""
+    J^T (J J^T + lam I)^-1 e with J (6, n) the weighted tip Jacobian, rows (omega, v). The 6 x 6
+    system is held in scalars and solved by an unrolled L D L^T factorisation (arrays passed in
+    would have to be reloaded after every store: 4x slower)."""
     n = ws.shape[0]
-    tip_jacobian(ws, a, p, wrot, J)
-    for r in range(3):
-        b[r] = wrot * e[r]
-        b[3 + r] = e[3 + r]
-    for r in range(6):
-        for k in range(r + 1):
-            s = 0.0
-            for i in range(n):
-                s += J[r, i] * J[k, i]
-            A[r, k] = s
-        A[r, r] += lam
-    # Cholesky A = L L^T in place (lower triangle), then forward and back substitution
-    for j in range(6):
-        s = A[j, j]
-        for k in range(j):
-            s -= A[j, k] * A[j, k]
-        A[j, j] = np.sqrt(s)
-        for r in range(j + 1, 6):
-            s = A[r, j]
-            for k in range(j):
-                s -= A[r, k] * A[j, k]
-            A[r, j] = s / A[j, j]
-    for r in range(6):
-        s = b[r]
-        for k in range(r):
-            s -= A[r, k] * b[k]
-        b[r] = s / A[r, r]
-    for r in range(5, -1, -1):
-        s = b[r]
-        for k in range(r + 1, 6):
-            s -= A[k, r] * b[k]
-        b[r] = s / A[r, r]
+    # A = J J^T + lam I accumulated column by column in scalars (a_rc, r >= c)
+    a00 = 0.0
+    a10, a11 = 0.0, 0.0
+    a20, a21, a22 = 0.0, 0.0, 0.0
+    a30, a31, a32, a33 = 0.0, 0.0, 0.0, 0.0
+    a40, a41, a42, a43, a44 = 0.0, 0.0, 0.0, 0.0, 0.0
+    a50, a51, a52, a53, a54, a55 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     for i in range(n):
-        s = 0.0
-        for r in range(6):
-            s += J[r, i] * b[r]
-        dq[i] = s
+        j0, j1, j2, j3, j4, j5 = column(ws, a, p, wrot, i)
+        a00 = a00 + j0 * j0
+        a10, a11 = a10 + j1 * j0, a11 + j1 * j1
+        a20, a21, a22 = a20 + j2 * j0, a21 + j2 * j1, a22 + j2 * j2
+        a30, a31, a32, a33 = a30 + j3 * j0, a31 + j3 * j1, a32 + j3 * j2, a33 + j3 * j3
+        a40, a41, a42, a43, a44 = a40 + j4 * j0, a41 + j4 * j1, a42 + j4 * j2, a43 + j4 * j3, a44 + j4 * j4
+        a50, a51, a52, a53, a54, a55 = a50 + j5 * j0, a51 + j5 * j1, a52 + j5 * j2, a53 + j5 * j3, a54 + j5 * j4, a55 + j5 * j5
+    a00, a11, a22, a33, a44, a55 = a00 + lam, a11 + lam, a22 + lam, a33 + lam, a44 + lam, a55 + lam
+    # A = L D L^T (unit lower L, l_rc), unrolled
+    d0 = a00
+    i0 = 1.0 / d0
+    l10 = a10 * i0
+    l20 = a20 * i0
+    l30 = a30 * i0
+    l40 = a40 * i0
+    l50 = a50 * i0
+    d1 = a11 - l10 * l10 * d0
+    i1 = 1.0 / d1
+    l21 = (a21 - l20 * l10 * d0) * i1
+    l31 = (a31 - l30 * l10 * d0) * i1
+    l41 = (a41 - l40 * l10 * d0) * i1
+    l51 = (a51 - l50 * l10 * d0) * i1
+    d2 = a22 - l20 * l20 * d0 - l21 * l21 * d1
+    i2 = 1.0 / d2
+    l32 = (a32 - l30 * l20 * d0 - l31 * l21 * d1) * i2
+    l42 = (a42 - l40 * l20 * d0 - l41 * l21 * d1) * i2
+    l52 = (a52 - l50 * l20 * d0 - l51 * l21 * d1) * i2
+    d3 = a33 - l30 * l30 * d0 - l31 * l31 * d1 - l32 * l32 * d2
+    i3 = 1.0 / d3
+    l43 = (a43 - l40 * l30 * d0 - l41 * l31 * d1 - l42 * l32 * d2) * i3
+    l53 = (a53 - l50 * l30 * d0 - l51 * l31 * d1 - l52 * l32 * d2) * i3
+    d4 = a44 - l40 * l40 * d0 - l41 * l41 * d1 - l42 * l42 * d2 - l43 * l43 * d3
+    i4 = 1.0 / d4
+    l54 = (a54 - l50 * l40 * d0 - l51 * l41 * d1 - l52 * l42 * d2 - l53 * l43 * d3) * i4
+    d5 = a55 - l50 * l50 * d0 - l51 * l51 * d1 - l52 * l52 * d2 - l53 * l53 * d3 - l54 * l54 * d4
+    # forward (L z = b), diagonal, back (L^T y = z); b is the weighted error
+    z0 = wrot * e[0]
+    z1 = wrot * e[1] - l10 * z0
+    z2 = wrot * e[2] - l20 * z0 - l21 * z1
+    z3 = e[3] - l30 * z0 - l31 * z1 - l32 * z2
+    z4 = e[4] - l40 * z0 - l41 * z1 - l42 * z2 - l43 * z3
+    z5 = e[5] - l50 * z0 - l51 * z1 - l52 * z2 - l53 * z3 - l54 * z4
+    y5 = z5 / d5
+    y4 = z4 * i4 - l54 * y5
+    y3 = z3 * i3 - l43 * y4 - l53 * y5
+    y2 = z2 * i2 - l32 * y3 - l42 * y4 - l52 * y5
+    y1 = z1 * i1 - l21 * y2 - l31 * y3 - l41 * y4 - l51 * y5
+    y0 = z0 * i0 - l10 * y1 - l20 * y2 - l30 * y3 - l40 * y4 - l50 * y5
+    # dq = J^T y
+    for i in range(n):
+        j0, j1, j2, j3, j4, j5 = column(ws, a, p, wrot, i)
+        dq[i] = j0 * y0 + j1 * y1 + j2 * y2 + j3 * y3 + j4 * y4 + j5 * y5
 
 
-@njit(cache=True)
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def workspace(n, max_iters):
     """The arrays one LM run works in (allocated once per kernel call, not per iteration)."""
     return (np.empty(n), np.empty((3, 3)), np.empty(3), np.empty((n, 3)), np.empty((n, 3)),
             np.empty(n), np.empty((3, 3)), np.empty(3), np.empty((n, 3)), np.empty((n, 3)),
-            np.empty(6), np.empty(6), np.empty(n), np.empty(max_iters + 1),
-            np.empty((6, n)), np.empty((6, 6)), np.empty(6))
+            np.empty(6), np.empty(6), np.empty(n), np.empty(max_iters + 1))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _cost(e, w2):
     return w2 * (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]) + e[3] * e[3] + e[4] * e[4] + e[5] * e[5]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def lm(w, pt, MR, Mp, lower, upper, R_t, p_t, q0, max_iters, max_step, wrot, single,
        done_cost, done_pos2, done_rot2, ab_it, ab_lag, ab_ratio, ab_cost, q_out, e_out, wk):
     """One Levenberg-Marquardt run from q0 towards (R_t, p_t); q_out, e_out take the best joints
@@ -165,7 +195,7 @@ def lm(w, pt, MR, Mp, lower, upper, R_t, p_t, q0, max_iters, max_step, wrot, sin
     (done when position and rotation are each within done_pos2 / done_rot2 (squared), given up by
     the ab_* rule, stopped once lam passes 1e6); else solve_batch's (done below done_cost, stalled
     when a kept step lowers the cost by less than 0.1 %, stopped once lam reaches 1e6)."""
-    q, R, p, ws, a, qn, Rn, pn, wn, an, e, en, dq, hist, J, A, b = wk
+    q, R, p, ws, a, qn, Rn, pn, wn, an, e, en, dq, hist = wk
     n = q0.shape[0]
     for i in range(n):
         q[i] = min(max(q0[i], lower[i]), upper[i])
@@ -184,7 +214,7 @@ def lm(w, pt, MR, Mp, lower, upper, R_t, p_t, q0, max_iters, max_step, wrot, sin
                 break  # not converging: the next seed is cheaper than the rest of this one
         elif not (c > done_cost and lam < 1e6):
             break
-        step(ws, a, p, e, lam, wrot, dq, J, A, b)
+        step(ws, a, p, e, lam, wrot, dq)
         big = 0.0
         for i in range(n):
             big = max(big, abs(dq[i]))
@@ -215,7 +245,7 @@ def lm(w, pt, MR, Mp, lower, upper, R_t, p_t, q0, max_iters, max_step, wrot, sin
     e_out[:] = e
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def first_success(w, pt, MR, Mp, lower, upper, R_t, p_t, seeds, max_iters, max_step, wrot,
                   done_pos2, done_rot2, tol_pos2, tol_rot2, ab_it, ab_lag, ab_ratio, ab_cost, q_out, e_out):
     """LM (single rules) from each seed (k, n) in turn; the index of the first whose answer is
@@ -230,7 +260,7 @@ def first_success(w, pt, MR, Mp, lower, upper, R_t, p_t, seeds, max_iters, max_s
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def solve_rows(w, pt, MR, Mp, lower, upper, R_t, p_t, Q0, max_iters, max_step, wrot, done_cost, Q, pe, re):
     """LM (batch rules) for each row: targets R_t (N, 3, 3), p_t (N, 3), seeds Q0 (N, n); joints
     Q (N, n), position and rotation errors pe, re (N,)."""
@@ -243,7 +273,7 @@ def solve_rows(w, pt, MR, Mp, lower, upper, R_t, p_t, Q0, max_iters, max_step, w
         re[k] = np.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
 def fk_jacobian(w, pt, MR, Mp, q, J):
     """T (4, 4) at q (n,) and the tip Jacobian J (6, n), rows (omega, v of the tip point): the same
     code as the LM's (fk_into, tip_jacobian), so testing these tests the solver's."""
