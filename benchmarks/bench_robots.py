@@ -2,7 +2,8 @@
 robot, and the time to choose among 360 contact-pose candidates, each beside its anchors in the
 same run: the previous implementation (damped least squares with random restarts, kept below as
 ``OldIK``, with the pose-by-pose choice ``execution._choose_tracked``), for Baxter also the
-pose-by-pose choice with today's IK, and, for the UR5e, the bare library call (``ur_analytic_ik``).
+pose-by-pose choice with today's IK and the same IK and choice with its LM not compiled (pinocchio's
+calls and numpy, ``ik_numeric.JIT = False``), and, for the UR5e, the bare library call (``ur_analytic_ik``).
 Prints medians (wall and CPU) and ratios; no assertions.
 
 BLAS runs single-threaded here (threadpoolctl): on a shared 2-core machine its threads contend and
@@ -21,6 +22,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from figures import record
+from tooluse.core import ik_numeric
 from tooluse.core import kinematics as kin
 from tooluse.core import se3
 from tooluse.core.errors import TaskFailed
@@ -124,6 +126,22 @@ def bench_ik(name: str, n: int, n_old: int, seed: int) -> None:
         print(f"{'':8} bare ur_analytic_ik.ur5e.inverse_kinematics (all branches, no choice, no check): "
               f"median {med_l:.3f} ms ({med / med_l:.1f}x of it)")
         record(SCRIPT, "IK ur5e median per solve", med, "ms", "bare ur_analytic_ik call", med_l)
+    if name == "baxter" and getattr(ik_numeric, "JIT", None) is not None:  # the same solves, not compiled
+        ik_numeric.JIT = False
+        try:
+            cpu_p: list = []
+            _, res_p = _per_call(robot.ik, T, cpu_p)
+        finally:
+            ik_numeric.JIT = True
+        cpu_p = 1e3 * np.array(cpu_p)
+        ok_p = np.array([r.success for r in res_p])
+        print(f"{'':8} uncompiled LM (pinocchio's calls, numpy): CPU median {np.median(cpu_p):7.3f} ms  "
+              f"p99 {np.percentile(cpu_p, 99):7.3f} ms  success {ok_p.mean():6.1%}")
+        record(SCRIPT, f"IK {name} median per solve, CPU, against the uncompiled LM", float(np.median(cpu)), "ms",
+               "the same solves by pinocchio and numpy, CPU", float(np.median(cpu_p)))
+        record(SCRIPT, f"IK {name} p99 per solve, CPU, against the uncompiled LM", float(np.percentile(cpu, 99)), "ms",
+               "the same solves by pinocchio and numpy, CPU", float(np.percentile(cpu_p, 99)),
+               note=f"success {ok.mean():.1%} vs {ok_p.mean():.1%}")
     if name == "baxter":
         arm = robot._pinocchio()
         ts_fk, _ = _per_call(arm.fk, q[:200])
@@ -157,6 +175,25 @@ def bench_choice(name: str, cands: list, repeats: int, label: str = "") -> None:
             cpu.append(time.process_time() - c0)
         times[which] = 1e3 * statistics.median(ts)
         cpus[which] = 1e3 * statistics.median(cpu)
+    if name == "baxter" and getattr(ik_numeric, "JIT", None) is not None:  # the same choice, LM not compiled
+        robot = ROBOTS[name]()
+        ik_numeric.JIT = False
+        try:
+            choose_candidate(robot, cands[:4], GRASP)
+            cpu = []
+            for _ in range(repeats):
+                c0 = time.process_time()
+                res["uncompiled"] = choose_candidate(robot, cands, GRASP)
+                cpu.append(time.process_time() - c0)
+        finally:
+            ik_numeric.JIT = True
+        cpus["uncompiled"] = 1e3 * statistics.median(cpu)
+        u = res["uncompiled"]
+        print(f"{'':8} the same choice with the uncompiled LM: CPU {cpus['uncompiled']:.1f} ms  #{u.index:3d} "
+              f"{u.total_joint_motion:6.2f} rad")
+        record(SCRIPT, f"choose among 360 candidates{label}, {name}, CPU, against the uncompiled LM", cpus["new"], "ms",
+               "the same choice by numpy's batched LM, CPU", cpus["uncompiled"],
+               note=f"#{res['new'].index} {res['new'].total_joint_motion:.4f} vs #{u.index} {u.total_joint_motion:.4f} rad")
     n, o = res["new"], res["old"]
     print(f"{name + label:8} new {times['new']:8.1f} ms (CPU {cpus['new']:.1f})  #{n.index:3d} {n.total_joint_motion:6.2f} rad "
           f"({n.fully_checked} tracked)   |  old {times['old']:8.1f} ms (CPU {cpus['old']:.1f})  #{o.index:3d} "
