@@ -175,6 +175,18 @@ def bench_choice(name: str, cands: list, repeats: int, label: str = "") -> None:
             cpu.append(time.process_time() - c0)
         times[which] = 1e3 * statistics.median(ts)
         cpus[which] = 1e3 * statistics.median(cpu)
+    n, o = res["new"], res["old"]
+    print(f"{name + label:8} new {times['new']:8.1f} ms (CPU {cpus['new']:.1f})  #{n.index:3d} {n.total_joint_motion:6.2f} rad "
+          f"({n.fully_checked} tracked)   |  old {times['old']:8.1f} ms (CPU {cpus['old']:.1f})  #{o.index:3d} "
+          f"{o.total_joint_motion:6.2f} rad ({o.fully_checked} tracked)  ({times['old'] / times['new']:.1f}x)")
+    if "tracked" in res:
+        t = res["tracked"]
+        print(f"{'':8} tracked pose by pose with today's IK: {times['tracked']:8.1f} ms (CPU {cpus['tracked']:.1f})  "
+              f"#{t.index:3d} {t.total_joint_motion:6.2f} rad ({t.fully_checked} tracked)  "
+              f"(CPU {cpus['tracked'] / cpus['new']:.1f}x the new)")
+        record(SCRIPT, f"choose among 360 candidates{label}, {name}, CPU, against pose-by-pose", cpus["new"], "ms",
+               "pose-by-pose choice, today's IK, CPU", cpus["tracked"],
+               note=f"motion {n.total_joint_motion:.2f} vs {t.total_joint_motion:.2f} rad")
     if name == "baxter" and getattr(ik_numeric, "JIT", None) is not None:  # the same choice, LM not compiled
         robot = ROBOTS[name]()
         ik_numeric.JIT = False
@@ -194,18 +206,6 @@ def bench_choice(name: str, cands: list, repeats: int, label: str = "") -> None:
         record(SCRIPT, f"choose among 360 candidates{label}, {name}, CPU, against the uncompiled LM", cpus["new"], "ms",
                "the same choice by numpy's batched LM, CPU", cpus["uncompiled"],
                note=f"#{res['new'].index} {res['new'].total_joint_motion:.4f} vs #{u.index} {u.total_joint_motion:.4f} rad")
-    n, o = res["new"], res["old"]
-    print(f"{name + label:8} new {times['new']:8.1f} ms (CPU {cpus['new']:.1f})  #{n.index:3d} {n.total_joint_motion:6.2f} rad "
-          f"({n.fully_checked} tracked)   |  old {times['old']:8.1f} ms (CPU {cpus['old']:.1f})  #{o.index:3d} "
-          f"{o.total_joint_motion:6.2f} rad ({o.fully_checked} tracked)  ({times['old'] / times['new']:.1f}x)")
-    if "tracked" in res:
-        t = res["tracked"]
-        print(f"{'':8} tracked pose by pose with today's IK: {times['tracked']:8.1f} ms (CPU {cpus['tracked']:.1f})  "
-              f"#{t.index:3d} {t.total_joint_motion:6.2f} rad ({t.fully_checked} tracked)  "
-              f"(CPU {cpus['tracked'] / cpus['new']:.1f}x the new)")
-        record(SCRIPT, f"choose among 360 candidates{label}, {name}, CPU, against pose-by-pose", cpus["new"], "ms",
-               "pose-by-pose choice, today's IK, CPU", cpus["tracked"],
-               note=f"motion {n.total_joint_motion:.2f} vs {t.total_joint_motion:.2f} rad")
     record(SCRIPT, f"choose among 360 candidates{label}, {name}", times["new"], "ms", "previous IK and choice", times["old"],
            note=f"motion {n.total_joint_motion:.2f} vs {o.total_joint_motion:.2f} rad")
     record(SCRIPT, f"choose among 360 candidates{label}, {name}, CPU", cpus["new"], "ms", "previous IK and choice, CPU",
