@@ -23,6 +23,7 @@ propose joints (:func:`ik_numeric.solve_one` FK-checks every answer with pinocch
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,8 +66,9 @@ _TRIED = False
 
 def kernels() -> dict | None:
     """The compiled kernels (a dict of name -> numba dispatcher), or None where numba cannot be
-    imported. The first call imports numba and defines them; each kernel is compiled on its first
-    call, or loaded from numba's on-disk cache (``cache=True``: compiled once per machine)."""
+    imported or the two solvers fail to compile or to solve a one-joint target (with a warning).
+    The first call imports numba and compiles the solvers, or loads them from numba's on-disk cache
+    (``cache=True``: compiled once per machine, ~12 s of CPU; loaded in ~0.2 s)."""
     global _KERNELS, _TRIED
     if not _TRIED:
         _TRIED = True
@@ -76,7 +78,27 @@ def kernels() -> dict | None:
             _KERNELS = None
         else:
             _KERNELS = {name: getattr(kern, name) for name in ("lm", "first_success", "solve_rows", "fk_jacobian", "log_error")}
+            try:  # compile (or load) the two solvers now, on a one-joint chain: the same types as any chain's
+                _warm_up(_KERNELS)
+            except Exception as exc:  # noqa: BLE001 (a compiler that fails here must not take IK down with it)
+                warnings.warn(f"numba could not compile the IK kernels ({type(exc).__name__}: {exc}); "
+                              "numerical IK runs through pinocchio and numpy", RuntimeWarning, stacklevel=2)
+                _KERNELS = None
     return _KERNELS
+
+
+def _warm_up(k: dict) -> None:
+    w, pt = np.array([[0.0, 0.0, 1.0]]), np.zeros((1, 3))
+    MR, Mp, lo, hi = np.eye(3), np.array([1.0, 0.0, 0.0]), np.array([-3.0]), np.array([3.0])
+    R_t, p_t = np.eye(3), np.array([1.0, 0.0, 0.0])
+    q, e = np.empty(1), np.empty(6)
+    if k["first_success"](w, pt, MR, Mp, lo, hi, R_t, p_t, np.array([[0.5]]), 20, 0.5, 0.1, 1e-8, 1e-8, 1e-6,
+                          1e-4, 6, 3, 0.5, 1e-6, q, e) != 0:
+        raise RuntimeError("the compiled LM missed a one-joint target")
+    Q, pe, re = np.empty((1, 1)), np.empty(1), np.empty(1)
+    k["solve_rows"](w, pt, MR, Mp, lo, hi, R_t[None], p_t[None], np.array([[0.5]]), 25, 0.4, 0.1, 2.5e-9, Q, pe, re)
+    if not pe[0] < 1e-3:
+        raise RuntimeError("the compiled batched LM missed a one-joint target")
 
 
 def fk_jacobian(jc: JitChain, q: Array) -> tuple[Array, Array]:
