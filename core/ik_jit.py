@@ -12,11 +12,12 @@ calls cost microseconds each, tens of them per iteration. These kernels run the 
   point, so ``R <- R E`` and ``p <- (R pt + p) - R E pt``;
 - the Jacobian of the tip point in base-aligned axes, rows ``(omega, v)``: column i is
   ``(w_i, w_i x (p_tip - a_i))`` with ``w_i``, ``a_i`` joint i's current axis and point;
-- the step in the dual form ``J^T (J J^T + lam I)^-1 e`` (a 6 x 6 Cholesky solve).
+- the step in the dual form ``J^T (J J^T + lam I)^-1 e`` (the 6 x 6 system in scalars, by an unrolled
+  L D L^T factorisation).
 
-numba is imported only when :func:`kernels` is first called (it costs ~0.4 s to import, and the
-first call of a process loads the compiled code from numba's cache, or compiles it once per
-machine: see :func:`kernels`). Where numba is missing, :func:`kernels` returns None and the callers
+numba is imported only when :func:`kernels` is first called: ~0.2 s of CPU to import and ~0.45 s to
+load the two solvers from numba's cache, once per process; compiling them, once per machine (or
+after this file's kernels change), ~12 s. Where numba is missing, :func:`kernels` returns None and the callers
 keep their numpy and pinocchio paths. Residuals are the callers' to check: these kernels only
 propose joints (:func:`ik_numeric.solve_one` FK-checks every answer with pinocchio).
 """
@@ -47,10 +48,11 @@ class JitChain:
 
     @classmethod
     def from_chain(cls, chain) -> JitChain:
-        """From a :class:`kinematics.Chain`; ``ValueError`` when a joint is prismatic."""
+        """From a :class:`kinematics.Chain`; ``ValueError`` when a joint is prismatic (or an axis is
+        not a unit vector: the kernels' Rodrigues formula assumes one)."""
         S = np.asarray(chain.Slist, dtype=float)
-        if np.any(np.einsum("ij,ij->j", S[:3], S[:3]) < 1e-12):
-            raise ValueError("JitChain: revolute joints only")
+        if np.any(np.abs(np.einsum("ij,ij->j", S[:3], S[:3]) - 1.0) > 1e-12):
+            raise ValueError("JitChain: revolute joints with unit axes only")
         c = np.ascontiguousarray
         return cls(c(S[:3].T), c(np.asarray(chain.joint_points, dtype=float)), c(chain.M[:3, :3], dtype=float),
                    c(chain.M[:3, 3], dtype=float), c(chain.lower, dtype=float), c(chain.upper, dtype=float))
