@@ -166,3 +166,23 @@ def test_numba_is_imported_only_when_ik_runs():
     out = subprocess.run([sys.executable, "-c", _LAZY], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["False"], out.stdout
+
+
+def test_the_choice_among_360_is_the_one_without_the_kernels(monkeypatch):
+    """Baxter's choice among bench_robots' 360 pushes: the same candidate and joint motion (to
+    rounding) with the compiled LM as with numpy's (#171, 8.5939 rad when this was written)."""
+    import sys as _sys
+    from pathlib import Path
+
+    from tooluse.core.robot import choose_candidate
+
+    _sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    from bench_robots import GRASP, candidates
+
+    cands = [(np.asarray(p), c) for p, c in candidates()]
+    jit = choose_candidate(baxter.create(), cands, GRASP)
+    monkeypatch.setattr(ikn, "JIT", False)
+    ref = choose_candidate(baxter.create(), cands, GRASP)
+    assert jit.index == ref.index
+    assert abs(jit.total_joint_motion - ref.total_joint_motion) < 1e-9
+    assert jit.fully_checked == ref.fully_checked
