@@ -319,7 +319,8 @@ def wrist_rotation_deg(mesh, T_tool_grip: np.ndarray, T_world_grip_take: np.ndar
     return float(np.degrees(min(angles))), float(np.degrees(raw))
 
 
-#: the handover tool's mass in the task's physics (kg; the core's SubstituteTask default)
+#: the handover tool's mass in the task's physics (kg; the core's SubstituteTask default) when the tool
+#: states none (``HandoverTool.mass_kg``: the spoon's is its steel's)
 TOOL_MASS_KG = 0.2
 
 
@@ -469,9 +470,10 @@ def receive(plan: Any, T_world_tool: np.ndarray, s_gripper_m: float, run_task: b
         mesh, T_tool_grip, T_world_grip_take, T_world_grip_contact)
     res.translation_m = float(np.linalg.norm(T_world_grip_contact[:3, 3] - T_world_grip_take[:3, 3]))
     res.rula_task = max((rula(arm, joints[i]) for i in func), key=lambda r: (r.grand, r.score_a))
-    parts = [m.copy().apply_transform(A) for m in mesh.split(only_watertight=False)]
+    parts = [m.apply_transform(A) for m in plan.tool.convex_parts()]
+    mass = TOOL_MASS_KG if plan.tool.mass_kg is None else float(plan.tool.mass_kg)
     task = SubstituteTask(measured_as_substitute(plan.source.task, parts, plan.alignment.contact_points @ A[:3, :3].T
-                                                 + A[:3, 3], TOOL_MASS_KG), parts, [T_grip_src], tool_mass=TOOL_MASS_KG)
+                                                 + A[:3, 3], mass), parts, [T_grip_src], tool_mass=mass)
     try:
         out = run_trajectory(task, arm, cfg, T_grip_src, joints, labels, commanded, rep, "receiver", recorder=recorder,
                              gripper=POWER_GRIP)

@@ -4,7 +4,9 @@ Both tools are new to the robot: no demonstration uses them. Their frames are th
 the handle's end, x along the tool towards the working end), unlike any task plugin's source tool,
 so nothing downstream may assume a shared frame.
 
-* ``spoon``: a flat 13 cm handle, a neck and a shallow 5 x 3.6 cm bowl; 19 cm long.
+* ``spoon``: a flat 13 cm handle, a neck and a shallow 5 x 3.6 cm bowl 9 mm deep; 19 cm long. The bowl
+  is a shell 1.5 mm thick, open at the top (:func:`spoon_bowl`), as a table spoon is stamped from sheet;
+  its convex parts are built with it (:func:`spoon_parts`), its mass is the parts' volume in stainless steel.
 * ``screwdriver``: a 10 cm handle (3 cm thick), a 9 cm shaft and a 7 mm flat blade; 20 cm long.
   Bigger than the screw task's slotted screwdriver, and lying along x instead of z.
 * the xylophone (a manipulandum for level III): a 30 x 12 cm frame with eight bars across it.
@@ -27,7 +29,8 @@ import trimesh
 from tooluse.core import se3
 from tooluse.core.errors import DocumentError
 
-__all__ = ["HandoverTool", "BUILTIN_TOOLS", "load_tool", "spoon_mesh", "screwdriver_mesh", "xylophone_mesh",
+__all__ = ["HandoverTool", "BUILTIN_TOOLS", "load_tool", "spoon_mesh", "spoon_bowl", "spoon_bowl_parts", "spoon_parts",
+           "spoon_mass_kg", "STAINLESS_DENSITY", "screwdriver_mesh", "xylophone_mesh",
            "xylophone_pose", "T_XYLO_BAR", "XYLO_ORIENTATIONS"]
 
 
@@ -45,6 +48,16 @@ class HandoverTool:
     mesh: trimesh.Trimesh
     handle_sign: int | None = None
     rgba: tuple[float, float, float, float] = (0.85, 0.55, 0.2, 1.0)
+    #: convex pieces of the tool in its frame, for physics (None: the mesh's connected pieces, each
+    #: taken as its hull); ``mass_kg``: None for the task's default mass
+    parts: tuple[trimesh.Trimesh, ...] | None = None
+    mass_kg: float | None = None
+
+    def convex_parts(self) -> list[trimesh.Trimesh]:
+        """The convex pieces physics simulates (copies), in the tool's frame."""
+        if self.parts is not None:
+            return [m.copy() for m in self.parts]
+        return list(self.mesh.split(only_watertight=False))
 
 
 def _cyl_x(radius: float, x0: float, x1: float, sections: int = 24) -> trimesh.Trimesh:
@@ -60,14 +73,87 @@ def _box(extents: tuple[float, float, float], centre: tuple[float, float, float]
     return m
 
 
+#: the spoon's bowl (m): outer semi-axes along x, y (half the bowl's length and width) and its depth
+#: below the rim; its centre (the rim plane's centre, at the handle's mid-plane) and the sheet's thickness
+SPOON_BOWL = (0.025, 0.018, 0.009)
+SPOON_BOWL_CENTRE = (0.165, 0.0, 0.0)
+SPOON_SHEET_M = 0.0015
+#: stainless steel (AISI 304, 18/8, the datasheet's 7.9 g/cm3), kg/m3
+STAINLESS_DENSITY = 7900.0
+
+
+def _bowl_grid(n_theta: int, n_phi: int, inner: bool) -> np.ndarray:
+    """Points (n_phi + 1, n_theta, 3) of the bowl's outer (or inner) half-ellipsoid, spoon frame: row 0
+    at the bottom (phi = 0), the last at the rim (phi = pi / 2); theta about z."""
+    a, b, c = (np.array(SPOON_BOWL) - (SPOON_SHEET_M if inner else 0.0))
+    phi = np.linspace(0.0, np.pi / 2, n_phi + 1)[:, None]
+    th = np.linspace(0.0, 2 * np.pi, n_theta, endpoint=False)[None, :]
+    pts = np.stack([a * np.sin(phi) * np.cos(th), b * np.sin(phi) * np.sin(th), -c * np.cos(phi) + 0 * th], axis=-1)
+    return pts + np.array(SPOON_BOWL_CENTRE)
+
+
+def spoon_bowl(n_theta: int = 48, n_phi: int = 12) -> trimesh.Trimesh:
+    """The bowl's surface (watertight): the outer and inner half-ellipsoids (:data:`SPOON_BOWL`, the inner one
+    :data:`SPOON_SHEET_M` smaller on each axis) joined by the rim, open at the top."""
+    out, inn = _bowl_grid(n_theta, n_phi, False), _bowl_grid(n_theta, n_phi, True)
+    m = n_phi + 1
+    verts = np.vstack([out.reshape(-1, 3), inn.reshape(-1, 3)])
+    o = lambda i, j: i * n_theta + j % n_theta            # noqa: E731
+    q = lambda i, j: m * n_theta + i * n_theta + j % n_theta  # noqa: E731
+    faces = []
+    for i in range(n_phi):
+        for j in range(n_theta):
+            faces += [[o(i, j), o(i + 1, j + 1), o(i + 1, j)], [o(i, j), o(i, j + 1), o(i + 1, j + 1)]]   # outward: down
+            faces += [[q(i, j), q(i + 1, j), q(i + 1, j + 1)], [q(i, j), q(i + 1, j + 1), q(i, j + 1)]]   # inward: up
+    for j in range(n_theta):   # the rim, between the last rows
+        faces += [[o(n_phi, j), o(n_phi, j + 1), q(n_phi, j + 1)], [o(n_phi, j), q(n_phi, j + 1), q(n_phi, j)]]
+    mesh = trimesh.Trimesh(verts, np.array(faces), process=True)   # merges the poles' points
+    mesh.update_faces(mesh.nondegenerate_faces())
+    mesh.remove_unreferenced_vertices()
+    trimesh.repair.fix_normals(mesh)
+    return mesh
+
+
+def spoon_bowl_parts(n_theta: int = 24, n_phi: int = 6) -> list[trimesh.Trimesh]:
+    """The bowl cut into convex pieces by construction: each is the hull of one patch of the outer
+    half-ellipsoid and the patch of the inner one behind it (a curved tile of the sheet, up to 1.5 mm
+    thick; chords inside the outer surface by at most the patch's sagitta, about 0.4 mm)."""
+    out, inn = _bowl_grid(n_theta, n_phi, False), _bowl_grid(n_theta, n_phi, True)
+    parts = []
+    for i in range(n_phi):
+        for j in range(n_theta):
+            idx = [(i, j), (i, (j + 1) % n_theta), (i + 1, j), (i + 1, (j + 1) % n_theta)]
+            pts = np.array([g[k] for g in (out, inn) for k in idx])
+            parts.append(trimesh.Trimesh(pts).convex_hull)
+    return parts
+
+
+def _spoon_handle() -> list[trimesh.Trimesh]:
+    return [_box((0.13, 0.014, 0.005), (0.065, 0.0, 0.0)), _box((0.02, 0.008, 0.004), (0.14, 0.0, 0.0))]
+
+
 def spoon_mesh() -> trimesh.Trimesh:
-    """The spoon (see the module docstring): handle along +x from the origin, bowl at the far end."""
-    handle = _box((0.13, 0.014, 0.005), (0.065, 0.0, 0.0))
-    neck = _box((0.02, 0.008, 0.004), (0.14, 0.0, 0.0))
-    bowl = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
-    bowl.apply_scale([0.025, 0.018, 0.007])
-    bowl.apply_translation([0.165, 0.0, -0.002])
-    return trimesh.util.concatenate([handle, neck, bowl])
+    """The spoon (see the module docstring): handle along +x from the origin, bowl at the far end; the
+    handle, the neck and the bowl's shell (:func:`spoon_bowl`) as three pieces."""
+    return trimesh.util.concatenate(_spoon_handle() + [spoon_bowl()])
+
+
+def spoon_parts() -> list[trimesh.Trimesh]:
+    """The spoon's convex pieces for physics: the handle, the neck and the bowl's tiles
+    (:func:`spoon_bowl_parts`)."""
+    return _spoon_handle() + spoon_bowl_parts()
+
+
+def spoon_mass_kg() -> float:
+    """The spoon's mass: its pieces' volume (the neck's few mm3 inside the bowl counted twice) in
+    :data:`STAINLESS_DENSITY`."""
+    return float(sum(m.volume for m in spoon_parts()) * STAINLESS_DENSITY)
+
+
+def spoon() -> HandoverTool:
+    """The built-in spoon with its convex parts and its steel mass."""
+    return HandoverTool("spoon", spoon_mesh(), handle_sign=-1, rgba=(0.75, 0.75, 0.8, 1.0),
+                        parts=tuple(spoon_parts()), mass_kg=spoon_mass_kg())
 
 
 def screwdriver_mesh() -> trimesh.Trimesh:
@@ -80,7 +166,7 @@ def screwdriver_mesh() -> trimesh.Trimesh:
 
 
 BUILTIN_TOOLS = {
-    "spoon": lambda: HandoverTool("spoon", spoon_mesh(), handle_sign=-1, rgba=(0.75, 0.75, 0.8, 1.0)),
+    "spoon": spoon,
     "screwdriver": lambda: HandoverTool("screwdriver", screwdriver_mesh(), handle_sign=-1, rgba=(0.9, 0.2, 0.15, 1.0)),
 }
 
