@@ -13,9 +13,10 @@ own evaluator judged a success; ``-`` where the receiver could not take the tool
 exactly. Trials differ by the task configuration's seed (7, 8, ...). A summary per level follows,
 then the task evaluator's measurements per case (mean and range over the trials).
 
-``--cut-edge thinnest`` replaces, for the cut, Star 2's alignment of the tool by the hypothesis "the
-thinnest edge along the contact line" would choose (``cut_edge.thinnest_kept_edge``: for the spoon, its
-bowl's rim), placed on its first contact; the handover itself never does (docs/star2.md).
+The cut's tool alignment is the handover's (``run.CUT_EDGE``, since stop 21 ``thinnest``: of Star 2's kept
+hypotheses the one with the sharpest edge along the contact line, ``cut_edge.cut_alignment``, for the shell
+spoon its bowl's side rim, placed on its first contact); ``--cut-edge star2`` runs Star 2's own choice (the
+best box score: the handover's before stop 21; for the shell spoon its flat handle face) as a figure.
 """
 
 from __future__ import annotations
@@ -41,31 +42,6 @@ def _quiet(fn, *a, **kw):
         os.close(saved)
 
 
-def _thinnest_cut_edge() -> None:
-    """Make the handover's cut use ``cut_edge.thinnest_kept_edge`` instead of Star 2's choice (this
-    benchmark only: ``run.tool_alignment`` is wrapped for the cut; every other task is unchanged)."""
-    from tooluse.plugins.tasks import cut
-    from tooluse.plugins.tasks.handover import run
-    from tooluse.plugins.tasks.handover.alignment import ToolAlignment
-    from tooluse.plugins.tasks.handover.cut_edge import thinnest_kept_edge
-
-    star2 = run.tool_alignment
-    made: dict[str, ToolAlignment] = {}
-
-    def aligned(src, tool, method: str = "star2"):  # noqa: ANN001, ANN202
-        if src.skill.task != "cut":
-            return star2(src, tool, method)
-        if tool.name not in made:
-            T, contact, c, p = thinnest_kept_edge(src.skill, src.tool_mesh, src.contact_points, src.man_mesh, tool.mesh,
-                                                  src.task.edge, src.task.edge_outward, cut.PUTTY[2] - cut.CLEARANCE_M)
-            made[tool.name] = ToolAlignment(T, contact, float(c.score), f"thinnest kept edge ({c.step}, box score "
-                                            f"{c.shape_score:.4f}, {1000 * p.fine_tip:.1f} mm at 0.6 mm)")
-            print(f"cut alignment of {tool.name}: {made[tool.name].method}", file=sys.stderr, flush=True)
-        return made[tool.name]
-
-    run.tool_alignment = aligned
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robots", nargs="+", default=["ur5e", "baxter", "youbot"])
@@ -74,11 +50,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cases", default="", help="comma-separated tasks to keep (default: all)")
     ap.add_argument("--alignment", default="star2", choices=["star2", "stand-in"])
     ap.add_argument("--out", type=Path, default=None, help="folder for the receiver's-view pictures")
-    ap.add_argument("--cut-edge", default="star2", choices=["star2", "thinnest"],
-                    help="the cut's tool alignment: Star 2's choice, or its thinnest-edge hypothesis (a figure)")
+    ap.add_argument("--cut-edge", default="thinnest", choices=["thinnest", "star2"],
+                    help="the cut's tool alignment: the handover's (the sharpest kept edge), or Star 2's own choice")
     args = ap.parse_args(argv)
-    if args.cut_edge == "thinnest":
-        _thinnest_cut_edge()
+    from tooluse.plugins.tasks.handover import run as handover_run
+
+    handover_run.CUT_EDGE = args.cut_edge
 
     from tooluse.plugins.tasks.handover.cases import CONFIG_SEED, TEST_SET
     from tooluse.plugins.tasks.handover.run import flipped_condition, run_handover, summary
@@ -139,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
                             f"{mean('wrist_translation_m', 100.0)} | {mean('rula_take')} | {mean('rula_task')} | "
                             f"{ok}/{len(v)} | {dt:.0f} | {why} |")
                 print(rows[-1], file=sys.stderr, flush=True)
-    print(f"Tool alignment: {args.alignment}; {args.trials} trial(s) per case (configuration seeds "
+    print(f"Tool alignment: {args.alignment} (cut: {args.cut_edge}); {args.trials} trial(s) per case (configuration seeds "
           f"{CONFIG_SEED}..{CONFIG_SEED + args.trials - 1})\n")
     print("\n".join(rows))
     print("\nSummary per robot and level (means over cases and trials; success over all trials):\n")

@@ -486,7 +486,7 @@ def _aligned_parts(task: str, tool: str) -> tuple:
     src, t = source_skill(task), tl.load_tool(tool)
     ali = tool_alignment(src, t)
     A = ali.T_srctool_subtool
-    parts = [m.copy().apply_transform(A) for m in t.mesh.split(only_watertight=False)]
+    parts = [m.apply_transform(A) for m in t.convex_parts()]
     return src, parts, ali.contact_points @ A[:3, :3].T + A[:3, 3]
 
 

@@ -30,8 +30,8 @@ import trimesh
 from tooluse.core.cli.substitute_eval import substitute_thickness
 from tooluse.core.documents import Skill
 
-__all__ = ["EdgeProfile", "edge_profile", "cut_hypotheses", "on_first_contact", "thinnest_kept_edge", "EVAL_BAND_M", "FINE_BAND_M",
-           "SPAN_MARGIN_M"]
+__all__ = ["EdgeProfile", "edge_profile", "cut_hypotheses", "on_first_contact", "thinnest_kept_edge", "cut_alignment",
+           "EVAL_BAND_M", "FINE_BAND_M", "SPAN_MARGIN_M"]
 
 #: the cut evaluator's band for the edge (m; substitute_thickness's default)
 EVAL_BAND_M = 0.0015
@@ -150,8 +150,8 @@ def thinnest_kept_edge(skill: Skill, source_mesh: trimesh.Trimesh, source_contac
     :data:`FINE_BAND_M` along the contact (then the better box score), placed on its first contact
     (:func:`on_first_contact`: the knife's edge level and contact centre, from ``source_contact`` (K, 3)
     and ``edge``). Returns ``(T_srctool_subtool, contact points (J, 3, own frame: the part that meets
-    the block first), candidate, profile along the contact)``. For a benchmark of that choice: the
-    handover does not use it (docs/star2.md, "Which hypotheses step 1 keeps, and a cut's edge")."""
+    the block first), candidate, profile along the contact)``. The handover's cut uses it
+    (:func:`cut_alignment`; docs/star2.md, "Which hypotheses step 1 keeps, and a cut's edge")."""
     own = _samples(tool_mesh)
     rows = cut_hypotheses(skill, source_mesh, man_mesh, tool_mesh, edge, outward, depth_m, own)
     best = rows[0][0].shape_score
@@ -161,3 +161,26 @@ def thinnest_kept_edge(skill: Skill, source_mesh: trimesh.Trimesh, source_contac
                          float((np.asarray(edge[0], float) + np.asarray(edge[1], float)) @ n / 2))
     h = (own @ T[:3, :3].T + T[:3, 3]) @ n
     return T, own[h >= h.max() - EVAL_BAND_M], c, p
+
+
+def cut_alignment(src: object, tool_mesh: trimesh.Trimesh) -> object:
+    """The handover's alignment of ``tool_mesh`` for a cut (``src``: a :class:`.source.SourceSkill` whose
+    task has an ``edge`` and ``edge_outward``): the kept hypothesis with the sharpest edge along the
+    contact line (:func:`thinnest_kept_edge`; section 3.1: a cut needs a sharp edge), over Star 2's box
+    score alone (which put the spoon's shell on its 14 mm flat handle face). A
+    :class:`.alignment.ToolAlignment`."""
+    from tooluse.plugins.tasks.handover.alignment import ToolAlignment
+
+    task = src.task  # type: ignore[attr-defined]
+    depth = _cut_depth()
+    T, contact, c, p = thinnest_kept_edge(src.skill, src.tool_mesh, src.contact_points, src.man_mesh,  # type: ignore[attr-defined]
+                                          tool_mesh, task.edge, task.edge_outward, depth)
+    return ToolAlignment(T, contact, float(c.score), f"thinnest kept edge ({c.step}, box score {c.shape_score:.4f}, "
+                         f"{1000 * p.fine_tip:.1f} mm at 0.6 mm)")
+
+
+def _cut_depth() -> float:
+    """How deep the cut plugin's knife goes into its block (m): from the top to its clearance above the table."""
+    from tooluse.plugins.tasks import cut
+
+    return float(cut.PUTTY[2] - cut.CLEARANCE_M)

@@ -85,13 +85,25 @@ ABOVE_M = 0.05
 
 _ALIGNMENTS: dict[tuple, ToolAlignment] = {}
 
+#: the cut's alignment: ``"thinnest"``, of Star 2's kept hypotheses the one with the sharpest edge along
+#: the contact line (:func:`.cut_edge.cut_alignment`), or ``"star2"``, Star 2's own choice (the best box
+#: score; the handover's before stop 21, kept for ``bench_handover.py --cut-edge star2``)
+CUT_EDGE = "thinnest"
+
 
 def tool_alignment(src: SourceSkill, tool: HandoverTool, method: str = "star2") -> ToolAlignment:
-    """The alignment of ``tool`` to the source tool of ``src`` (computed once per process)."""
+    """The alignment of ``tool`` to the source tool of ``src`` (computed once per process); for a cut
+    with ``method="star2"``, as :data:`CUT_EDGE` says."""
     v = np.asarray(tool.mesh.vertices)
-    key = (src.skill.task, tool.name, method, len(v), round(float(v.sum()), 9))
+    edge = CUT_EDGE if method == "star2" and src.skill.task == "cut" and hasattr(src.task, "edge") else ""
+    key = (src.skill.task, tool.name, method, edge, len(v), round(float(v.sum()), 9))
     if key not in _ALIGNMENTS:
-        _ALIGNMENTS[key] = align_tool(src.skill, src.tool_mesh, src.contact_points, src.man_mesh, tool.mesh, method)
+        if edge == "thinnest":
+            from .cut_edge import cut_alignment
+
+            _ALIGNMENTS[key] = cut_alignment(src, tool.mesh)
+        else:
+            _ALIGNMENTS[key] = align_tool(src.skill, src.tool_mesh, src.contact_points, src.man_mesh, tool.mesh, method)
     return _ALIGNMENTS[key]
 
 
