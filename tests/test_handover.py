@@ -374,8 +374,8 @@ def test_a_flipped_screwdriver_leaves_no_comfortable_grip_for_the_task(ur5e) -> 
                "the wrist rotation (174 against 58 deg) and RULA at taking (4 against 2) get worse", strict=False)),
     ("push", "spoon"), ("screw", "screwdriver"),
     pytest.param("cut", "spoon", marks=pytest.mark.xfail(
-        reason="open (issue 15): the spoon's edge parts part of the putty (seed 7: 14 cells, 15 %, 32 N) but the "
-               "piece stays whole and is shoved 10 mm", 
+        reason="open (issue 15): the shell spoon's bowl rim parts the middle of the line (seed 7: 10.4 %, 5-15 cells "
+               "over seeds 7-16) but is curved along it: the line's ends never meet it on the material's straight edge", 
         strict=False)),
 ])
 def test_the_receiver_does_the_task_and_a_flipped_tool_makes_it_worse(task, tool, ur5e) -> None:
