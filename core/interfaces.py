@@ -89,6 +89,7 @@ DEFAULT_SIM_PARAMS: dict[str, Any] = {
     "position_gain": 0.3,  # pybullet positionGain of the joint motors
     "camera": None,  # dict(eye=(x, y, z), target=(x, y, z)) for the trial image; None: around the manipulandum
     "guarded_contact": None,  # dict: a guarded move where the contact part ends (tooluse.core.evaluation.guarded)
+    "seat_search": None,  # dict: a probing search for a slot at the contact pose (tooluse.core.evaluation.guarded)
 }
 
 

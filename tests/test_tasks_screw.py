@@ -12,6 +12,7 @@ from tooluse.core import se3
 from tooluse.core.documents import Demonstrations, loads_document
 from tooluse.core.interfaces import Task
 from tooluse.core.plugins import get_plugin_manager
+from tooluse.core.evaluation.guarded import seat_offsets
 from tooluse.core.robot import execute_trajectory
 from tooluse.core.tristar import apply_skill, learn_skill
 from tooluse.plugins.tasks import screw as S
@@ -73,32 +74,69 @@ def _run(task, robot, cfg, poses, comps, grasp):
     return ev.run_trajectory(task, robot, cfg, grasp, rep.joints, labels, np.asarray(poses)[mask], rep)
 
 
-def _misaligned(skill, ur5e, moved):
-    """The method's plan for configuration 1 run as planned, and moved by ``moved`` (4, 4, screw frame)."""
+class _Unsearched(type(S.TASK)):
+    """The screw task without the seating search: the driver goes exactly where it is planned."""
+
+    sim_params = {**S.TASK.sim_params, "seat_search": None}
+
+
+def _misaligned(skill, ur5e, moved, task=S.TASK):
+    """The method's plan for configuration 1, and that plan moved by ``moved`` (4, 4, screw frame) run by ``task``."""
     cfg = S.TASK.sample_config(np.random.default_rng(1), ur5e.workspace)
     T0 = cfg.manipulandum_start.matrix()
     cand = apply_skill(skill, cfg).candidates[0]
     grasp = S.TASK.training_grasp()
-    bad = _run(S.TASK, ur5e, cfg, T0 @ moved @ se3.inv(T0) @ cand.poses, cand.components, grasp)
+    bad = _run(task, ur5e, cfg, T0 @ moved @ se3.inv(T0) @ cand.poses, cand.components, grasp)
     return cfg, cand, grasp, bad
 
 
 def test_evaluator_fails_a_misaligned_tip(skill, ur5e):
     """The right trajectory drives the screw within 10 %; turned 90 degrees about the screw axis (the
-    blade across the slot rests on the head) it does not turn it at all (under 5 % of the asked turn)."""
+    blade across the slot rests on the head) it does not turn it at all (under 5 % of the asked turn),
+    and the seating search, which probes across the blade, finds no seat for it."""
     cfg, cand, grasp, bad = _misaligned(skill, ur5e, S.Rz(np.pi / 2))
     good = _run(S.TASK, ur5e, cfg, cand.poses, cand.components, grasp)
     assert good.success and good.value < S.SUCCESS_MM and good.details["in_slot_share"] > 0.9, good
+    assert good.details["seated"] and good.details["seat_probes"] <= 3, good
     assert not bad.success and bad.details["angle_error_deg"] > 80 and abs(bad.details["advance_ratio"]) < 0.05, bad
+    assert not bad.details["seated"] and bad.details["seat_probes"] == len(
+        seat_offsets(S.SEAT_SEARCH["step_m"], S.SEAT_SEARCH["reach_m"])), bad
+
+
+def test_the_seating_search_finds_the_slot_under_a_plan_0_45_mm_across(skill, ur5e):
+    """The plan 0.45 mm across the slot (seed 2's learned contact is 0.46-0.62 mm off): without the
+    search the blade lands on the rim and the screw does not turn (the slot's 0.1 mm play is the
+    physics'); with it the blade is seated a few probes out (at -0.45 mm) and drives the screw."""
+    _, _, _, plain = _misaligned(skill, ur5e, S.Tr(0.0, 0.00045, 0.0), _Unsearched())
+    assert not plain.success and abs(plain.details["advance_ratio"]) < 0.05 and "seated" not in plain.details, plain
+    _, _, _, r = _misaligned(skill, ur5e, S.Tr(0.0, 0.00045, 0.0))
+    assert r.success and r.details["seated"] and abs(r.details["seat_offset_mm"]) == pytest.approx(0.45), r
+    assert r.details["in_slot_share"] > 0.9 and r.value < S.SUCCESS_MM, r
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("off_m", [0.001, 0.0003])
 def test_evaluator_fails_an_off_centre_tip(skill, ur5e, off_m):
     """The right trajectory 1 mm or 0.3 mm off the slot's centre, across it (more than the slot's 0.1 mm
-    play: the tip sits on the rim): the screw does not turn (under 5 % of the asked turn)."""
-    _, _, _, off = _misaligned(skill, ur5e, S.Tr(0.0, off_m, 0.0))
+    play: the tip sits on the rim), run as planned (no seating search): the screw does not turn (under 5 %
+    of the asked turn)."""
+    _, _, _, off = _misaligned(skill, ur5e, S.Tr(0.0, off_m, 0.0), _Unsearched())
     assert not off.success and abs(off.details["advance_ratio"]) < 0.05 and off.details["in_slot_share"] < 0.2, off
+
+
+@pytest.mark.slow
+def test_a_tip_beyond_the_searchs_reach_fails(skill, ur5e):
+    """The plan 1.5 mm across the slot, past the search's 1.05 mm reach: every probe meets the rim, the
+    blade is not seated and the screw does not turn."""
+    _, _, _, off = _misaligned(skill, ur5e, S.Tr(0.0, 0.0015, 0.0))
+    assert not off.details["seated"] and not off.success and abs(off.details["advance_ratio"]) < 0.05, off
+
+
+def test_seat_offsets_nearest_first():
+    """The search's offsets: the plan, then out on alternate sides, one step at a time, to the reach."""
+    o = seat_offsets(0.00015, 0.00105)
+    assert len(o) == 15 and o[0] == 0.0 and np.allclose(o[1:5], [0.00015, -0.00015, 0.0003, -0.0003])
+    assert np.max(np.abs(o)) == pytest.approx(0.00105) and np.all(np.diff(np.abs(o)) >= -1e-12)
 
 
 @pytest.mark.slow

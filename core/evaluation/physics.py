@@ -19,7 +19,7 @@ from ..interfaces import DEFAULT_SIM_PARAMS, Task, TrialResult
 from ..robot import Robot
 from ..sim import ROBOTIQ_2F85, Gripper, World
 from . import media
-from .guarded import guarded_search, joint_offset
+from .guarded import guarded_search, joint_offset, seat_search
 
 
 def sim_params(task: Task) -> dict[str, Any]:
@@ -46,7 +46,7 @@ def _drive(world: World, arm: Any, joints: list[np.ndarray], labels: list[str], 
     q_prev = np.asarray(joints[0], dtype=float)
     reached = []
     log["t"] = 0.0
-    guard, shift = prm.get("guarded_contact"), None
+    guard, seat, shift = prm.get("guarded_contact"), prm.get("seat_search"), None
 
     def step_to(target: np.ndarray) -> None:  # one physics step holding ``target`` (the guarded search)
         c.setJointMotorControlArray(arm.body, arm.joint_indices, p.POSITION_CONTROL, targetPositions=list(target),
@@ -57,21 +57,12 @@ def _drive(world: World, arm: Any, joints: list[np.ndarray], labels: list[str], 
         if monitor is not None:
             monitor(world, log)
 
-    for k, (q, label) in enumerate(zip(joints, labels)):
-        q = np.asarray(q, dtype=float)
-        if guard and shift is None and k > 0 and labels[k - 1] == "functional":
-            # the first functional waypoint (the contact pose) is reached: the guarded move from there
-            advanced, shift = guarded_search(world, arm, q_prev, guard, prm, step_to)
-            log["guarded_advance_mm"] = advanced * 1000.0
-            q_prev = q_prev + joint_offset(world, arm, q_prev, shift)
-        if shift is not None:
-            q = q + joint_offset(world, arm, q, shift)
-        log["component"] = label
-        m = per_dt * max(1, int(np.ceil(np.max(np.abs(q - q_prev) / (vel * prm["dt"])))))
-        qdot = ((q - q_prev) / (m * prm["time_step"])).tolist()
+    def segment(q_from: np.ndarray, q_to: np.ndarray) -> None:  # joint-space line, smooth (see above)
+        m = per_dt * max(1, int(np.ceil(np.max(np.abs(q_to - q_from) / (vel * prm["dt"])))))
+        qdot = ((q_to - q_from) / (m * prm["time_step"])).tolist()
         for j in range(1, m + 1):
             # a new target every physics step, with the segment's velocity as feed-forward: smooth motion
-            target = (q_prev + (q - q_prev) * j / m).tolist()
+            target = (q_from + (q_to - q_from) * j / m).tolist()
             c.setJointMotorControlArray(arm.body, arm.joint_indices, p.POSITION_CONTROL, targetPositions=target,
                                         targetVelocities=qdot, forces=forces, positionGains=gains,
                                         velocityGains=[1.0] * robot.dof)
@@ -80,6 +71,25 @@ def _drive(world: World, arm: Any, joints: list[np.ndarray], labels: list[str], 
             log["t"] += prm["time_step"]
             if monitor is not None:
                 monitor(world, log)
+
+    for k, (q, label) in enumerate(zip(joints, labels)):
+        q = np.asarray(q, dtype=float)
+        if seat and shift is None and k > 0 and label == "functional" and labels[k - 1] != "functional":
+            # the contact pose is next: stop short of it along the tool's axis and probe for the seat
+            R = np.asarray(log["commanded"])[k][:3, :3]
+            lift_world = float(seat["lift_m"]) * (R @ (np.asarray(seat["axis"], dtype=float) / np.linalg.norm(seat["axis"])))
+            q_above = q - joint_offset(world, arm, q, lift_world)
+            segment(q_prev, q_above)
+            shift, log["seat"], q_prev = seat_search(world, arm, q_above, R, seat, prm, step_to)
+        if guard and shift is None and k > 0 and labels[k - 1] == "functional":
+            # the first functional waypoint (the contact pose) is reached: the guarded move from there
+            advanced, shift = guarded_search(world, arm, q_prev, guard, prm, step_to)
+            log["guarded_advance_mm"] = advanced * 1000.0
+            q_prev = q_prev + joint_offset(world, arm, q_prev, shift)
+        if shift is not None:
+            q = q + joint_offset(world, arm, q, shift)
+        log["component"] = label
+        segment(q_prev, q)
         reached.append(arm.tool_pose())
         if on_waypoint is not None:
             on_waypoint(k)
@@ -154,6 +164,10 @@ def run_trajectory(task: Task, robot: Robot, config: TaskConfig, T_flange_tool: 
                                ("slip_mm", "slip_deg", "slip_path_mm", "slip_path_deg")})
         if "guarded_advance_mm" in log:  # how far the guarded move went past the planned contact
             result.details["guarded_advance_mm"] = round(float(log["guarded_advance_mm"]), 3)
+        if "seat" in log:  # the seating search: found or not, where, and after how many probes
+            st = log["seat"]
+            result.details.update({"seated": bool(st["seated"]), "seat_offset_mm": round(float(st["offset_mm"]), 3),
+                                   "seat_felt_mm": round(float(st["felt_mm"]), 3), "seat_probes": int(st["probes"])})
         if recorder is not None:
             _record_paths(recorder, world, log, task, config)
         if image is not None and strip:

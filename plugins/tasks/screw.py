@@ -67,6 +67,14 @@ TIP_FRICTION = 0.02
 #: reads 0.88 mm "inside" a slot wall with a normal 26 degrees off horizontal (getClosestPoints)
 COLLISION_MARGIN_M = 1e-4
 SUCCESS_MM, SUCCESS_DEG, SUCCESS_ADVANCE_TOL = 1.0, 2.0, 0.1
+#: the seating search at the contact (:func:`tooluse.core.evaluation.guarded.seat_search`): stop 2.5 mm short
+#: of the planned contact (1 mm above the rim), then probe down at offsets across the blade (tool y) every
+#: 0.15 mm (under the 0.2 mm the slot leaves a 1 mm blade, so one probe lands within the 0.1 mm play) out to
+#: 1.05 mm (the learned contact's across error over seeds 0-99: p99 0.86 mm, largest 1.01 mm); seated when
+#: the blade is felt less than half the slot's depth short of the planned contact
+SEAT_SEARCH = {"axis": (0.0, 0.0, 1.0), "across": (0.0, 1.0, 0.0), "lift_m": 0.0025, "step_m": 0.00015,
+               "reach_m": 0.00105, "accept_m": SLOT_DEPTH_M / 2, "travel_m": 0.001, "force_n": 1.0,
+               "speed_m_s": 0.02}
 #: turns demonstrated, and turns asked in trials (the wrists' joint ranges allow about half a turn
 #: on Baxter and the youBot without letting go of the handle)
 DEMO_TURNS = (0.6, 1.0)
@@ -201,7 +209,8 @@ class Screw(TaskBase):
     #: 1/960 s and 300 iterations the tip turns the screw with the thread's torque (the joint's friction
     #: motor at its 0.3 N m limit), 2-4 % behind it (measured: advance 0.96-0.98 of the request; 1/960 s
     #: and 100 iterations 0.87-0.92, 1/2400 s and 100 iterations 0.97-0.985), at ~4 s of CPU a trial
-    sim_params = {"dt": 0.1, "settle_s": 0.2, "position_gain": 0.5, "time_step": 1.0 / 960.0, "solver_iterations": 300}
+    sim_params = {"dt": 0.1, "settle_s": 0.2, "position_gain": 0.5, "time_step": 1.0 / 960.0, "solver_iterations": 300,
+                  "seat_search": SEAT_SEARCH}
 
     # ------------------------------------------------------------------ configurations
     def _place(self, rng: np.random.Generator, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
