@@ -366,7 +366,8 @@ def interpolate_screw(
     neighbours are at most ``max_step_m`` and ``max_step_rad`` apart."""
     T_w_a = np.asarray(T_w_a, dtype=float)
     dist, rot = screw_path_length(S, theta)
-    n = max(1, int(np.ceil(max(dist / max_step_m, rot / max_step_rad))))
+    # a whole number of steps give or take float noise (12 pi / 4.5 degrees = 480 + 1 ulp) is that number
+    n = max(1, int(np.ceil(max(dist / max_step_m, rot / max_step_rad) - 1e-9)))
     ts = np.linspace(0.0, float(theta), n + 1)
     if not include_start:
         ts = ts[1:]

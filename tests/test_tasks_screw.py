@@ -226,3 +226,22 @@ def test_a_substitute_driver_gets_the_slots_collision_margin():
             margin[name] = world.client.getDynamicsInfo(world.body("tool"), -1)[11]
     assert margin["own"] == pytest.approx(S.COLLISION_MARGIN_M)
     assert margin["substitute"] == pytest.approx(S.COLLISION_MARGIN_M)
+
+
+def test_the_turn_asked_is_the_goals_own():
+    """The functional part turns the driver by the goal's turn (within 0.5 %) on seeds 0-9: the angle comes
+    from the goal's rotation, the learned pitch picks only the whole turns. Read as advance / learned pitch
+    it was 0.94-1.08 of the goal's turn (seed 4: 0.943, and the screw, 3 % behind the driver, stopped at
+    0.89-0.90 of the request in half its trials)."""
+    from tooluse.core.evaluation import trial_rng
+
+    ws = get_plugin_manager().get("robots", "ur5e").create().workspace
+    for seed in range(10):
+        skill = learn_skill(S.TASK.demonstrate(20, seed=seed))
+        cfg = S.TASK.sample_config(trial_rng(seed, "screw", 0), ws)
+        cand = apply_skill(skill, cfg).candidates[0]
+        f = [k for k, c in enumerate(cand.components) if c == "functional"]
+        T0 = cfg.manipulandum_start.matrix()
+        a, b = (se3.inv(T0) @ np.asarray(cand.poses)[k] for k in (f[0], f[-1]))
+        turned = (np.arctan2(a[1, 0], a[0, 0]) - np.arctan2(b[1, 0], b[0, 0])) % (2 * np.pi)
+        assert turned / (2 * np.pi * cfg.params.turns) == pytest.approx(1.0, abs=0.005), seed

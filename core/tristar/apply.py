@@ -121,7 +121,8 @@ def _screw_paths(xi: np.ndarray, s: LearnSettings) -> tuple[np.ndarray, np.ndarr
     w, v = xi[:, :3], xi[:, 3:]
     rot, dist = np.linalg.norm(w, axis=1), np.linalg.norm(v, axis=1)
     # as se3.screw_path_length: |v| theta travelled, |omega| theta turned (here xi = S theta)
-    n = np.maximum(1, np.ceil(np.maximum(dist / s.max_step_m, rot / s.max_step_rad)).astype(int))
+    # as se3.interpolate_screw, a whole number of steps give or take float noise is that number
+    n = np.maximum(1, np.ceil(np.maximum(dist / s.max_step_m, rot / s.max_step_rad) - 1e-9).astype(int))
     t = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in n])
     return se3.exp6_many(np.repeat(xi, n + 1, axis=0) * t[:, None]), n + 1
 
@@ -146,7 +147,13 @@ def _place(fs: np.ndarray, rel_func: np.ndarray, sizes: np.ndarray, shared: tupl
 
 
 def finite_effect_angle(skill: Skill, T_start: np.ndarray, T_goal: np.ndarray) -> float:
-    """The angle along the learned effect axis that takes the manipulandum from start to goal."""
+    """The angle along the learned effect axis that takes the manipulandum from start to goal.
+
+    A translation: the goal's offset along the axis. A rotation: the goal's turn about the axis, unwrapped
+    (whole turns added) nearest the turn the axis's pitch reads from the goal's advance, ``axial / pitch``,
+    or, without a pitch or an advance, nearest the demonstrated mean. The advance only picks the whole
+    turns: the learned pitch carries the demonstrations' noise (the screw's, seeds 0-9: -6 to +8 %, so
+    ``axial / pitch`` asked 0.94-1.08 of the goal's turn), the goal's rotation none."""
     assert skill.effect is not None
     S = np.array(skill.effect.screw)
     E = se3.inv(T_start) @ T_goal
@@ -156,11 +163,9 @@ def finite_effect_angle(skill: Skill, T_start: np.ndarray, T_goal: np.ndarray) -
         return float(v @ p)
     pitch = float(w @ v)
     axial = float(w @ p)
-    if abs(pitch) > 1e-7 and abs(axial) > 1e-6:
-        return axial / pitch
-    # a pitchless rotation: the angle about the axis, unwrapped nearest the demonstrated mean
+    near = axial / pitch if abs(pitch) > 1e-7 and abs(axial) > 1e-6 else float(skill.effect.theta_mean)
     a = float(se3.so3_log(E[:3, :3]) @ w)
-    k = np.round((skill.effect.theta_mean - a) / (2 * np.pi))
+    k = np.round((near - a) / (2 * np.pi))
     return a + 2 * np.pi * k
 
 

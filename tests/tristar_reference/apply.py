@@ -108,7 +108,13 @@ def _rel_pieces(skill: Skill, rel_func: list[np.ndarray], s: LearnSettings) -> t
 
 
 def finite_effect_angle(skill: Skill, T_start: np.ndarray, T_goal: np.ndarray) -> float:
-    """The angle along the learned effect axis that takes the manipulandum from start to goal."""
+    """The angle along the learned effect axis that takes the manipulandum from start to goal.
+
+    A translation: the goal's offset along the axis. A rotation: the goal's turn about the axis, unwrapped
+    (whole turns added) nearest the turn the axis's pitch reads from the goal's advance, ``axial / pitch``,
+    or, without a pitch or an advance, nearest the demonstrated mean. The advance only picks the whole
+    turns: the learned pitch carries the demonstrations' noise (the screw's, seeds 0-9: -6 to +8 %, so
+    ``axial / pitch`` asked 0.94-1.08 of the goal's turn), the goal's rotation none."""
     assert skill.effect is not None
     S = np.array(skill.effect.screw)
     E = se3.inv(T_start) @ T_goal
@@ -118,11 +124,9 @@ def finite_effect_angle(skill: Skill, T_start: np.ndarray, T_goal: np.ndarray) -
         return float(v @ p)
     pitch = float(w @ v)
     axial = float(w @ p)
-    if abs(pitch) > 1e-7 and abs(axial) > 1e-6:
-        return axial / pitch
-    # a pitchless rotation: the angle about the axis, unwrapped nearest the demonstrated mean
+    near = axial / pitch if abs(pitch) > 1e-7 and abs(axial) > 1e-6 else float(skill.effect.theta_mean)
     a = float(se3.so3_log(E[:3, :3]) @ w)
-    k = np.round((skill.effect.theta_mean - a) / (2 * np.pi))
+    k = np.round((near - a) / (2 * np.pi))
     return a + 2 * np.pi * k
 
 
