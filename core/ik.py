@@ -11,7 +11,8 @@ multiple of 2 pi to the representative nearest the reference that lies inside th
   against ``ur-analytic-ik`` in the tests.
 - :class:`YawPitchRollClosedForm`: 5-DoF arms of the youBot's shape (yaw, three parallel pitch
   joints, a roll about the last link), four branches (front/over the top x elbow up/down). A 6-D pose
-  whose flange z axis is off the arm's plane has no branch (its projection is returned, marked so).
+  whose flange z axis is off the arm's plane by more than IK's rotation tolerance has no branch (its
+  projection is returned, marked so).
 
 Everything is metres and radians, targets ``T_base_flange`` (N, 4, 4).
 """
@@ -23,6 +24,8 @@ from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
+
+from .kinematics import IK_ROTATION_TOL_RAD
 
 Array = NDArray[np.float64]
 TWO_PI = 2.0 * np.pi
@@ -194,9 +197,11 @@ class YawPitchRollClosedForm:
     l2: float
     l3: float
     l4: float
-    #: a target whose flange z axis leaves the arm's plane by more than this has no branch (within
-    #: it the projection is an answer inside IK's 0.5 degree; the caller FK-checks it)
-    plane_tol_rad: float = float(np.deg2rad(0.25))
+    #: a target whose flange z axis leaves the arm's plane by more than this has no branch. The
+    #: projection onto the plane is the least-squares best pose, its rotation error exactly the
+    #: off-plane angle (position exact), so within IK's own rotation tolerance it is an answer as
+    #: any IK's is; the caller FK-checks it against that tolerance (1 mm, 0.5 degree)
+    plane_tol_rad: float = float(IK_ROTATION_TOL_RAD)
 
     def branches(self, T: Array, q_ref: Array | None = None) -> tuple[Array, Array]:
         """Joints (N, 4, 5) and existence (N, 4) for ``T`` (N, 4, 4). A target whose flange z axis is

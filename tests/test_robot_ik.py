@@ -98,3 +98,31 @@ def test_workspace_box_is_reachable_top_down(contract_robot):
 def test_youbot_workspace_is_smaller_than_the_others():
     vol = {n: np.prod(np.subtract(f().workspace.upper, f().workspace.lower)) for n, f in ROBOTS.items()}
     assert vol["youbot"] < vol["baxter"] < vol["ur5e"]
+
+
+def _tilted_off_plane(robot, q: np.ndarray, deg: float) -> np.ndarray:
+    """FK of ``q`` (base frame) with the flange's z axis turned ``deg`` out of the arm's vertical plane."""
+    T = robot.fk(q[None])[0]
+    normal = np.array([-np.sin(q[0]), np.cos(q[0]), 0.0])  # the plane through joint 1's axis
+    u = np.cross(normal, T[:3, 2])
+    T[:3, :3] = se3.so3_exp(u / np.linalg.norm(u) * np.deg2rad(deg)) @ T[:3, :3]
+    return T
+
+
+@pytest.mark.parametrize("deg, reachable", [(0.4, True), (0.6, False)])
+def test_youbot_paths_reach_what_its_ik_tolerance_admits_off_the_plane(deg, reachable):
+    """The closed form's projection onto the arm's plane errs by exactly the off-plane angle, so a
+    path's poses 0.4 degree off the plane are reached within IK's 0.5 degree (as ``robot.ik`` says of
+    each), and 0.6 degree off they are not. Before, paths refused anything past 0.25 degree."""
+    from tooluse.core.execution import execute_trajectory
+
+    robot = youbot.create()
+    qs = robot.home[None] + np.linspace(0.0, 0.05, 6)[:, None] * np.array([1.0, 0.5, -0.5, 0.3, 0.2])
+    T_base = [_tilted_off_plane(robot, q, deg) for q in qs]
+    assert all(robot.ik(T, q_seed=q).success == reachable for T, q in zip(T_base, qs))
+    T_world = [robot.T_world_base @ T for T in T_base]
+    rep = execute_trajectory(robot, T_world, ["functional"] * len(T_world), np.eye(4))
+    assert bool(np.all(rep.executed)) == reachable
+    if reachable:
+        dr = [se3.pose_distance(robot.fk(q[None])[0], T)[1] for q, T in zip(rep.joints, T_base)]
+        assert np.allclose(dr, np.deg2rad(deg), atol=1e-6)
