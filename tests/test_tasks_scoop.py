@@ -162,3 +162,28 @@ def test_ten_trials_ur5e_meet_the_target(skill):
     """The issue's figure: a mean rating of at least 0.95 over 10 UR5e trials (seed 0)."""
     m = ev.evaluate_task(S.TASK, get_plugin_manager().get("robots", "ur5e").create(), skill, trials=10, seed=0)
     assert m.summary()["mean"] >= 0.95 and m.summary()["unreachable"] == 0
+
+
+def test_the_youbot_plans_the_paper_taught_scoop_at_the_true_poses():
+    """A skill taught with the paper profile's noise is tilted a few tenths of a degree, so on seed 0's
+    configurations its flange poses leave the youBot's plane by 0.04-0.44 degree (the ideal skill's:
+    up to 0.25). The 5-DoF arm reaches them within IK's 0.5 degree and plans 9 of 10 (as the ideal
+    skill: trial 0 is out of reach for both); when its closed form refused more than 0.25 degree it
+    planned 4 of 10. Planning only, no physics, no perception."""
+    from tooluse.core.errors import TaskFailed
+    from tooluse.core.evaluation.baselines import plan_method
+    from tooluse.core.evaluation.realism import PAPER, teach
+    from tooluse.core.evaluation.trials import trial_rng
+
+    robot = get_plugin_manager().get("robots", "youbot").create()
+    sk = learn_skill(teach(S.TASK.demonstrate(20, seed=0), PAPER, 0))
+    grasps = S.TASK.grasps()
+    planned = 0
+    for i in range(10):
+        cfg = S.TASK.sample_config(trial_rng(0, "scoop", i), robot.workspace)
+        try:
+            plan_method(sk, robot, cfg, grasps[i % len(grasps)])
+            planned += 1
+        except TaskFailed:
+            pass
+    assert planned >= 8, planned
