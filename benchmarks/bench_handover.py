@@ -52,10 +52,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="folder for the receiver's-view pictures")
     ap.add_argument("--cut-edge", default="thinnest", choices=["thinnest", "star2"],
                     help="the cut's tool alignment: the handover's (the sharpest kept edge), or Star 2's own choice")
+    ap.add_argument("--stir-face", default=None, choices=["star2", "face-on", "edge-on"],
+                    help="the stir's tool alignment: Star 2's own choice, or of its kept hypotheses the one facing "
+                         "most (face-on) or least (edge-on) as the spatula's blade (default: run.STIR_FACE)")
     args = ap.parse_args(argv)
     from tooluse.plugins.tasks.handover import run as handover_run
 
     handover_run.CUT_EDGE = args.cut_edge
+    if args.stir_face is not None:
+        handover_run.STIR_FACE = args.stir_face
 
     from tooluse.plugins.tasks.handover.cases import CONFIG_SEED, TEST_SET
     from tooluse.plugins.tasks.handover.run import flipped_condition, run_handover, summary

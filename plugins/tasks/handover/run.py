@@ -89,6 +89,10 @@ _ALIGNMENTS: dict[tuple, ToolAlignment] = {}
 #: the contact line (:func:`.cut_edge.cut_alignment`), or ``"star2"``, Star 2's own choice (the best box
 #: score; the handover's before stop 21, kept for ``bench_handover.py --cut-edge star2``)
 CUT_EDGE = "thinnest"
+#: the stir's alignment: ``"star2"``, Star 2's own choice (the best box score), or of Star 2's kept
+#: hypotheses the one whose working end faces most (``"face-on"``) or least (``"edge-on"``) as the source
+#: spatula's blade does (:func:`.stir_face.stir_alignment`; ``bench_handover.py --stir-face``)
+STIR_FACE = "star2"
 
 
 def tool_alignment(src: SourceSkill, tool: HandoverTool, method: str = "star2") -> ToolAlignment:
@@ -96,12 +100,18 @@ def tool_alignment(src: SourceSkill, tool: HandoverTool, method: str = "star2") 
     with ``method="star2"``, as :data:`CUT_EDGE` says."""
     v = np.asarray(tool.mesh.vertices)
     edge = CUT_EDGE if method == "star2" and src.skill.task == "cut" and hasattr(src.task, "edge") else ""
+    if method == "star2" and src.skill.task == "stir" and STIR_FACE != "star2":
+        edge = STIR_FACE
     key = (src.skill.task, tool.name, method, edge, len(v), round(float(v.sum()), 9))
     if key not in _ALIGNMENTS:
         if edge == "thinnest":
             from .cut_edge import cut_alignment
 
             _ALIGNMENTS[key] = cut_alignment(src, tool.mesh)
+        elif edge in ("face-on", "edge-on"):
+            from .stir_face import stir_alignment
+
+            _ALIGNMENTS[key] = stir_alignment(src, tool.mesh, edge)
         else:
             _ALIGNMENTS[key] = align_tool(src.skill, src.tool_mesh, src.contact_points, src.man_mesh, tool.mesh, method)
     return _ALIGNMENTS[key]
