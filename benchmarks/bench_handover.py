@@ -121,8 +121,8 @@ def main(argv: list[str] | None = None) -> int:
                             f"{mean('wrist_translation_m', 100.0)} | {mean('rula_take')} | {mean('rula_task')} | "
                             f"{ok}/{len(v)} | {dt:.0f} | {why} |")
                 print(rows[-1], file=sys.stderr, flush=True)
-    print(f"Tool alignment: {args.alignment} (cut: {args.cut_edge}); {args.trials} trial(s) per case (configuration seeds "
-          f"{CONFIG_SEED}..{CONFIG_SEED + args.trials - 1})\n")
+    print(f"Tool alignment: {args.alignment} (cut: {args.cut_edge}; stir: {handover_run.STIR_FACE}); {args.trials} "
+          f"trial(s) per case (configuration seeds {CONFIG_SEED}..{CONFIG_SEED + args.trials - 1})\n")
     print("\n".join(rows))
     print("\nSummary per robot and level (means over cases and trials; success over all trials):\n")
     print("| robot | level | condition | wrist rot. (deg) | wrist transl. (cm) | RULA take | RULA task | task success |")

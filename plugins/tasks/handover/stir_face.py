@@ -107,6 +107,8 @@ def stir_alignment(src: object, tool_mesh: trimesh.Trimesh, which: str = "face-o
     (``which="face-on"``) or least (``"edge-on"``) as the source's does (then the better box score),
     followed by the alignment's own finishing steps (:func:`.alignment.refine_roll`, ``lay_flat``,
     ``seat_tip``, as :func:`.alignment.align_tool`). A :class:`.alignment.ToolAlignment`."""
+    from tooluse.core.substitution import DEFAULT, Cloud
+
     from .alignment import ToolAlignment, lay_flat, refine_roll, seat_tip
 
     if which not in ("face-on", "edge-on"):
@@ -117,11 +119,10 @@ def stir_alignment(src: object, tool_mesh: trimesh.Trimesh, which: str = "face-o
     sign = -1.0 if which == "face-on" else 1.0
     r = min(kept, key=lambda r: (round(sign * r.cos, 2), r.candidate.shape_score))  # type: ignore[attr-defined]
     c = r.candidate
-    from tooluse.core.substitution import DEFAULT, Cloud
-
     sub = Cloud.from_mesh(tool_mesh, DEFAULT, 1)
-    al = ToolAlignment(r.T, np.asarray(sub.points[c.contact], dtype=float), float(c.score),  # type: ignore[attr-defined]
-                       f"stir {which} ({c.step}, box score {c.shape_score:.4f}, |cos| {r.cos:.2f})")  # type: ignore[attr-defined]
-    s, m, contact = src.tool_mesh, src.tool_mesh, src.contact_points  # type: ignore[attr-defined]
-    al = lay_flat(refine_roll(al, s, contact, tool_mesh), m, contact, tool_mesh)
-    return seat_tip(al, s, contact, tool_mesh)
+    how = f"stir {which} ({c.step}, box score {c.shape_score:.4f}, |cos| {r.cos:.2f})"  # type: ignore[attr-defined]
+    contact_pts = np.asarray(sub.points[c.contact], dtype=float)  # type: ignore[attr-defined]
+    al = ToolAlignment(r.T, contact_pts, float(c.score), how)  # type: ignore[attr-defined]
+    mesh, contact = src.tool_mesh, src.contact_points  # type: ignore[attr-defined]
+    al = lay_flat(refine_roll(al, mesh, contact, tool_mesh), mesh, contact, tool_mesh)
+    return seat_tip(al, mesh, contact, tool_mesh)
