@@ -52,10 +52,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="folder for the receiver's-view pictures")
     ap.add_argument("--cut-edge", default="thinnest", choices=["thinnest", "star2"],
                     help="the cut's tool alignment: the handover's (the sharpest kept edge), or Star 2's own choice")
+    ap.add_argument("--stir-face", default=None, choices=["star2", "face-on", "edge-on"],
+                    help="the stir's tool alignment: Star 2's own choice, or of its kept hypotheses the one facing "
+                         "most (face-on) or least (edge-on) as the spatula's blade (default: run.STIR_FACE)")
     args = ap.parse_args(argv)
     from tooluse.plugins.tasks.handover import run as handover_run
 
     handover_run.CUT_EDGE = args.cut_edge
+    if args.stir_face is not None:
+        handover_run.STIR_FACE = args.stir_face
 
     from tooluse.plugins.tasks.handover.cases import CONFIG_SEED, TEST_SET
     from tooluse.plugins.tasks.handover.run import flipped_condition, run_handover, summary
@@ -116,8 +121,8 @@ def main(argv: list[str] | None = None) -> int:
                             f"{mean('wrist_translation_m', 100.0)} | {mean('rula_take')} | {mean('rula_task')} | "
                             f"{ok}/{len(v)} | {dt:.0f} | {why} |")
                 print(rows[-1], file=sys.stderr, flush=True)
-    print(f"Tool alignment: {args.alignment} (cut: {args.cut_edge}); {args.trials} trial(s) per case (configuration seeds "
-          f"{CONFIG_SEED}..{CONFIG_SEED + args.trials - 1})\n")
+    print(f"Tool alignment: {args.alignment} (cut: {args.cut_edge}; stir: {handover_run.STIR_FACE}); {args.trials} "
+          f"trial(s) per case (configuration seeds {CONFIG_SEED}..{CONFIG_SEED + args.trials - 1})\n")
     print("\n".join(rows))
     print("\nSummary per robot and level (means over cases and trials; success over all trials):\n")
     print("| robot | level | condition | wrist rot. (deg) | wrist transl. (cm) | RULA take | RULA task | task success |")
