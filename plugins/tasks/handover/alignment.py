@@ -29,7 +29,7 @@ from scipy.spatial import cKDTree
 from tooluse.core import se3
 from tooluse.core.documents import Skill
 
-__all__ = ["ToolAlignment", "align_tool", "principal_axis_alignment", "star2_alignment", "oriented_box", "STAND_IN",
+__all__ = ["ToolAlignment", "align_tool", "principal_axis_alignment", "star2_alignment", "placed_hypotheses", "oriented_box", "STAND_IN",
            "STAR2", "METHODS", "refine_roll", "lay_flat", "seat_tip"]
 
 STAND_IN = "stand-in: principal axes"
@@ -121,6 +121,27 @@ def star2_alignment(skill: Skill, source_mesh: trimesh.Trimesh, man_mesh: trimes
     pts = res.clouds["sub_tool"].points[res.tool.sub_contact]
     return ToolAlignment(res.T_srctool_subtool.copy(), np.asarray(pts, dtype=float), float(res.tool.score),
                          f"{STAR2} ({res.tool.step} step)")
+
+
+def placed_hypotheses(skill: Skill, source_mesh: trimesh.Trimesh, man_mesh: trimesh.Trimesh,
+                      tool_mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray, list[tuple]]:
+    """Every box-to-box hypothesis of Star 2's global step aligning ``tool_mesh`` to the skill's source
+    tool ``source_mesh`` (learned on ``man_mesh``), best box score first, each placed as the alignment
+    places its choice (:func:`tooluse.core.substitution.align.placed`): ``(source contact points (K, 3,
+    source tool frame), the substitute's cloud points (M, 3, its own frame), [(candidate,
+    T_srctool_subtool (4, 4))])``; a candidate's ``contact`` indexes the cloud points. Deterministic given
+    the meshes (seed 0, as Star 2's ``seed_free``)."""
+    from tooluse.core.substitution import DEFAULT, Cloud, source_contact
+    from tooluse.core.substitution.align import global_hypotheses, placed
+
+    src = Cloud.from_mesh(source_mesh, DEFAULT, 0)
+    man = Cloud.from_mesh(man_mesh, DEFAULT, 0, segmented=False)
+    sub = Cloud.from_mesh(tool_mesh, DEFAULT, 1)
+    t_idx, _, _ = source_contact(skill, src, man, DEFAULT)
+    contact = np.asarray(src.points[t_idx], dtype=float)
+    centre = contact.mean(axis=0)
+    return contact, np.asarray(sub.points, dtype=float), [(c, placed(c, centre))
+                                                          for c in global_hypotheses(src, sub, t_idx, DEFAULT, 0)]
 
 
 #: the working end's cross-section: surface samples this far (m) back from the contact area's far end

@@ -106,23 +106,14 @@ def cut_hypotheses(skill: Skill, source_mesh: trimesh.Trimesh, man_mesh: trimesh
     (:func:`tooluse.core.substitution.align.placed`) and its :class:`EdgeProfile` (``depth_m``: how deep
     the body is taken; ``own``: the tool's surface samples, default :func:`_samples`). Deterministic given
     the meshes (seed 0, as Star 2's ``seed_free``)."""
-    from tooluse.core.substitution import DEFAULT, Cloud, source_contact
-    from tooluse.core.substitution.align import global_hypotheses, placed
+    from .alignment import placed_hypotheses
 
-    src = Cloud.from_mesh(source_mesh, DEFAULT, 0)
-    man = Cloud.from_mesh(man_mesh, DEFAULT, 0, segmented=False)
-    sub = Cloud.from_mesh(tool_mesh, DEFAULT, 1)
-    t_idx, _, _ = source_contact(skill, src, man, DEFAULT)
-    centre = src.points[t_idx].mean(axis=0)
+    contact, _, hyps = placed_hypotheses(skill, source_mesh, man_mesh, tool_mesh)
     d, _, _ = _axes(edge, outward)
-    u = src.points[t_idx] @ d
+    u = contact @ d
     own = _samples(tool_mesh) if own is None else own
-    out = []
-    for c in global_hypotheses(src, sub, t_idx, DEFAULT, 0):
-        T = placed(c, centre)
-        out.append((c, T, edge_profile(own @ T[:3, :3].T + T[:3, 3], (float(u.min()), float(u.max())), edge, outward,
-                                       depth_m, own)))
-    return out
+    return [(c, T, edge_profile(own @ T[:3, :3].T + T[:3, 3], (float(u.min()), float(u.max())), edge, outward,
+                                depth_m, own)) for c, T in hyps]
 
 
 def on_first_contact(T: np.ndarray, own: np.ndarray, edge: tuple, outward: np.ndarray, centre: np.ndarray,

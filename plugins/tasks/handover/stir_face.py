@@ -37,13 +37,15 @@ SAMPLES = 20000
 class FaceRow:
     """One hypothesis: its Star 2 ``candidate``, ``T`` (4, 4, substitute -> source tool frame), the
     substitute's working-end face normal ``normal`` (3, source frame), ``flatness`` (its cross-section's
-    thin sd over its broad sd, < 1) and ``cos`` (|normal . the source's face normal|)."""
+    thin sd over its broad sd, < 1), ``cos`` (|normal . the source's face normal|) and ``contact`` (J, 3:
+    the candidate's contact points, the substitute's own frame)."""
 
     candidate: object
     T: np.ndarray
     normal: np.ndarray
     flatness: float
     cos: float
+    contact: np.ndarray
 
 
 def face_normal(points: np.ndarray, axis: np.ndarray, span: tuple[float, float]) -> tuple[np.ndarray, float]:
@@ -78,26 +80,21 @@ def stir_hypotheses(skill: Skill, source_mesh: trimesh.Trimesh, man_mesh: trimes
     global step, best box score first, its :class:`FaceRow`. The working end is the part of each tool
     within the source's contact area's span along the source tool's primary axis (for the substitute:
     its own contact area's span, along the same axis once placed)."""
-    from tooluse.core.substitution import DEFAULT, Cloud, source_contact
-    from tooluse.core.substitution.align import global_hypotheses, placed
+    from .alignment import placed_hypotheses
 
-    src = Cloud.from_mesh(source_mesh, DEFAULT, 0)
-    man = Cloud.from_mesh(man_mesh, DEFAULT, 0, segmented=False)
-    sub = Cloud.from_mesh(tool_mesh, DEFAULT, 1)
-    t_idx, _, _ = source_contact(skill, src, man, DEFAULT)
-    centre = src.points[t_idx].mean(axis=0)
+    contact, sub_points, hyps = placed_hypotheses(skill, source_mesh, man_mesh, tool_mesh)
     axis = _axis(np.asarray(source_mesh.vertices))
     src_pts = np.asarray(source_mesh.sample(SAMPLES, seed=0), dtype=float)
-    ts = src.points[t_idx] @ axis
+    ts = contact @ axis
     n_src, _ = face_normal(src_pts, axis, (float(ts.min()), float(ts.max())))
     own = np.asarray(tool_mesh.sample(SAMPLES, seed=0), dtype=float)
     rows = []
-    for c in global_hypotheses(src, sub, t_idx, DEFAULT, 0):
-        T = placed(c, centre)
+    for c, T in hyps:
         P = own @ T[:3, :3].T + T[:3, 3]
-        tc = (sub.points[c.contact] @ T[:3, :3].T + T[:3, 3]) @ axis
+        mine = sub_points[c.contact]  # type: ignore[attr-defined]
+        tc = (mine @ T[:3, :3].T + T[:3, 3]) @ axis
         n, flat = face_normal(P, axis, (float(tc.min()), float(tc.max())))
-        rows.append(FaceRow(c, T, n, flat, float(abs(n @ n_src))))
+        rows.append(FaceRow(c, T, n, flat, float(abs(n @ n_src)), mine))
     return n_src, rows
 
 
@@ -107,8 +104,6 @@ def stir_alignment(src: object, tool_mesh: trimesh.Trimesh, which: str = "face-o
     (``which="face-on"``) or least (``"edge-on"``) as the source's does (then the better box score),
     followed by the alignment's own finishing steps (:func:`.alignment.refine_roll`, ``lay_flat``,
     ``seat_tip``, as :func:`.alignment.align_tool`). A :class:`.alignment.ToolAlignment`."""
-    from tooluse.core.substitution import DEFAULT, Cloud
-
     from .alignment import ToolAlignment, lay_flat, refine_roll, seat_tip
 
     if which not in ("face-on", "edge-on"):
@@ -119,10 +114,8 @@ def stir_alignment(src: object, tool_mesh: trimesh.Trimesh, which: str = "face-o
     sign = -1.0 if which == "face-on" else 1.0
     r = min(kept, key=lambda r: (round(sign * r.cos, 2), r.candidate.shape_score))  # type: ignore[attr-defined]
     c = r.candidate
-    sub = Cloud.from_mesh(tool_mesh, DEFAULT, 1)
     how = f"stir {which} ({c.step}, box score {c.shape_score:.4f}, |cos| {r.cos:.2f})"  # type: ignore[attr-defined]
-    contact_pts = np.asarray(sub.points[c.contact], dtype=float)  # type: ignore[attr-defined]
-    al = ToolAlignment(r.T, contact_pts, float(c.score), how)  # type: ignore[attr-defined]
+    al = ToolAlignment(r.T, r.contact, float(c.score), how)  # type: ignore[attr-defined]
     mesh, contact = src.tool_mesh, src.contact_points  # type: ignore[attr-defined]
     al = lay_flat(refine_roll(al, mesh, contact, tool_mesh), mesh, contact, tool_mesh)
     return seat_tip(al, mesh, contact, tool_mesh)
