@@ -354,6 +354,15 @@ def screw_path_length(S: ArrayLike, theta: float) -> tuple[float, float]:
     return th * float(np.linalg.norm(S[3:])), th * float(np.linalg.norm(S[:3]))
 
 
+def screw_steps(dist: ArrayLike, rot: ArrayLike, max_step_m: float, max_step_rad: float) -> np.ndarray:
+    """How many equal steps (int, at least 1; the shape of ``dist`` and ``rot``) keep neighbours along
+    screw paths of length ``dist`` (m) and turn ``rot`` (rad) at most ``max_step_m`` and ``max_step_rad``
+    apart. A whole number of steps give or take float noise (12 pi / 4.5 degrees = 480 + 1 ulp) is that
+    number."""
+    n = np.ceil(np.maximum(np.asarray(dist, dtype=float) / max_step_m, np.asarray(rot, dtype=float) / max_step_rad) - 1e-9)
+    return np.maximum(1, n.astype(int))
+
+
 def interpolate_screw(
     T_w_a: ArrayLike,
     S: ArrayLike,
@@ -366,8 +375,7 @@ def interpolate_screw(
     neighbours are at most ``max_step_m`` and ``max_step_rad`` apart."""
     T_w_a = np.asarray(T_w_a, dtype=float)
     dist, rot = screw_path_length(S, theta)
-    # a whole number of steps give or take float noise (12 pi / 4.5 degrees = 480 + 1 ulp) is that number
-    n = max(1, int(np.ceil(max(dist / max_step_m, rot / max_step_rad) - 1e-9)))
+    n = int(screw_steps(dist, rot, max_step_m, max_step_rad))
     ts = np.linspace(0.0, float(theta), n + 1)
     if not include_start:
         ts = ts[1:]

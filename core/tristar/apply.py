@@ -121,8 +121,7 @@ def _screw_paths(xi: np.ndarray, s: LearnSettings) -> tuple[np.ndarray, np.ndarr
     w, v = xi[:, :3], xi[:, 3:]
     rot, dist = np.linalg.norm(w, axis=1), np.linalg.norm(v, axis=1)
     # as se3.screw_path_length: |v| theta travelled, |omega| theta turned (here xi = S theta)
-    # as se3.interpolate_screw, a whole number of steps give or take float noise is that number
-    n = np.maximum(1, np.ceil(np.maximum(dist / s.max_step_m, rot / s.max_step_rad) - 1e-9).astype(int))
+    n = se3.screw_steps(dist, rot, s.max_step_m, s.max_step_rad)
     t = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in n])
     return se3.exp6_many(np.repeat(xi, n + 1, axis=0) * t[:, None]), n + 1
 
