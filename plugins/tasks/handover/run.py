@@ -96,22 +96,22 @@ STIR_FACE = "star2"
 
 
 def tool_alignment(src: SourceSkill, tool: HandoverTool, method: str = "star2") -> ToolAlignment:
-    """The alignment of ``tool`` to the source tool of ``src`` (computed once per process); for a cut
-    with ``method="star2"``, as :data:`CUT_EDGE` says."""
+    """The alignment of ``tool`` to the source tool of ``src`` (computed once per process); with
+    ``method="star2"``, a cut's as :data:`CUT_EDGE` says and a stir's as :data:`STIR_FACE` says."""
     v = np.asarray(tool.mesh.vertices)
-    edge = CUT_EDGE if method == "star2" and src.skill.task == "cut" and hasattr(src.task, "edge") else ""
+    choice = CUT_EDGE if method == "star2" and src.skill.task == "cut" and hasattr(src.task, "edge") else ""
     if method == "star2" and src.skill.task == "stir" and STIR_FACE != "star2":
-        edge = STIR_FACE
-    key = (src.skill.task, tool.name, method, edge, len(v), round(float(v.sum()), 9))
+        choice = STIR_FACE
+    key = (src.skill.task, tool.name, method, choice, len(v), round(float(v.sum()), 9))
     if key not in _ALIGNMENTS:
-        if edge == "thinnest":
+        if choice == "thinnest":
             from .cut_edge import cut_alignment
 
             _ALIGNMENTS[key] = cut_alignment(src, tool.mesh)
-        elif edge in ("face-on", "edge-on"):
+        elif choice in ("face-on", "edge-on"):
             from .stir_face import stir_alignment
 
-            _ALIGNMENTS[key] = stir_alignment(src, tool.mesh, edge)
+            _ALIGNMENTS[key] = stir_alignment(src, tool.mesh, choice)
         else:
             _ALIGNMENTS[key] = align_tool(src.skill, src.tool_mesh, src.contact_points, src.man_mesh, tool.mesh, method)
     return _ALIGNMENTS[key]
