@@ -129,6 +129,8 @@ def run_trajectory(task: Task, robot: Robot, config: TaskConfig, T_flange_tool: 
     try:
         world.client.setPhysicsEngineParameter(numSolverIterations=int(prm["solver_iterations"]))
         scene = task.build_scene(world, config) or {}
+        if "floor" not in world.bodies:  # what leaves the table lands on the floor, as in a lab
+            world.add_floor()
         arm = world.add_robot(robot)
         arm.set_joints(joints[0])
         task.add_tool(world, arm.flange_pose() @ T_flange_tool, "tool")

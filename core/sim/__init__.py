@@ -17,6 +17,6 @@ body's frame is its mesh/primitive's own origin (not pybullet's centre of mass f
 
 from ._gripper import ROBOTIQ_2F85, GripHold, Gripper
 from ._robot import Collision, SimExecution, SimRobot
-from ._world import SimError, World
+from ._world import FLOOR_Z, SimError, World
 
-__all__ = ["ROBOTIQ_2F85", "Collision", "GripHold", "Gripper", "SimError", "SimExecution", "SimRobot", "World"]
+__all__ = ["FLOOR_Z", "ROBOTIQ_2F85", "Collision", "GripHold", "Gripper", "SimError", "SimExecution", "SimRobot", "World"]

@@ -204,7 +204,7 @@ class SimRobot:
             if other in mine or other in allowed:
                 continue
             for pt in c.getClosestPoints(self.body, ob, margin):
-                if pt[3] >= 0 or other != "table":  # the base link stands on or next to the table
+                if pt[3] >= 0 or other not in ("table", "floor"):  # the base stands on or by them
                     out.append(Collision(self.name, self.link_names[pt[3]], other, "", pt[8]))
             if self.tool:
                 for pt in c.getClosestPoints(self.world.bodies[self.tool], ob, margin):

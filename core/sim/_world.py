@@ -24,6 +24,11 @@ def _pq(T: ArrayLike) -> tuple[list[float], list[float]]:
     return pos.tolist(), quat.tolist()
 
 
+#: the floor's height (m) under the table top at z = 0: a 0.75 m table, the common height of a
+#: work or dining table (EN 1729/1730 size classes put adult tables at 0.71-0.76 m)
+FLOOR_Z = -0.75
+
+
 class World:
     """A pybullet world. ``kinematic=True`` disables physics: bodies stay where they are put and
     robots move by setting joints, which is fast and deterministic (for planning and checks).
@@ -62,6 +67,14 @@ class World:
         """A static box table with its top face at ``top_z``; default spans x in [0.25, 0.95], y in [-0.6, 0.6]."""
         T = se3.transform_from(p=[center_xy[0], center_xy[1], top_z - size[2] / 2])
         return self.add_box(name, tuple(s / 2 for s in size), T, mass=0.0, rgba=(0.75, 0.6, 0.45, 1.0))
+
+    def add_floor(self, z: float | None = None, name: str = "floor", half_side_m: float = 3.0) -> int:
+        """A static floor: a 2 cm slab, ``2 * half_side_m`` square, its top at ``z`` (default
+        :data:`FLOOR_Z`, a 0.75 m table's floor under ``add_table``'s top at 0). Things pushed or
+        knocked off the table land on it instead of falling without end."""
+        z = FLOOR_Z if z is None else float(z)
+        T = se3.transform_from(p=[0.5, 0.0, z - 0.01])
+        return self.add_box(name, (half_side_m, half_side_m, 0.01), T, mass=0.0, rgba=(0.55, 0.55, 0.58, 1.0))
 
     def add_box(self, name: str, half_extents: tuple[float, float, float], T_world_body: ArrayLike,
                 mass: float = 0.1, rgba: tuple[float, ...] = (0.2, 0.4, 0.9, 1.0), friction: float = 0.6) -> int:
