@@ -159,17 +159,16 @@ def _all_finite(x: Array) -> bool:
 def _flange_targets_many(robot: Robot, candidates: list, T_flange_tool: ArrayLike) -> _Batch:
     """:func:`_flange_targets` and :func:`_check_components` of every candidate in one array pass
     (the poses are checked now, the targets made when asked for)."""
-    sizes, lens, arrays = [], [], True
-    for poses, comps in candidates:  # one loop over the candidates for what the batch needs of each
-        sizes.append(len(poses))
-        lens.append(len(comps))
-        arrays = arrays and isinstance(poses, np.ndarray) and poses.ndim == 3
-    sizes = np.array(sizes)
+    K = len(candidates)
+    poses_all = [poses for poses, _ in candidates]
+    comps_all = [comps for _, comps in candidates]
+    sizes = np.fromiter(map(len, poses_all), int, K)
+    lens = np.fromiter(map(len, comps_all), int, K)
     try:
-        if arrays:
-            flat = np.concatenate([poses for poses, _ in candidates]).astype(float, copy=False)  # apply_skill's
+        if all(isinstance(poses, np.ndarray) and poses.ndim == 3 for poses in poses_all):  # apply_skill's
+            flat = np.concatenate(poses_all).astype(float, copy=False)
         else:  # lists of 4x4s: numpy walks every pose (~1 us each)
-            flat = np.asarray([p for poses, _ in candidates for p in poses], dtype=float)
+            flat = np.asarray([p for poses in poses_all for p in poses], dtype=float)
     except ValueError:  # ragged: let the per-candidate check say which
         flat = None
     if flat is None or flat.ndim != 3 or flat.shape[1:] != (4, 4) or sizes.min() == 0:
@@ -178,22 +177,24 @@ def _flange_targets_many(robot: Robot, candidates: list, T_flange_tool: ArrayLik
         codes = np.array([_CODE[c] for c in np.concatenate(labs)], dtype=np.int8)
         return _Batch(np.concatenate(Ts), codes, np.cumsum(sizes) - sizes, sizes, np.eye(4), np.eye(4))
     A, B = _target_transforms(robot, flat, T_flange_tool)
-    lens = np.array(lens)
     if np.any(lens != sizes):
         k = int(np.flatnonzero(lens != sizes)[0])
         raise DocumentError(f"components: expected {sizes[k]} labels (one per pose), got {lens[k]}")
-    return _Batch(flat, _label_array(candidates), np.cumsum(sizes) - sizes, sizes, A, B)
+    return _Batch(flat, _label_array(comps_all), np.cumsum(sizes) - sizes, sizes, A, B)
 
 
-def _label_array(candidates: list) -> Array:
-    """Every candidate's component labels as one array of codes (sum P,) (:data:`_CODE`), each
-    distinct label sequence checked and converted once: candidates from one skill mostly share
-    theirs (converting 30,000 strings one candidate at a time cost ~3 ms, most of the batch's time)."""
+def _label_array(labels: list) -> Array:
+    """Every candidate's component labels (``labels``: one sequence per candidate) as one array of
+    codes (sum P,) (:data:`_CODE`), each distinct label sequence checked and converted once:
+    candidates from one skill mostly share theirs (converting 30,000 strings one candidate at a time
+    cost ~3 ms, most of the batch's time). A list equal to the last candidate's (the same object, or
+    equal element by element: list equality compares the interned strings by identity first, ~0.1 us
+    against ~0.5 us to hash a tuple of them) reuses its codes."""
     seen: dict[tuple, Array] = {}
     per = []
     last, arr = None, None
-    for _, comps in candidates:
-        if comps is not last:  # the same list as the last candidate's: the same codes
+    for comps in labels:
+        if comps is not last and not (type(comps) is list and type(last) is list and comps == last):
             key = tuple(comps)
             arr = seen.get(key)
             if arr is None:
@@ -616,7 +617,7 @@ def _choose_numerical(robot: Robot, batch: _Batch, q0: Array, samples: int, full
     reach = robot.reach()
     if reach is not None:  # the functional poses, all of them, within the reach sphere
         f_all = np.flatnonzero(batch.code == _FUNCTIONAL)
-        far = se3.norms(batch.targets(f_all)[:, :3, 3] - reach[0]) > reach[1]
+        far = _outside(batch, f_all, reach[0], reach[1])
         owner = np.repeat(np.arange(K), batch.size)[f_all]
         has = has & (np.bincount(owner[far], minlength=K) == 0)
     alive = np.flatnonzero(has)
@@ -650,6 +651,29 @@ def _choose_numerical(robot: Robot, batch: _Batch, q0: Array, samples: int, full
             return _chosen(robot, batch, int(ks[i]), q[i], pe[i], re[i], ok[i], q0, checked)
     raise TaskFailed(f"no candidate's functional part is fully reachable ({K} candidates, "
                      f"{checked} fully checked)", robot=robot.name)
+
+
+#: a flange target whose position, computed by :func:`_outside`'s products, is within this of the
+#: sphere is decided by its matrix (the two differ by a few ulps, ~1e-15 m)
+_OUTSIDE_MARGIN_M = 1e-9
+
+
+def _outside(batch: _Batch, rows: Array, centre: Array, radius: float) -> Array:
+    """Whether the flange targets of the flat poses ``rows`` (M,) lie outside the sphere (``centre``
+    (3,), ``radius`` m): the decision of ``norms(batch.targets(rows)[:, :3, 3] - centre) > radius``
+    without making the M targets (two 4x4 products each, ~0.2 us a pose, for ~3 us of positions).
+    A target's position is ``R_A (R_W p_B + p_W) + p_A``; computed so it differs from the matrix
+    products' by rounding only, so the poses within :data:`_OUTSIDE_MARGIN_M` of the sphere take
+    the matrices' answer."""
+    A, B = batch.A, batch.B
+    W = batch.W.reshape(-1, 16).take(rows, axis=0)[:, :12].reshape(-1, 4)  # rows 0-2 of each pose
+    x = (W @ np.append(B[:3, 3], 1.0)).reshape(-1, 3) @ A[:3, :3].T + (A[:3, 3] - centre)
+    d = np.sqrt(np.einsum("ij,ij->i", x, x))
+    far = d > radius
+    unsure = np.flatnonzero(np.abs(d - radius) <= _OUTSIDE_MARGIN_M)
+    if unsure.size:
+        far[unsure] = se3.norms(batch.targets(rows[unsure])[:, :3, 3] - centre) > radius
+    return far
 
 
 def _prefilter(robot: Robot, Ts: list[Array], labels: list[Array], q0: Array, samples: int) -> tuple[Array, ...]:

@@ -44,7 +44,17 @@ class AnalyticIK(Protocol):
 
 
 def _wrap(a: Array) -> Array:
-    return (a + np.pi) % TWO_PI - np.pi
+    """``(a + pi) % 2 pi - pi``, the same floats. Where every ``s = a + pi`` lies in [-2 pi, 4 pi)
+    (closed-form angles do), ``s % 2 pi`` is ``s - 2 pi`` above 2 pi (exact: Sterbenz), ``s + 2 pi``
+    below 0 (numpy's fmod-then-add) and ``s`` between: numpy's float remainder costs ~13 ns an
+    entry, these few passes ~2 (checked against ``np.remainder`` bit for bit in the tests)."""
+    s = np.asarray(a, dtype=float) + np.pi
+    if s.size and -TWO_PI <= s.min() and s.max() < 2.0 * TWO_PI:  # NaN fails both
+        r = np.where(s >= TWO_PI, s - TWO_PI, s)
+        np.add(r, TWO_PI, out=r, where=s < 0.0)
+        r -= np.pi
+        return r
+    return s % TWO_PI - np.pi
 
 
 def nearest_representative(q: Array, ref: Array, lower: Array, upper: Array) -> tuple[Array, Array]:
@@ -139,9 +149,11 @@ class URClosedForm:
         A21 = y[:, None, 0] * s1 - y[:, None, 1] * c1
         A22 = z[:, None, 0] * s1 - z[:, None, 1] * c1
         c5 = np.clip(A22, -1.0, 1.0)
-        q5 = np.arccos(c5)
-        q5 = np.stack([q5, -q5], axis=2)  # (N, 2, 2)
-        s5 = np.sin(q5)
+        q5a = np.arccos(c5)
+        q5 = np.stack([q5a, -q5a], axis=2)  # (N, 2, 2)
+        # numpy's sin is odd and cos even to the bit (tested): each is taken once for both signs
+        s5a, c5a = np.sin(q5a), np.cos(q5a)
+        s5 = np.stack([s5a, -s5a], axis=2)
         ref6 = np.zeros(N) if q_ref is None else np.asarray(q_ref, dtype=float).reshape(N, -1)[:, 5]
         sing = np.abs(s5) < _SINGULAR
         safe = np.where(sing, 1.0, s5)
@@ -153,7 +165,7 @@ class URClosedForm:
         A1 = np.broadcast_to(A1, A0.shape)
         # C = Rx(pi/2) Ry(-q5) Rz(q6); Rz(q234) = A C^T: (0, 0) and (1, 0) entries are A0 . C[0], A1 . C[0]
         c6, s6 = np.cos(q6), np.sin(q6)
-        c5b, s5b = np.cos(q5), s5
+        c5b, s5b = c5a[:, :, None], s5
         # Ry(-q5) Rz(q6) row 0 = (c5 c6, -c5 s6, -s5); Rx(pi/2) keeps row 0
         C0 = np.stack([c5b * c6, -c5b * s6, -s5b], axis=-1)  # (N, 2, 2, 3)
         cos234 = np.einsum("nik,nijk->nij", A0, C0)
@@ -173,7 +185,9 @@ class URClosedForm:
         ok3 = np.abs(c3) <= 1.0 + 1e-12
         q3a = np.arccos(np.clip(c3, -1.0, 1.0))
         q3 = np.stack([q3a, -q3a], axis=-1)  # (N, 2, 2, 2)
-        q2 = _atan2(py, px)[..., None] - _atan2(a3 * np.sin(q3), a2 + a3 * np.cos(q3))  # the first once for both elbows
+        # atan2(a3 sin q3, a2 + a3 cos q3) for q3 = -q3a is minus that for q3a (sin odd, atan2 odd in y)
+        e = _atan2(a3 * np.sin(q3a), a2 + a3 * np.cos(q3a))
+        q2 = _atan2(py, px)[..., None] - np.stack([e, -e], axis=-1)  # the first once for both elbows
         q4 = q234[..., None] - q2 - q3
         shape = (N, 2, 2, 2)
         # q3, q5 (arccos) and q6 (atan2) lie in [-pi, pi] already: only q1, q2, q4 are wrapped, before
@@ -232,7 +246,8 @@ class YawPitchRollClosedForm:
         ok = np.abs(c3) <= 1.0 + 1e-12
         q3a = np.arccos(np.clip(c3, -1.0, 1.0))
         q3 = np.stack([q3a, -q3a], axis=-1)  # (N, 2, 2)
-        q2 = _atan2(wx, wz)[..., None] - _atan2(self.l3 * np.sin(q3), self.l2 + self.l3 * np.cos(q3))
+        e = _atan2(self.l3 * np.sin(q3a), self.l2 + self.l3 * np.cos(q3a))  # minus this for -q3a, to the bit
+        q2 = _atan2(wx, wz)[..., None] - np.stack([e, -e], axis=-1)
         q4 = phi[..., None] - q2 - q3
         # roll: Rz(q5) = Ry(-phi) Rz(-q1) R; its (1, 0) and (0, 0) entries
         x = R[:, :, 0]
@@ -281,9 +296,12 @@ def branch_paths(qb: Array, valid: Array, q0: Array, lower: Array, upper: Array,
     """
     # the work is done in the input's layout (K, P, B, n), where the passes along the path run over
     # contiguous (B, n) blocks; the results are views in the (K, B, P, ...) order
-    fin = np.isfinite(qb)
-    ok = valid & _all_last(fin)  # (K, P, B)
-    q = np.where(fin, qb, 0.0)  # a missing branch is NaN
+    if np.isfinite(np.add.reduce(qb, axis=None)):  # every branch's joints finite: one pass to say so
+        ok, q = valid.copy(), qb.copy()
+    else:
+        fin = np.isfinite(qb)
+        ok = valid & _all_last(fin)  # (K, P, B)
+        q = np.where(fin, qb, 0.0)  # a missing branch is NaN
     K, P, B, n = q.shape
     if P > 1:  # unwrapped along the path: each step's whole turns taken out (np.unwrap's rule, fewer passes)
         turns = np.diff(q, axis=1)

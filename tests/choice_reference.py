@@ -1,6 +1,7 @@
 """Candidate choice for closed-form robots as it was at 14fc0bf (issue 19, session 5's start), verbatim
 apart from imports: the anchor of ``tests/test_choice_equivalence.py`` (the faster code must give the
-same joints, usable poses, motions and choices, to the bit)."""
+same joints, usable poses, motions and choices, to the bit). The angle wrap (numpy's remainder) and
+the youBot's closed form are those of 8e0b463 (issue 19, session 11 made both faster)."""
 
 from __future__ import annotations
 
@@ -11,9 +12,13 @@ import numpy as np
 from tooluse.core import kinematics as kin
 from tooluse.core.robot import Robot  # noqa: I001 - before execution (robot re-exports it)
 from tooluse.core.execution import CandidateChoice, _Batch, _pad, _report
-from tooluse.core.ik import TWO_PI, _atan2, _wrap
+from tooluse.core.ik import TWO_PI, _atan2
 
 _SINGULAR = 1e-7
+
+
+def _wrap(a: Array) -> Array:
+    return (a + np.pi) % TWO_PI - np.pi
 
 Array = np.ndarray
 MAX_BRANCH_STEP_RAD = 1.0
@@ -219,3 +224,45 @@ def ur_branches(self: Any, T: Array, q_ref: Array | None = None) -> tuple[Array,
                   np.broadcast_to(q5[..., None], shape), np.broadcast_to(q6[..., None], shape)], axis=-1)
     valid = np.broadcast_to(ok1[:, None, None, None], shape) & np.broadcast_to(ok3[..., None], shape)
     return q.reshape(N, 8, 6), valid.reshape(N, 8)
+
+
+# YawPitchRollClosedForm.branches at 8e0b463, as a function of the closed form (``self``)
+def ypr_branches(self: Any, T: Array, q_ref: Array | None = None) -> tuple[Array, Array]:
+    """Joints (N, 4, 5) and existence (N, 4) for ``T`` (N, 4, 4)."""
+    T = np.asarray(T, dtype=float).reshape(-1, 4, 4)
+    N = len(T)
+    R, p = T[:, :3, :3], T[:, :3, 3]
+    a = R[:, :, 2]
+    rxy = np.hypot(p[:, 0], p[:, 1])
+    yaw_p = _atan2(p[:, 1], p[:, 0])
+    yaw_a = _atan2(a[:, 1], a[:, 0])
+    ref1 = np.zeros(N) if q_ref is None else np.asarray(q_ref, dtype=float).reshape(N, -1)[:, 0]
+    yaw_a = np.where(np.hypot(a[:, 0], a[:, 1]) < 1e-9, ref1, yaw_a)
+    yaw = np.where(rxy < 1e-9, yaw_a, yaw_p)
+    q1 = np.stack([yaw, yaw + np.pi], axis=1)  # (N, 2)
+    c1, s1 = np.cos(q1), np.sin(q1)
+    px = p[:, None, 0] * c1 + p[:, None, 1] * s1
+    pz = np.broadcast_to(p[:, None, 2], px.shape)
+    ax = a[:, None, 0] * c1 + a[:, None, 1] * s1
+    az = np.broadcast_to(a[:, None, 2], ax.shape)
+    phi = _atan2(ax, az)  # q2 + q3 + q4
+    wx = px - self.l4 * np.sin(phi) - self.x2
+    wz = pz - self.l4 * np.cos(phi) - self.z2
+    c3 = (wx**2 + wz**2 - self.l2**2 - self.l3**2) / (2.0 * self.l2 * self.l3)
+    ok = np.abs(c3) <= 1.0 + 1e-12
+    q3a = np.arccos(np.clip(c3, -1.0, 1.0))
+    q3 = np.stack([q3a, -q3a], axis=-1)  # (N, 2, 2)
+    q2 = _atan2(wx, wz)[..., None] - _atan2(self.l3 * np.sin(q3), self.l2 + self.l3 * np.cos(q3))
+    q4 = phi[..., None] - q2 - q3
+    x = R[:, :, 0]
+    xr0 = x[:, None, 0] * c1 + x[:, None, 1] * s1
+    xr1 = -x[:, None, 0] * s1 + x[:, None, 1] * c1
+    xr2 = np.broadcast_to(x[:, None, 2], xr0.shape)
+    m00 = np.cos(phi) * xr0 - np.sin(phi) * xr2
+    q5 = _atan2(xr1, m00)
+    off_plane = np.abs(-a[:, None, 0] * s1 + a[:, None, 1] * c1)
+    ok = ok & (off_plane <= np.sin(self.plane_tol_rad))
+    shape = (N, 2, 2)
+    q = np.stack([np.broadcast_to(q1[:, :, None], shape), q2, q3, q4, np.broadcast_to(q5[:, :, None], shape)],
+                 axis=-1)
+    return _wrap(q).reshape(N, 4, 5), np.broadcast_to(ok[..., None], shape).reshape(N, 4)
