@@ -282,6 +282,11 @@ def _all_last(x: NDArray[np.bool_]) -> NDArray[np.bool_]:
     return out
 
 
+#: paths of at most this many poses (the sampled pass's) are summed along the path slice by slice:
+#: numpy's cumsum along that short strided axis took ~4x as long
+_SHORT_PATH = 16
+
+
 def branch_paths(qb: Array, valid: Array, q0: Array, lower: Array, upper: Array, max_step_rad: float) -> tuple[Array, Array]:
     """Every branch of every pose path as one continuous joint path.
 
@@ -307,7 +312,11 @@ def branch_paths(qb: Array, valid: Array, q0: Array, lower: Array, upper: Array,
         turns = np.diff(q, axis=1)
         turns /= TWO_PI
         np.round(turns, out=turns)
-        np.cumsum(turns, axis=1, out=turns)
+        if P <= _SHORT_PATH:  # whole turns: integers, so any order of adding them gives the same floats
+            for j in range(1, P - 1):
+                turns[:, j] += turns[:, j - 1]
+        else:
+            np.cumsum(turns, axis=1, out=turns)
         turns *= TWO_PI
         q[:, 1:] -= turns
     first = np.argmax(ok, axis=1)  # (K, B)
