@@ -248,8 +248,12 @@ def _track(robot: Robot, T: Array, lengths: Array, q_pref: Array, functional: Ar
 
 
 def _report(robot: Robot, labels: Array, q: Array, pe: Array, re: Array, ok: Array,
-            q_start: Array | None) -> ExecutionReport:
-    """Build the report of one tracked path (q (P, dof), residuals (P,), ok (P,))."""
+            q_start: Array | None, T_base_flange: Array | None = None) -> ExecutionReport:
+    """Build the report of one tracked path (q (P, dof), residuals (P,), ok (P,)). ``T_base_flange``
+    (P, 4, 4): the FK of ``q`` where the caller has it already, as ``kin.fk(robot.chain, q)`` (a
+    :class:`UrdfRobot`'s batched FK: row by row, so the same floats as FK of the executed rows
+    alone), used for the flange poses when more than one pose is executed (one goes to the robot's
+    single-pose FK)."""
     comps = {}
     for c in COMPONENTS:
         m = labels == c
@@ -268,8 +272,10 @@ def _report(robot: Robot, labels: Array, q: Array, pe: Array, re: Array, ok: Arr
     path = qs if q_start is None else np.vstack([q_start, qs])
     steps = np.abs(np.diff(path, axis=0)) if len(path) > 1 else np.zeros((1, robot.dof))
     vel = np.where(np.isfinite(robot.velocity_limits) & (robot.velocity_limits > 0), robot.velocity_limits, np.inf)
+    reuse = T_base_flange is not None and len(qs) > 1 and type(robot).fk is UrdfRobot.fk
     return ExecutionReport(
-        comps, ok.copy(), [x.copy() for x in qs], list(robot.T_world_base @ robot.fk(qs)), False, None,
+        comps, ok.copy(), [x.copy() for x in qs], list(robot.T_world_base @ (T_base_flange[ok] if reuse else robot.fk(qs))),
+        False, None,
         float(steps.sum()), float(steps.max()), float((steps / vel).max(axis=1).sum()))
 
 
@@ -340,12 +346,14 @@ def _path_motion(q: Array, ok: Array, q0: Array) -> Array:
 
 
 def _track_branches(robot: Robot, T: Array, lengths: Array, functional: Array, q0: Array,
-                    max_step_rad: float = MAX_BRANCH_STEP_RAD) -> tuple[Array, Array, Array, Array, Array]:
+                    max_step_rad: float = MAX_BRANCH_STEP_RAD, fk_out: list | None = None
+                    ) -> tuple[Array, Array, Array, Array, Array]:
     """Closed-form tracking of K padded paths ``T`` (K, P, 4, 4) (``lengths`` (K,) real poses): every
     branch of every pose in one call, each branch followed as one continuous path from ``q0`` (K, n)
     (:func:`ik.branch_paths`), and per path the branch that executes its whole functional part,
     then most poses, then least joint motion. The chosen joints are FK-checked.
-    Returns q (K, P, n), position and rotation residuals (K, P), ok (K, P) and the motion (K,)."""
+    Returns q (K, P, n), position and rotation residuals (K, P), ok (K, P) and the motion (K,);
+    ``fk_out``, when given, receives the FK check's poses (K, P, 4, 4)."""
     K, P = T.shape[:2]
     n = robot.dof
     real = np.arange(P)[None, :] < lengths[:, None]
@@ -359,7 +367,10 @@ def _track_branches(robot: Robot, T: Array, lengths: Array, functional: Array, q
     pick = np.lexsort((motion, -okp.sum(axis=2), ~full), axis=-1)[:, 0]
     rows = np.arange(K)
     q, ok = qp[rows, pick], okp[rows, pick]
-    e_rot, e_pos = kin.pose_errors(kin.fk(robot.chain, q.reshape(-1, n)), T.reshape(-1, 4, 4))
+    T_fk = kin.fk(robot.chain, q.reshape(-1, n))
+    if fk_out is not None:
+        fk_out.append(T_fk.reshape(K, P, 4, 4))
+    e_rot, e_pos = kin.pose_errors(T_fk, T.reshape(-1, 4, 4))
     pe, re = np.linalg.norm(e_pos, axis=1).reshape(K, P), np.linalg.norm(e_rot, axis=1).reshape(K, P)
     checked = ok & (pe <= kin.IK_POSITION_TOL_M) & (re <= kin.IK_ROTATION_TOL_RAD)
     motion = motion[rows, pick]
@@ -384,15 +395,21 @@ def _sampled_estimates(robot: Robot, T: Array, q0: Array) -> tuple[Array, Array]
     qp, okp = ik_lib.branch_paths(qb.reshape(K, m, B, n), valid.reshape(K, m, B), q0s, robot.lower, robot.upper, np.inf)
     full = ik_lib._all_last(okp)  # (K, B)
     q = np.moveaxis(qp, 1, 2)  # (K, m, B, n): branch_paths' own layout, contiguous
-    steps = np.abs(np.diff(q, axis=1, prepend=np.broadcast_to(q0, (K, 1, B, n))))
     # from q0 through every sample, summed as _path_motion sums (joints, then poses, each in order:
-    # numpy adds fewer than 8 numbers one after another), by slices instead of short rows
-    per = steps[..., 0].copy()
-    for j in range(1, n):
-        per += steps[..., j]
-    motion = per[:, 0].copy()
-    for i in range(1, m):
-        motion += per[:, i]
+    # numpy adds fewer than 8 numbers one after another), by slices instead of short rows, one
+    # sample's step at a time (no (K, m, B, n) temporaries)
+    motion = None
+    prev = np.broadcast_to(q0, (K, B, n))
+    for i in range(m):
+        d = np.abs(q[:, i] - prev)
+        per = d[..., 0].copy()
+        for j in range(1, n):
+            per += d[..., j]
+        if motion is None:
+            motion = per
+        else:
+            motion += per
+        prev = q[:, i]
     return full.any(axis=1), np.where(full, motion, np.inf).min(axis=1)
 
 
@@ -424,11 +441,13 @@ def _functional_samples(batch: _Batch, samples: int) -> tuple[Array | None, Arra
 
 
 def _chosen(robot: Robot, batch: _Batch, k: int, q: Array, pe: Array, re: Array, ok: Array, q0: Array,
-            checked: int) -> CandidateChoice:
-    """The choice of candidate ``k`` from its padded joints ``q`` (P, n), residuals and usable poses (P,)."""
+            checked: int, T_fk: Array | None = None) -> CandidateChoice:
+    """The choice of candidate ``k`` from its padded joints ``q`` (P, n), residuals and usable poses
+    (P,) (and the FK of ``q`` (P, 4, 4) where the tracking made it: see :func:`_report`)."""
     n = batch.size[k]
     a = batch.start[k]
-    rep = _report(robot, np.asarray(COMPONENTS)[batch.code[a:a + n]], q[:n], pe[:n], re[:n], ok[:n], q0)
+    rep = _report(robot, np.asarray(COMPONENTS)[batch.code[a:a + n]], q[:n], pe[:n], re[:n], ok[:n], q0,
+                  None if T_fk is None else T_fk[:n])
     return CandidateChoice(k, rep.joints, rep.flange_poses, rep, rep.total_joint_motion, len(batch.size), checked)
 
 
@@ -457,12 +476,14 @@ def _choose_by_branches(robot: Robot, batch: _Batch, q0: Array, samples: int,
     for lo in range(0, order.size, step):
         ks = order[lo:lo + step]
         T, func, lengths = _pad(batch, ks)
-        q, pe, re, ok, motion = _track_branches(robot, T, lengths, func, np.repeat(q0[None], len(ks), axis=0))
+        fk: list = []
+        q, pe, re, ok, motion = _track_branches(robot, T, lengths, func, np.repeat(q0[None], len(ks), axis=0),
+                                                fk_out=fk)
         checked += len(ks)
         full = np.all(ok | ~func, axis=1)
         if full.any():
             i = int(np.flatnonzero(full)[np.argmin(motion[full])])
-            return _chosen(robot, batch, int(ks[i]), q[i], pe[i], re[i], ok[i], q0, checked)
+            return _chosen(robot, batch, int(ks[i]), q[i], pe[i], re[i], ok[i], q0, checked, fk[0][i])
     raise TaskFailed(f"no candidate's functional part is fully reachable ({K} candidates, "
                      f"{checked} fully checked)", robot=robot.name)
 

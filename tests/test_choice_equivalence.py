@@ -90,6 +90,9 @@ def test_the_choice_among_bench_robots_pushes_is_unchanged(make, index, motion, 
     assert (got.index, got.total_joint_motion, got.fully_checked) == (want.index, want.total_joint_motion,
                                                                        want.fully_checked)
     assert all(np.array_equal(a, b) for a, b in zip(got.joints, want.joints)) and len(got.joints) == len(want.joints)
+    # the flange poses from the tracking's FK check (session 11) are those of FK of the chosen joints
+    assert all(np.array_equal(a, b) for a, b in zip(got.flange_poses, want.flange_poses))
+    assert len(got.flange_poses) == len(want.flange_poses) == len(got.joints)
     assert got.index == index and got.total_joint_motion == pytest.approx(motion, abs=1e-9)
     lists = choose_candidate(robot, [(list(p), list(c)) for p, c in pushes[::9]], GRASP)  # lists of 4x4s too
     arrays = ref._choose_by_branches(robot, ex._flange_targets_many(robot, pushes[::9], GRASP), robot.home, 6, 8)
