@@ -20,23 +20,12 @@ from .taxonomy import complete_linkage_count, complete_linkage_labels, screw_dis
 
 
 def _axes(screws: list[np.ndarray], thetas: list[float], labels: np.ndarray) -> list[AffordanceAxis]:
-    """One axis per cluster: its screws' average and the range of their angles along it (each angle
-    signed by its screw's side of the average). The signs are taken for all members at once; only
-    where a member is nearly orthogonal to the average (its product within 1e-9 of 0, where two ways
-    of summing could disagree on the sign) is its own ``screws[i] @ S`` asked."""
-    X = np.asarray(screws, dtype=float)
-    T = np.asarray(thetas, dtype=float)
     out = []
     for k in sorted(set(labels.tolist())):
         idx = np.flatnonzero(labels == k)
-        S, _ = se3.average_screws(X[idx], T[idx])
-        dots = X[idx] @ S
-        near = np.flatnonzero(np.abs(dots) <= 1e-9)
-        for j in near.tolist():
-            dots[j] = screws[idx[j]] @ S
-        sign = np.sign(dots)
-        th = T[idx] * np.where(sign == 0, 1.0, sign)
-        out.append(AffordanceAxis(screw=S.tolist(), theta_min=float(th.min()), theta_max=float(th.max()), count=len(idx)))
+        S, _ = se3.average_screws([screws[i] for i in idx], [thetas[i] for i in idx])
+        th = [thetas[i] * float(np.sign(screws[i] @ S) or 1.0) for i in idx]
+        out.append(AffordanceAxis(screw=S.tolist(), theta_min=float(min(th)), theta_max=float(max(th)), count=len(idx)))
     return out
 
 

@@ -205,9 +205,7 @@ def group_steps_many(S: np.ndarray, th: np.ndarray, kind: np.ndarray, rows: list
     local = np.arange(len(idx)) - np.repeat(np.cumsum(lens) - lens, lens)  # each step's index in its sequence
     mv = code_all[idx] > 0
     idx, owner, local = idx[mv], owner[mv], local[mv]
-    moves = np.zeros(B, dtype=bool)
-    moves[owner] = True
-    for b in np.flatnonzero(~moves).tolist():
+    for b in set(range(B)) - set(owner.tolist()):
         out[b] = []  # nothing moves: no segment
     if len(idx):
         N = len(idx)
@@ -239,17 +237,17 @@ def group_steps_many(S: np.ndarray, th: np.ndarray, kind: np.ndarray, rows: list
         bad = np.zeros(B, dtype=bool)
         bad[owner[1:][wrong]] = True
         ends = np.concatenate([first[1:] - 1, [N - 1]])
-        # segment q runs from its first moving step's index (0 for a sequence's first) to the next
-        # segment's (the sequence's length for its last); one list per sequence, sliced
-        seg_owner, starts = owner[first], local[first]
-        opens = new_block[first]  # the first segment of its sequence
-        closes = np.append(opens[1:], True)
-        seg_end = np.where(closes, np.asarray(lens)[seg_owner], np.append(starts[1:], 0))
-        segs_all = list(map(Segment, np.where(opens, 0, starts).tolist(), seg_end.tolist(), A[ends], n[ends].tolist()))
-        cut = np.flatnonzero(opens).tolist()
-        for b, a, z in zip(seg_owner[cut].tolist(), cut, cut[1:] + [len(segs_all)]):
-            if not bad[b]:
-                out[b] = segs_all[a:z]
+        A_end, n_end = A[ends], n[ends].tolist()
+        seg_owner, starts = owner[first].tolist(), local[first].tolist()
+        for q, b in enumerate(seg_owner):
+            if bad[b]:
+                continue
+            if out[b] is None:
+                out[b] = []
+            segs = out[b]
+            if segs:
+                segs[-1].end = starts[q]
+            segs.append(Segment(0 if not segs else starts[q], lens[b], A_end[q], n_end[q]))
         for b in np.flatnonzero(bad).tolist():
             kb = kind[rows[b]]
             out[b] = group_steps(S[rows[b]], th[rows[b]], _KIND_NAMES[kb] if kb.dtype.kind in "iu" else kb, s)

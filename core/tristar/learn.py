@@ -108,14 +108,8 @@ def _spatial(T_a: np.ndarray, xi_body: np.ndarray) -> np.ndarray:
 
 
 def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based: bool,
-               s: LearnSettings, stacks: dict | None = None) -> list[ParsedDemo | None]:
+               s: LearnSettings) -> list[ParsedDemo | None]:
     """Every demonstration cut into its components; None for one that cannot be cut.
-
-    ``stacks``, when given, receives the parsed demonstrations' poses as stacks (U, 4, 4), in the
-    order of the returned non-None entries: ``T_start``, ``T_goal``, ``prep_start``, ``prep_end``,
-    ``fs``, ``fe``, ``fin_end``, and for pose-based tasks their effects' ``screw`` (U, 6) and
-    ``theta`` (U,): the same arrays the ParsedDemo fields are rows of, so learning need not stack
-    them again.
 
     All body steps of all demonstrations are computed in one batch (one ``log6_many``), the
     contact steps and the first functional steps in one more each, the functional paths' spatial
@@ -140,18 +134,13 @@ def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based:
     o_idx = off[idx]
     prep_end = K[o_idx + np.array([segs_all[i][0].end for i in idx])]
     fe = K[o_idx + np.array([segs_all[i][-1].start for i in idx])]
-    T_start = np.stack([raw[i][1] for i in idx])
-    T_goal = np.stack([raw[i][2] for i in idx])
-    if stacks is not None:
-        stacks.update(T_start=T_start, T_goal=T_goal, prep_start=K[o_idx], prep_end=prep_end, fe=fe,
-                      fin_end=K[o_idx + lens[idx] - 1])
     if not pose_based:
         for n, i in enumerate(idx):
             k, (_, Ts, Tg), g = keys[i], raw[i], segs_all[i]
             out[i] = ParsedDemo(Ts, Tg, k[0], prep_end[n], prep_end[n], fe[n], k[-1], functional=g[1:-1])
-        if stacks is not None:
-            stacks["fs"] = prep_end
         return out
+    T_start = np.stack([raw[i][1] for i in idx])
+    T_goal = np.stack([raw[i][2] for i in idx])
     fs = T_start @ se3.inv_many(T_goal) @ fe
     C, th_c, kind_c = _steps(prep_end, fs, s)
     # the functional keyframes: fs, then the keyframes after what the contact component covers
@@ -204,8 +193,6 @@ def _parse_all(raw: list[tuple[np.ndarray, np.ndarray, np.ndarray]], pose_based:
     sums = np.zeros((len(idx), 6))
     np.add.at(sums, np.repeat(np.arange(len(idx)), [len(f) for f in func_rows]), xis)
     effects = effects_from_step_sums(T_start, T_goal, sums, s)
-    if stacks is not None:
-        stacks.update(fs=fs, screw=np.array([S for S, _ in effects]), theta=np.array([t for _, t in effects]))
     # the functional steps of every demonstration, grouped in one batch
     S_cat, th_cat, k_cat = np.concatenate([S_all, S1]), np.concatenate([th_all, th1]), np.concatenate([kind_all, k1])
     func_rows = [np.array(f, dtype=int) for f in func_rows]
@@ -232,25 +219,20 @@ def parse_demo(demo_keys: list[np.ndarray], T_start: np.ndarray, T_goal: np.ndar
     return parsed
 
 
-def _template(parsed: list[ParsedDemo], keep_functional: bool, stacks: dict | None = None) -> tuple[TrajectoryTemplate, int]:
+def _template(parsed: list[ParsedDemo], keep_functional: bool) -> tuple[TrajectoryTemplate, int]:
     """Average the parametrised demonstrations; drop those whose functional segment count is not
-    the majority's. Returns the template and how many were dropped. ``stacks``: the parsed
-    demonstrations' poses as :func:`_parse_all` gives them (and ``inv_fs``, the inverses of ``fs``),
-    read instead of the ParsedDemo fields (the same floats).
+    the majority's. Returns the template and how many were dropped.
 
     The functional segments' screws are averaged for all segments at once (``se3.average_screws``
     in one batch), and the three pose averages in one call (``se3.average_pq_many``: positions and
     quaternions, each Pose still validated as a document)."""
     used = parsed
-    sel = np.arange(len(parsed))
     func: list[ScrewSegment] = []
     twists = np.zeros((0, 6))
     if keep_functional:
         counts = Counter(len(p.functional) for p in parsed)
         majority = counts.most_common(1)[0][0]
         used = [p for p in parsed if len(p.functional) == majority]
-        if len(used) < len(parsed):
-            sel = np.array([i for i, p in enumerate(parsed) if len(p.functional) == majority])
         if majority:
             Ss = np.array([[seg.screw for seg in p.functional] for p in used])  # (U, K, 6)
             ths = np.array([[seg.theta for seg in p.functional] for p in used])  # (U, K)
@@ -258,14 +240,9 @@ def _template(parsed: list[ParsedDemo], keep_functional: bool, stacks: dict | No
             theta = total / len(used)
             func = [ScrewSegment(screw=a, theta=t) for a, t in zip(S.tolist(), theta.tolist())]
             twists = S * theta[:, None]
-    if stacks is None:
-        P = np.array([(p.fs, p.prep_start, p.prep_end, p.fe, p.fin_end) for p in used])  # (U, 5, 4, 4)
-        inv_fs, inv_fe = se3.inv_many(P[:, 0]), se3.inv_many(P[:, 3])
-        rel = np.stack([inv_fs @ P[:, 1], inv_fs @ P[:, 2], inv_fe @ P[:, 4]])
-    else:  # inverses are row by row: those of all, then taken, are those of the used
-        inv_fs, inv_fe = stacks["inv_fs"][sel], se3.inv_many(stacks["fe"][sel])
-        rel = np.stack([inv_fs @ stacks["prep_start"][sel], inv_fs @ stacks["prep_end"][sel],
-                        inv_fe @ stacks["fin_end"][sel]])
+    P = np.array([(p.fs, p.prep_start, p.prep_end, p.fe, p.fin_end) for p in used])  # (U, 5, 4, 4)
+    inv_fs, inv_fe = se3.inv_many(P[:, 0]), se3.inv_many(P[:, 3])
+    rel = np.stack([inv_fs @ P[:, 1], inv_fs @ P[:, 2], inv_fe @ P[:, 4]])
     pos, quat = se3.average_pq_many(rel)
     prep_start, prep_end, fin_end = (Pose(position=p, quaternion=q) for p, q in zip(pos.tolist(), quat.tolist()))
     tpl = TrajectoryTemplate(T_fs_prep_start=prep_start, T_fs_prep_end=prep_end, functional=func, T_fe_fin_end=fin_end)
@@ -311,8 +288,7 @@ def learn_skill(
     first = np.cumsum(sizes) - sizes
     raw = [(T_all[o + 2:o + n], T_all[o], T_all[o + 1]) for o, n in zip(first.tolist(), sizes.tolist())]
     pose_based = not bool(np.all(in_place_many(T_all[first], T_all[first + 1], s)))
-    st: dict = {}  # the parsed demonstrations' poses and effects as stacks (see _parse_all)
-    parsed = [p for p in _parse_all(raw, pose_based, s, st) if p is not None]
+    parsed = [p for p in _parse_all(raw, pose_based, s) if p is not None]
     unparsed = len(raw) - len(parsed)
     if not parsed:
         raise LearningError("no demonstration could be cut into preparation, function and finishing", task=demos.task)
@@ -323,31 +299,31 @@ def learn_skill(
     if not pose_based:
         task_type = "non_pose_based"
     else:
-        screws = st["screw"]
+        screws = np.array([p.effect[0] for p in parsed])
         # the effects' distances, once: for the clusters here and the affordances' manipulandum frame
         D_effects = screw_distance_matrix(screws, s)
         effect_clusters = complete_linkage_count(D_effects)
         task_type = "finite_effects" if effect_clusters == 1 else "infinite_effects"
         if task_type == "finite_effects":
-            th_e = st["theta"]
+            th_e = np.array([p.effect[1] for p in parsed])
             S, total = se3.average_screws(screws, th_e)
             sign = np.sign(screws @ S)
             ths = th_e * np.where(sign == 0, 1.0, sign)  # each angle along the mean axis
             effect = Effect(screw=S.tolist(), theta_min=float(ths.min()), theta_max=float(ths.max()),
                             theta_mean=float(np.mean(ths)))
 
-    inv_fs = st["inv_fs"] = se3.inv_many(st["fs"])
-    tpl, dropped = _template(parsed, keep_functional=task_type != "infinite_effects", stacks=st)
-    T_starts = st["T_start"]
+    tpl, dropped = _template(parsed, keep_functional=task_type != "infinite_effects")
+    inv_fs = se3.inv_many(np.stack([p.fs for p in parsed]))
+    T_starts = np.stack([p.T_start for p in parsed])
     if task_type == "infinite_effects":
-        contacts = inv_fs @ goal_directed_frames(T_starts, st["T_goal"])
+        contacts = inv_fs @ goal_directed_frames(T_starts, np.stack([p.T_goal for p in parsed]))
         frame = "goal_directed"
     else:
         contacts = inv_fs @ T_starts
         frame = "manipulandum"
     cc = learn_contact_class(contacts, s)
     affordances = (
-        learn_affordances(T_starts, [p.effect for p in parsed], s, D_manipulandum=D_effects) if pose_based
+        learn_affordances([p.T_start for p in parsed], [p.effect for p in parsed], s, D_manipulandum=D_effects) if pose_based
         else PossibleAffordances(frame="none")
     )
     n = len(demos.demonstrations)
