@@ -43,13 +43,18 @@ class AnalyticIK(Protocol):
         """All branches for targets ``T`` (N, 4, 4): joints (N, B, n) and existence (N, B)."""
 
 
+#: arrays of at least this many angles take :func:`_wrap`'s comparisons instead of the remainder
+_WRAP_FAST_MIN = 256
+
+
 def _wrap(a: Array) -> Array:
     """``(a + pi) % 2 pi - pi``, the same floats. Where every ``s = a + pi`` lies in [-2 pi, 4 pi)
     (closed-form angles do), ``s % 2 pi`` is ``s - 2 pi`` above 2 pi (exact: Sterbenz), ``s + 2 pi``
     below 0 (numpy's fmod-then-add) and ``s`` between: numpy's float remainder costs ~13 ns an
-    entry, these few passes ~2 (checked against ``np.remainder`` bit for bit in the tests)."""
+    entry, these few passes ~2 (checked against ``np.remainder`` bit for bit in the tests). Below
+    :data:`_WRAP_FAST_MIN` entries (one target's IK) the remainder's one call is the cheaper."""
     s = np.asarray(a, dtype=float) + np.pi
-    if s.size and -TWO_PI <= s.min() and s.max() < 2.0 * TWO_PI:  # NaN fails both
+    if s.size >= _WRAP_FAST_MIN and -TWO_PI <= s.min() and s.max() < 2.0 * TWO_PI:  # NaN fails both
         r = np.where(s >= TWO_PI, s - TWO_PI, s)
         np.add(r, TWO_PI, out=r, where=s < 0.0)
         r -= np.pi

@@ -32,7 +32,9 @@ def test_wrap_is_numpys_remainder_to_the_bit(seed, spread):
     """Inside [-3 pi, 3 pi) the fast path; past it (spread > 3) and with NaN the remainder itself."""
     a = np.random.default_rng(seed).uniform(-spread * np.pi, spread * np.pi, 500)
     a = np.concatenate([a, EDGES])
+    assert a.size >= ik._WRAP_FAST_MIN  # the comparisons, not the remainder
     assert np.array_equal(_bits(ik._wrap(a)), _bits(ref._wrap(a)))
+    assert np.array_equal(_bits(ik._wrap(a[:9])), _bits(ref._wrap(a[:9])))  # a few: the remainder
     a[3] = np.nan
     assert np.array_equal(ik._wrap(a), ref._wrap(a), equal_nan=True)
 
