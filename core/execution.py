@@ -252,8 +252,7 @@ def _report(robot: Robot, labels: Array, q: Array, pe: Array, re: Array, ok: Arr
     """Build the report of one tracked path (q (P, dof), residuals (P,), ok (P,)). ``T_base_flange``
     (P, 4, 4): the FK of ``q`` where the caller has it already, as ``kin.fk(robot.chain, q)`` (a
     :class:`UrdfRobot`'s batched FK: row by row, so the same floats as FK of the executed rows
-    alone), used for the flange poses when more than one pose is executed (one goes to the robot's
-    single-pose FK)."""
+    alone), used for the flange poses instead of a second FK."""
     comps = {}
     for c in COMPONENTS:
         m = labels == c
@@ -272,7 +271,7 @@ def _report(robot: Robot, labels: Array, q: Array, pe: Array, re: Array, ok: Arr
     path = qs if q_start is None else np.vstack([q_start, qs])
     steps = np.abs(np.diff(path, axis=0)) if len(path) > 1 else np.zeros((1, robot.dof))
     vel = np.where(np.isfinite(robot.velocity_limits) & (robot.velocity_limits > 0), robot.velocity_limits, np.inf)
-    reuse = T_base_flange is not None and len(qs) > 1 and type(robot).fk is UrdfRobot.fk
+    reuse = T_base_flange is not None and type(robot).fk is UrdfRobot.fk
     return ExecutionReport(
         comps, ok.copy(), [x.copy() for x in qs], list(robot.T_world_base @ (T_base_flange[ok] if reuse else robot.fk(qs))),
         False, None,
@@ -682,7 +681,8 @@ _OUTSIDE_MARGIN_M = 1e-9
 def _outside(batch: _Batch, rows: Array, centre: Array, radius: float) -> Array:
     """Whether the flange targets of the flat poses ``rows`` (M,) lie outside the sphere (``centre``
     (3,), ``radius`` m): the decision of ``norms(batch.targets(rows)[:, :3, 3] - centre) > radius``
-    without making the M targets (two 4x4 products each, ~0.2 us a pose, for ~3 us of positions).
+    without making the M targets (Baxter's 5,040 functional poses: 1.1 ms of 4x4 products, 0.23 ms
+    of positions).
     A target's position is ``R_A (R_W p_B + p_W) + p_A``; computed so it differs from the matrix
     products' by rounding only, so the poses within :data:`_OUTSIDE_MARGIN_M` of the sphere take
     the matrices' answer."""
