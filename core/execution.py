@@ -159,17 +159,16 @@ def _all_finite(x: Array) -> bool:
 def _flange_targets_many(robot: Robot, candidates: list, T_flange_tool: ArrayLike) -> _Batch:
     """:func:`_flange_targets` and :func:`_check_components` of every candidate in one array pass
     (the poses are checked now, the targets made when asked for)."""
-    sizes, lens, arrays = [], [], True
-    for poses, comps in candidates:  # one loop over the candidates for what the batch needs of each
-        sizes.append(len(poses))
-        lens.append(len(comps))
-        arrays = arrays and isinstance(poses, np.ndarray) and poses.ndim == 3
-    sizes = np.array(sizes)
+    K = len(candidates)
+    poses_all = [poses for poses, _ in candidates]
+    comps_all = [comps for _, comps in candidates]
+    sizes = np.fromiter(map(len, poses_all), int, K)
+    lens = np.fromiter(map(len, comps_all), int, K)
     try:
-        if arrays:
-            flat = np.concatenate([poses for poses, _ in candidates]).astype(float, copy=False)  # apply_skill's
+        if all(isinstance(poses, np.ndarray) and poses.ndim == 3 for poses in poses_all):  # apply_skill's
+            flat = np.concatenate(poses_all).astype(float, copy=False)
         else:  # lists of 4x4s: numpy walks every pose (~1 us each)
-            flat = np.asarray([p for poses, _ in candidates for p in poses], dtype=float)
+            flat = np.asarray([p for poses in poses_all for p in poses], dtype=float)
     except ValueError:  # ragged: let the per-candidate check say which
         flat = None
     if flat is None or flat.ndim != 3 or flat.shape[1:] != (4, 4) or sizes.min() == 0:
@@ -178,22 +177,24 @@ def _flange_targets_many(robot: Robot, candidates: list, T_flange_tool: ArrayLik
         codes = np.array([_CODE[c] for c in np.concatenate(labs)], dtype=np.int8)
         return _Batch(np.concatenate(Ts), codes, np.cumsum(sizes) - sizes, sizes, np.eye(4), np.eye(4))
     A, B = _target_transforms(robot, flat, T_flange_tool)
-    lens = np.array(lens)
     if np.any(lens != sizes):
         k = int(np.flatnonzero(lens != sizes)[0])
         raise DocumentError(f"components: expected {sizes[k]} labels (one per pose), got {lens[k]}")
-    return _Batch(flat, _label_array(candidates), np.cumsum(sizes) - sizes, sizes, A, B)
+    return _Batch(flat, _label_array(comps_all), np.cumsum(sizes) - sizes, sizes, A, B)
 
 
-def _label_array(candidates: list) -> Array:
-    """Every candidate's component labels as one array of codes (sum P,) (:data:`_CODE`), each
-    distinct label sequence checked and converted once: candidates from one skill mostly share
-    theirs (converting 30,000 strings one candidate at a time cost ~3 ms, most of the batch's time)."""
+def _label_array(labels: list) -> Array:
+    """Every candidate's component labels (``labels``: one sequence per candidate) as one array of
+    codes (sum P,) (:data:`_CODE`), each distinct label sequence checked and converted once:
+    candidates from one skill mostly share theirs (converting 30,000 strings one candidate at a time
+    cost ~3 ms, most of the batch's time). A list equal to the last candidate's (the same object, or
+    equal element by element: list equality compares the interned strings by identity first, ~0.1 us
+    against ~0.5 us to hash a tuple of them) reuses its codes."""
     seen: dict[tuple, Array] = {}
     per = []
     last, arr = None, None
-    for _, comps in candidates:
-        if comps is not last:  # the same list as the last candidate's: the same codes
+    for comps in labels:
+        if comps is not last and not (type(comps) is list and type(last) is list and comps == last):
             key = tuple(comps)
             arr = seen.get(key)
             if arr is None:
@@ -247,8 +248,11 @@ def _track(robot: Robot, T: Array, lengths: Array, q_pref: Array, functional: Ar
 
 
 def _report(robot: Robot, labels: Array, q: Array, pe: Array, re: Array, ok: Array,
-            q_start: Array | None) -> ExecutionReport:
-    """Build the report of one tracked path (q (P, dof), residuals (P,), ok (P,))."""
+            q_start: Array | None, T_base_flange: Array | None = None) -> ExecutionReport:
+    """Build the report of one tracked path (q (P, dof), residuals (P,), ok (P,)). ``T_base_flange``
+    (P, 4, 4): the FK of ``q`` where the caller has it already, as ``kin.fk(robot.chain, q)`` (a
+    :class:`UrdfRobot`'s batched FK: row by row, so the same floats as FK of the executed rows
+    alone), used for the flange poses instead of a second FK."""
     comps = {}
     for c in COMPONENTS:
         m = labels == c
@@ -267,8 +271,10 @@ def _report(robot: Robot, labels: Array, q: Array, pe: Array, re: Array, ok: Arr
     path = qs if q_start is None else np.vstack([q_start, qs])
     steps = np.abs(np.diff(path, axis=0)) if len(path) > 1 else np.zeros((1, robot.dof))
     vel = np.where(np.isfinite(robot.velocity_limits) & (robot.velocity_limits > 0), robot.velocity_limits, np.inf)
+    reuse = T_base_flange is not None and type(robot).fk is UrdfRobot.fk
     return ExecutionReport(
-        comps, ok.copy(), [x.copy() for x in qs], list(robot.T_world_base @ robot.fk(qs)), False, None,
+        comps, ok.copy(), [x.copy() for x in qs], list(robot.T_world_base @ (T_base_flange[ok] if reuse else robot.fk(qs))),
+        False, None,
         float(steps.sum()), float(steps.max()), float((steps / vel).max(axis=1).sum()))
 
 
@@ -339,12 +345,14 @@ def _path_motion(q: Array, ok: Array, q0: Array) -> Array:
 
 
 def _track_branches(robot: Robot, T: Array, lengths: Array, functional: Array, q0: Array,
-                    max_step_rad: float = MAX_BRANCH_STEP_RAD) -> tuple[Array, Array, Array, Array, Array]:
+                    max_step_rad: float = MAX_BRANCH_STEP_RAD, fk_out: list | None = None
+                    ) -> tuple[Array, Array, Array, Array, Array]:
     """Closed-form tracking of K padded paths ``T`` (K, P, 4, 4) (``lengths`` (K,) real poses): every
     branch of every pose in one call, each branch followed as one continuous path from ``q0`` (K, n)
     (:func:`ik.branch_paths`), and per path the branch that executes its whole functional part,
     then most poses, then least joint motion. The chosen joints are FK-checked.
-    Returns q (K, P, n), position and rotation residuals (K, P), ok (K, P) and the motion (K,)."""
+    Returns q (K, P, n), position and rotation residuals (K, P), ok (K, P) and the motion (K,);
+    ``fk_out``, when given, receives the FK check's poses (K, P, 4, 4)."""
     K, P = T.shape[:2]
     n = robot.dof
     real = np.arange(P)[None, :] < lengths[:, None]
@@ -358,7 +366,10 @@ def _track_branches(robot: Robot, T: Array, lengths: Array, functional: Array, q
     pick = np.lexsort((motion, -okp.sum(axis=2), ~full), axis=-1)[:, 0]
     rows = np.arange(K)
     q, ok = qp[rows, pick], okp[rows, pick]
-    e_rot, e_pos = kin.pose_errors(kin.fk(robot.chain, q.reshape(-1, n)), T.reshape(-1, 4, 4))
+    T_fk = kin.fk(robot.chain, q.reshape(-1, n))
+    if fk_out is not None:
+        fk_out.append(T_fk.reshape(K, P, 4, 4))
+    e_rot, e_pos = kin.pose_errors(T_fk, T.reshape(-1, 4, 4))
     pe, re = np.linalg.norm(e_pos, axis=1).reshape(K, P), np.linalg.norm(e_rot, axis=1).reshape(K, P)
     checked = ok & (pe <= kin.IK_POSITION_TOL_M) & (re <= kin.IK_ROTATION_TOL_RAD)
     motion = motion[rows, pick]
@@ -383,15 +394,21 @@ def _sampled_estimates(robot: Robot, T: Array, q0: Array) -> tuple[Array, Array]
     qp, okp = ik_lib.branch_paths(qb.reshape(K, m, B, n), valid.reshape(K, m, B), q0s, robot.lower, robot.upper, np.inf)
     full = ik_lib._all_last(okp)  # (K, B)
     q = np.moveaxis(qp, 1, 2)  # (K, m, B, n): branch_paths' own layout, contiguous
-    steps = np.abs(np.diff(q, axis=1, prepend=np.broadcast_to(q0, (K, 1, B, n))))
     # from q0 through every sample, summed as _path_motion sums (joints, then poses, each in order:
-    # numpy adds fewer than 8 numbers one after another), by slices instead of short rows
-    per = steps[..., 0].copy()
-    for j in range(1, n):
-        per += steps[..., j]
-    motion = per[:, 0].copy()
-    for i in range(1, m):
-        motion += per[:, i]
+    # numpy adds fewer than 8 numbers one after another), by slices instead of short rows, one
+    # sample's step at a time (no (K, m, B, n) temporaries)
+    motion = None
+    prev = np.broadcast_to(q0, (K, B, n))
+    for i in range(m):
+        d = np.abs(q[:, i] - prev)
+        per = d[..., 0].copy()
+        for j in range(1, n):
+            per += d[..., j]
+        if motion is None:
+            motion = per
+        else:
+            motion += per
+        prev = q[:, i]
     return full.any(axis=1), np.where(full, motion, np.inf).min(axis=1)
 
 
@@ -423,11 +440,13 @@ def _functional_samples(batch: _Batch, samples: int) -> tuple[Array | None, Arra
 
 
 def _chosen(robot: Robot, batch: _Batch, k: int, q: Array, pe: Array, re: Array, ok: Array, q0: Array,
-            checked: int) -> CandidateChoice:
-    """The choice of candidate ``k`` from its padded joints ``q`` (P, n), residuals and usable poses (P,)."""
+            checked: int, T_fk: Array | None = None) -> CandidateChoice:
+    """The choice of candidate ``k`` from its padded joints ``q`` (P, n), residuals and usable poses
+    (P,) (and the FK of ``q`` (P, 4, 4) where the tracking made it: see :func:`_report`)."""
     n = batch.size[k]
     a = batch.start[k]
-    rep = _report(robot, np.asarray(COMPONENTS)[batch.code[a:a + n]], q[:n], pe[:n], re[:n], ok[:n], q0)
+    rep = _report(robot, np.asarray(COMPONENTS)[batch.code[a:a + n]], q[:n], pe[:n], re[:n], ok[:n], q0,
+                  None if T_fk is None else T_fk[:n])
     return CandidateChoice(k, rep.joints, rep.flange_poses, rep, rep.total_joint_motion, len(batch.size), checked)
 
 
@@ -456,12 +475,14 @@ def _choose_by_branches(robot: Robot, batch: _Batch, q0: Array, samples: int,
     for lo in range(0, order.size, step):
         ks = order[lo:lo + step]
         T, func, lengths = _pad(batch, ks)
-        q, pe, re, ok, motion = _track_branches(robot, T, lengths, func, np.repeat(q0[None], len(ks), axis=0))
+        fk: list = []
+        q, pe, re, ok, motion = _track_branches(robot, T, lengths, func, np.repeat(q0[None], len(ks), axis=0),
+                                                fk_out=fk)
         checked += len(ks)
         full = np.all(ok | ~func, axis=1)
         if full.any():
             i = int(np.flatnonzero(full)[np.argmin(motion[full])])
-            return _chosen(robot, batch, int(ks[i]), q[i], pe[i], re[i], ok[i], q0, checked)
+            return _chosen(robot, batch, int(ks[i]), q[i], pe[i], re[i], ok[i], q0, checked, fk[0][i])
     raise TaskFailed(f"no candidate's functional part is fully reachable ({K} candidates, "
                      f"{checked} fully checked)", robot=robot.name)
 
@@ -616,7 +637,7 @@ def _choose_numerical(robot: Robot, batch: _Batch, q0: Array, samples: int, full
     reach = robot.reach()
     if reach is not None:  # the functional poses, all of them, within the reach sphere
         f_all = np.flatnonzero(batch.code == _FUNCTIONAL)
-        far = se3.norms(batch.targets(f_all)[:, :3, 3] - reach[0]) > reach[1]
+        far = _outside(batch, f_all, reach[0], reach[1])
         owner = np.repeat(np.arange(K), batch.size)[f_all]
         has = has & (np.bincount(owner[far], minlength=K) == 0)
     alive = np.flatnonzero(has)
@@ -650,6 +671,30 @@ def _choose_numerical(robot: Robot, batch: _Batch, q0: Array, samples: int, full
             return _chosen(robot, batch, int(ks[i]), q[i], pe[i], re[i], ok[i], q0, checked)
     raise TaskFailed(f"no candidate's functional part is fully reachable ({K} candidates, "
                      f"{checked} fully checked)", robot=robot.name)
+
+
+#: a flange target whose position, computed by :func:`_outside`'s products, is within this of the
+#: sphere is decided by its matrix (the two differ by a few ulps, ~1e-15 m)
+_OUTSIDE_MARGIN_M = 1e-9
+
+
+def _outside(batch: _Batch, rows: Array, centre: Array, radius: float) -> Array:
+    """Whether the flange targets of the flat poses ``rows`` (M,) lie outside the sphere (``centre``
+    (3,), ``radius`` m): the decision of ``norms(batch.targets(rows)[:, :3, 3] - centre) > radius``
+    without making the M targets (Baxter's 5,040 functional poses: 1.1 ms of 4x4 products, 0.23 ms
+    of positions).
+    A target's position is ``R_A (R_W p_B + p_W) + p_A``; computed so it differs from the matrix
+    products' by rounding only, so the poses within :data:`_OUTSIDE_MARGIN_M` of the sphere take
+    the matrices' answer."""
+    A, B = batch.A, batch.B
+    W = batch.W.reshape(-1, 16).take(rows, axis=0)[:, :12].reshape(-1, 4)  # rows 0-2 of each pose
+    x = (W @ np.append(B[:3, 3], 1.0)).reshape(-1, 3) @ A[:3, :3].T + (A[:3, 3] - centre)
+    d = np.sqrt(np.einsum("ij,ij->i", x, x))
+    far = d > radius
+    unsure = np.flatnonzero(np.abs(d - radius) <= _OUTSIDE_MARGIN_M)
+    if unsure.size:
+        far[unsure] = se3.norms(batch.targets(rows[unsure])[:, :3, 3] - centre) > radius
+    return far
 
 
 def _prefilter(robot: Robot, Ts: list[Array], labels: list[Array], q0: Array, samples: int) -> tuple[Array, ...]:
