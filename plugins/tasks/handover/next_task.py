@@ -47,7 +47,8 @@ from .human import FIST_BREADTH_M, HANDLE_WIDTH_M, POWER_GRIP, Handle, Rula, fin
 from .receiver import HAND_CLEARANCE_M, HAND_M
 
 __all__ = ["ReceiverResult", "receive", "wrist_rotation_deg", "use_position", "grip_options", "take_position", "flipped",
-           "LOOKAHEAD_CANDIDATES", "measured_as_substitute", "out_of_table", "table_box", "table_lift"]
+           "LOOKAHEAD_CANDIDATES", "measured_as_substitute", "out_of_table", "table_box", "table_lift", "floor_lift",
+           "container_of", "receiver_task", "true_surface", "TOOL_MARGIN_M"]
 
 ROLLS_DEG = np.arange(0.0, 360.0, 45.0)
 #: how obliquely the handle may lie across the palm (degrees about the palm's normal): a power grip
@@ -271,13 +272,46 @@ def table_lift(poses: np.ndarray, tool_points: np.ndarray, source_points: np.nda
     return float(max(z_src, box[1][2]) - z[k])
 
 
+def floor_lift(poses: np.ndarray, tool_points: np.ndarray, source_points: np.ndarray, T_world_man: np.ndarray,
+               inside: Any) -> float:
+    """How far (m) to raise a candidate's poses (N, 4, 4, ``T_world_srctool``) so that the held tool
+    (``tool_points`` (P, 3), source tool frame) comes nowhere nearer the floor of a container's inside
+    (``inside``: a ``tooluse.core.substitution.Container`` in the manipulandum's frame ``T_world_man``)
+    than the source tool (``source_points`` (Q, 3)) does at the pose where the held tool comes nearest
+    (else 0): the table's rule (:func:`table_lift`) for the floor the skill works over. The stir's
+    spatula keeps its blade 2.8 mm over the bowl's floor, and the spoon seated at its tip came 0.8 mm
+    lower: it dragged on the floor in every step of the stir (6.5 N on average, peaks of 52 N), the
+    hand's torque limit was reached and the grip slipped 3 degrees (measured, stop 22)."""
+    T = np.asarray(T_world_man, dtype=float)
+    M = se3.inv(T) @ np.asarray(poses, dtype=float)
+    w = np.einsum("nij,pj->npi", M[:, :3, :3], tool_points) + M[:, None, :3, 3]
+    over = inside.inside(w.reshape(-1, 3), np.inf).reshape(w.shape[:2])
+    z = np.where(over, w[..., 2], np.inf).min(axis=1)
+    k = int(np.argmin(z))
+    if not np.isfinite(z[k]):
+        return 0.0
+    z_src = float((source_points @ M[k, :3, :3].T + M[k, :3, 3])[:, 2].min())
+    return float(max(0.0, z_src - z[k]))
+
+
+def container_of(task: Any, cfg: Any) -> tuple[np.ndarray, Any] | None:
+    """``(T_world_man, inside)`` of a task that judges its manipulandum's inside (a task plugin's
+    ``container()``, the stir's bowl: ``tooluse.core.substitution.Container``), at ``cfg``'s start; None
+    for a task without one."""
+    own = getattr(task, "container", None)
+    if not callable(own):
+        return None
+    return cfg.manipulandum_start.matrix(), own()
+
+
 def _plan_use(plan: Any, arm: Any, cfg: Any, T_grip_src: np.ndarray, q_take: np.ndarray,
               tool_points: np.ndarray | None = None, box: np.ndarray | None = None) -> tuple:
     """The skill's candidate the receiver's arm executes with the grip, with the least joint motion from
     the posture in which they took the tool (the core's candidate choice, started there); with
     ``tool_points`` (P, 3, source tool frame) only candidates that keep the tool out of the table's
     ``box`` (:func:`out_of_table`), each raised where the held tool would dip below the table's top
-    (:func:`table_lift`)."""
+    (:func:`table_lift`), and raised where it would come nearer a container's floor than the source tool
+    does (:func:`floor_lift`, the stir's bowl)."""
     from tooluse.core.robot import choose_candidate
     from tooluse.core.tristar import apply_skill
 
@@ -292,6 +326,9 @@ def _plan_use(plan: Any, arm: Any, cfg: Any, T_grip_src: np.ndarray, q_take: np.
         src_pts = np.asarray(plan.source.tool_mesh.vertices, dtype=float)
         poses = [poses[k] for k in keep]
         poses = [P + _lift(table_lift(P, tool_points, src_pts, box)) for P in poses]
+        inside = container_of(plan.source.task, cfg)
+        if inside is not None:
+            poses = [P + _lift(floor_lift(P, tool_points, src_pts, *inside)) for P in poses]
     choice = choose_candidate(arm, [(P, c.components) for P, c in zip(poses, cands)], T_grip_src, q_start=q_take)
     cand = cands[choice.index]
     mask = choice.report.executed
@@ -317,6 +354,20 @@ def wrist_rotation_deg(mesh, T_tool_grip: np.ndarray, T_world_grip_take: np.ndar
     angles = [se3.rotation_angle(R_take.T @ (T_world_tool @ G @ T_tool_grip)[:3, :3]) for G in symmetric_turns(mesh)]
     raw = se3.rotation_angle(R_take.T @ T_world_grip_contact[:3, :3])
     return float(np.degrees(min(angles))), float(np.degrees(raw))
+
+
+#: the collision margin (m) of the receiver's tool in the task's physics: pybullet gives every convex piece of a
+#: mesh 1 mm, so the tool's surface stood 1 mm proud of its shape against the beads and 2 mm against a
+#: triangle mesh such as the stir's bowl (the source spatula, a box, 0 and 1 mm; measured with
+#: ``getClosestPoints``), and the spoon's 1.5 mm sheet was 3.5 mm thick; the screw's driver had the same
+#: figure from its task plugin (``Screw.tool_dynamics``)
+TOOL_MARGIN_M = 1e-4
+
+
+def true_surface(world: Any, name: str, task: Any = None) -> None:
+    """Give the body ``name`` in ``world`` the collision margin :data:`TOOL_MARGIN_M` (``SubstituteTask``'s
+    ``add_tool`` callback: after the tool is added and its task's own ``tool_dynamics``)."""
+    world.client.changeDynamics(world.body(name), -1, collisionMargin=TOOL_MARGIN_M)
 
 
 #: the handover tool's mass in the task's physics (kg; the core's SubstituteTask default) when the tool
@@ -408,6 +459,21 @@ def choose_lean(plan: Any, cfg: Any, T_src_grip: np.ndarray, q_take: np.ndarray)
     return None if best is None else best[1]
 
 
+def receiver_task(plan: Any, T_grip_src: np.ndarray) -> Any:
+    """The task the receiver does with the handed tool (a ``tooluse.core.substitution.SubstituteTask``): the
+    plan's source task with the tool's convex parts (placed in the source tool's frame by the alignment),
+    its mass (:data:`TOOL_MASS_KG` if it states none), the grip ``T_grip_src`` (``T_flange_tool`` for the
+    source tool's frame), judged as a substitute (:func:`measured_as_substitute`) and with the tool's true
+    surface (:func:`true_surface`)."""
+    from tooluse.core.substitution.evaluate import SubstituteTask
+
+    A = plan.alignment.T_srctool_subtool
+    parts = [m.apply_transform(A) for m in plan.tool.convex_parts()]
+    mass = TOOL_MASS_KG if plan.tool.mass_kg is None else float(plan.tool.mass_kg)
+    judged = measured_as_substitute(plan.source.task, parts, plan.alignment.contact_points @ A[:3, :3].T + A[:3, 3], mass)
+    return SubstituteTask(judged, parts, [T_grip_src], tool_mass=mass, add_tool=true_surface)
+
+
 def receive(plan: Any, T_world_tool: np.ndarray, s_gripper_m: float, run_task: bool = True,
             config: Any = None, look_ahead: bool = True, recorder: Any = None, lean: bool = True) -> ReceiverResult:
     """The receiver of ``plan`` (a :class:`.run.HandoverPlan`) takes the tool presented at
@@ -417,7 +483,6 @@ def receive(plan: Any, T_world_tool: np.ndarray, s_gripper_m: float, run_task: b
     girdle held near the lean of the foreseen contact posture (:func:`.human.receiver_arm`); without
     it (or with no foreseen contact) every joint moves freely."""
     from tooluse.core.evaluation import run_trajectory
-    from tooluse.core.substitution.evaluate import SubstituteTask
 
     mesh = plan.tool.mesh
     arm = receiver_arm(np.asarray(plan.setup.handover, dtype=float))
@@ -470,10 +535,7 @@ def receive(plan: Any, T_world_tool: np.ndarray, s_gripper_m: float, run_task: b
         mesh, T_tool_grip, T_world_grip_take, T_world_grip_contact)
     res.translation_m = float(np.linalg.norm(T_world_grip_contact[:3, 3] - T_world_grip_take[:3, 3]))
     res.rula_task = max((rula(arm, joints[i]) for i in func), key=lambda r: (r.grand, r.score_a))
-    parts = [m.apply_transform(A) for m in plan.tool.convex_parts()]
-    mass = TOOL_MASS_KG if plan.tool.mass_kg is None else float(plan.tool.mass_kg)
-    task = SubstituteTask(measured_as_substitute(plan.source.task, parts, plan.alignment.contact_points @ A[:3, :3].T
-                                                 + A[:3, 3], mass), parts, [T_grip_src], tool_mass=mass)
+    task = receiver_task(plan, T_grip_src)
     try:
         out = run_trajectory(task, arm, cfg, T_grip_src, joints, labels, commanded, rep, "receiver", recorder=recorder,
                              gripper=POWER_GRIP)
