@@ -6,16 +6,15 @@ The validity checker puts the arm (and what it holds, carried rigidly) at the jo
 Every path returned is interpolated so that no joint moves more than ``max_step_rad`` between
 waypoints, and every waypoint is checked.
 
-Before RRT-Connect, :func:`plan_motion` tries a few paths a pick-and-place robot usually moves by
-(:func:`candidate_paths`): the straight line in joint space, then up from the start, across and down
-to the goal, through flange poses lifted :data:`LIFT_M` above both ends (IK from each end's joints).
-A candidate is taken only when every waypoint of its interpolation is free; its waypoints are checked
-coarse to fine (:func:`coarse_to_fine`), so a blocked candidate is refused after few checks.
+Before RRT-Connect, :func:`plan_motion` tries the paths a pick-and-place robot usually moves by:
+the straight line in joint space, then (:func:`roadmap_path`) up from the start, across (or through
+the home configuration) and down to the goal, through flange poses lifted :data:`LIFT_M` above both
+ends (IK from each end's joints), searched lazily over a roadmap of those few configurations. A path
+is taken only when every waypoint of its interpolation is free; waypoints are checked coarse to fine
+(:func:`coarse_to_fine`), so a blocked edge is refused after few checks.
 """
 
 from __future__ import annotations
-
-from collections.abc import Iterator
 
 import numpy as np
 from ompl import base as ob
@@ -26,8 +25,8 @@ from tooluse.core import se3
 
 ou.setLogLevel(ou.LOG_NONE)
 
-#: heights (m, world z) of the flange above a motion's ends through which the lifted candidates pass
-LIFT_M = (0.1, 0.2)
+#: heights (m, world z) of the flange above a motion's ends: the roadmap's lifted via configurations
+LIFT_M = (0.05, 0.1, 0.2)
 
 
 def configuration_free(arm, q: np.ndarray, allowed: frozenset[str] = frozenset()) -> bool:
@@ -83,25 +82,84 @@ def _lifted(robot, q: np.ndarray, dz: float) -> np.ndarray | None:
     return sol.q[0].copy()
 
 
-def candidate_paths(robot, q_start: np.ndarray, q_goal: np.ndarray) -> Iterator[list[np.ndarray]]:
-    """The cheap paths tried before RRT-Connect, as waypoint lists (each (dof,)), first to last: the
-    straight line; then for each lift of :data:`LIFT_M`, start, start lifted, goal lifted, goal;
-    then through the robot's home configuration."""
-    yield [q_start, q_goal]
-    for dz in LIFT_M:
-        a = _lifted(robot, q_start, dz)
-        b = None if a is None else _lifted(robot, q_goal, dz)
-        if b is not None:
-            yield [q_start, a, b, q_goal]
-    yield [q_start, np.asarray(robot.home, float), q_goal]
+def via_configurations(robot, q_start: np.ndarray, q_goal: np.ndarray) -> tuple[list, list, np.ndarray]:
+    """The via configurations of the lazy roadmap: the start's lifts, the goal's lifts (for each
+    height of :data:`LIFT_M` where IK finds one) and the robot's home configuration."""
+    ups = lambda q: [x for x in (_lifted(robot, q, dz) for dz in LIFT_M) if x is not None]  # noqa: E731
+    return ups(q_start), ups(q_goal), np.asarray(robot.home, float).copy()
+
+
+def _edges(n_up0: int, n_up1: int) -> list[tuple[int, int]]:
+    """Edges of the roadmap on nodes ``[start, *start lifts, home, *goal lifts, goal]``: start up to
+    each of its lifts, goal lifts down to the goal, the start side to home and to the goal side, home
+    to the goal side. Not start to goal (the straight line, tried before)."""
+    s_side = list(range(0, 1 + n_up0))
+    home = 1 + n_up0
+    g_side = list(range(home + 1, home + 2 + n_up1))
+    goal = g_side[-1]
+    out = [(0, i) for i in s_side[1:]] + [(j, goal) for j in g_side[:-1]]
+    out += [(i, home) for i in s_side] + [(home, j) for j in g_side]
+    out += [(i, j) for i in s_side for j in g_side if (i, j) != (0, goal)]
+    return out
+
+
+def _shortest(n: int, edges: dict[tuple[int, int], float]) -> list[int] | None:
+    """Node indices of the cheapest path from 0 to ``n - 1`` over ``edges`` (undirected, by cost)."""
+    import heapq
+
+    best, prev, heap = {0: 0.0}, {}, [(0.0, 0)]
+    while heap:
+        d, u = heapq.heappop(heap)
+        if u == n - 1:
+            path = [u]
+            while path[-1] != 0:
+                path.append(prev[path[-1]])
+            return path[::-1]
+        if d > best.get(u, np.inf):
+            continue
+        for (a, b), w in edges.items():
+            if u in (a, b):
+                v = b if u == a else a
+                if d + w < best.get(v, np.inf):
+                    best[v], prev[v] = d + w, u
+                    heapq.heappush(heap, (d + w, v))
+    return None
+
+
+def roadmap_path(arm, q_start: np.ndarray, q_goal: np.ndarray,
+                 allowed: frozenset[str] = frozenset()) -> list[np.ndarray] | None:
+    """A path through the via configurations (:func:`via_configurations`) by lazy search: the
+    cheapest path (joint distance) of a small roadmap over edges not yet refused, its edges checked
+    (every waypoint of their interpolation, coarse to fine) only when the path uses them; a blocked
+    edge is dropped and the search repeated. None when no path of the roadmap is free."""
+    up0, up1, home = via_configurations(arm.robot, q_start, q_goal)
+    nodes = [q_start, *up0, home, *up1, q_goal]
+    free = [True] + [configuration_free(arm, q, allowed) for q in nodes[1:-1]] + [True]
+    edges = {e: float(np.max(np.abs(nodes[e[1]] - nodes[e[0]]))) for e in _edges(len(up0), len(up1))
+             if free[e[0]] and free[e[1]]}
+    known: set[tuple[int, int]] = set()
+    while True:
+        path = _shortest(len(nodes), edges)
+        if path is None:
+            return None
+        for e in zip(path[:-1], path[1:]):
+            key = e if e in edges else e[::-1]
+            if key in known:
+                continue
+            if free_path(arm, [nodes[key[0]], nodes[key[1]]], allowed) is None:
+                del edges[key]
+                break
+            known.add(key)
+        else:
+            return densify([nodes[i] for i in path])
 
 
 def plan_motion(arm, q_start: np.ndarray, q_goal: np.ndarray, timeout_s: float, seed: int,
                 allowed: frozenset[str] = frozenset(), candidates: bool = True) -> list[np.ndarray] | None:
     """A collision-free joint path from ``q_start`` to ``q_goal`` (both (dof,)), or None.
 
-    Tries :func:`candidate_paths` first (only the straight line when ``candidates`` is False);
-    otherwise RRT-Connect for at most ``timeout_s`` seconds.
+    Tries the straight line, then (when ``candidates``) :func:`roadmap_path`; otherwise RRT-Connect
+    for at most ``timeout_s`` seconds.
     """
     q_start, q_goal = np.asarray(q_start, float), np.asarray(q_goal, float)
     line = free_path(arm, [q_start, q_goal], allowed)
@@ -110,10 +168,9 @@ def plan_motion(arm, q_start: np.ndarray, q_goal: np.ndarray, timeout_s: float, 
     if not configuration_free(arm, q_goal, allowed) or not configuration_free(arm, q_start, allowed):
         return None
     if candidates:
-        for path in list(candidate_paths(arm.robot, q_start, q_goal))[1:]:
-            dense = free_path(arm, path, allowed)
-            if dense is not None:
-                return dense
+        via = roadmap_path(arm, q_start, q_goal, allowed)
+        if via is not None:
+            return via
     return _rrt_connect(arm, q_start, q_goal, timeout_s, seed, allowed)
 
 
