@@ -181,3 +181,51 @@ def test_a_links_pose_is_pybullets_and_the_base_is_where_it_was_loaded():
         assert not np.allclose(arm.link_pose(child), arm.flange_pose(), atol=1e-3)
         with pytest.raises(ValueError, match="no link 'nowhere'"):
             arm.link_pose("nowhere")
+
+
+def _every_pair(arm, margin: float = 0.0, allowed=frozenset()) -> list:
+    """What ``SimRobot.collisions`` answers, by asking pybullet about every pair (no broad phase)."""
+    from tooluse.core.sim._robot import Collision
+
+    c, out = arm.world.client, []
+    for a, b in arm._self_pairs:
+        for pt in c.getClosestPoints(arm.body, arm.body, margin, linkIndexA=a, linkIndexB=b):
+            out.append(Collision(arm.name, arm.link_names[a], arm.name, arm.link_names[b], pt[8]))
+    mine = {arm.name} | ({arm.tool} if arm.tool else set())
+    for other, ob in arm.world.bodies.items():
+        if other in mine or other in allowed:
+            continue
+        for pt in c.getClosestPoints(arm.body, ob, margin):
+            if pt[3] >= 0 or other != "table":
+                out.append(Collision(arm.name, arm.link_names[pt[3]], other, "", pt[8]))
+        if arm.tool:
+            for pt in c.getClosestPoints(arm.world.bodies[arm.tool], ob, margin):
+                out.append(Collision(arm.tool, "", other, "", pt[8]))
+    if arm.tool:
+        for pt in c.getClosestPoints(arm.world.bodies[arm.tool], arm.body, margin):
+            if pt[4] != arm.flange_index and arm.parents.get(arm.flange_index) != pt[4]:
+                out.append(Collision(arm.tool, "", arm.name, arm.link_names[pt[4]], pt[8]))
+    return out
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.02])
+def test_the_broad_phase_answers_as_every_pair_does(margin):
+    """collisions() asks only the pairs whose boxes meet; over random configurations of an arm holding
+    a tool among boxes (many in contact, self contacts too) its answer is the every-pair answer."""
+    robot = ur5e.create()
+    rng = np.random.default_rng(11)
+    with World(kinematic=True) as world:
+        world.add_table()
+        for k in range(6):
+            world.add_box(f"b{k}", (0.05, 0.05, 0.05), se3.transform_from(p=[rng.uniform(-0.6, 0.6), rng.uniform(-0.6, 0.6), rng.uniform(0.05, 0.6)]), mass=0.0)
+        world.add_box("tool", (0.15, 0.02, 0.02), se3.transform_from(p=[0, 0, 1.5]), mass=0.0)
+        arm = world.add_robot(robot)
+        hit = 0
+        for k in range(150):
+            if k == 75:
+                arm.attach_tool("tool", se3.transform_from(p=[0.0, 0.0, 0.12]))
+            arm.set_joints(np.clip(robot.home + rng.normal(0, 1.3, robot.dof), robot.lower, robot.upper))
+            want = _every_pair(arm, margin, allowed={"b0"})
+            assert arm.collisions(margin, allowed={"b0"}) == want
+            hit += bool(want)
+        assert hit >= 30  # many configurations touch something: the broad phase has pairs to keep

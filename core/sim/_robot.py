@@ -14,6 +14,10 @@ from ._gripper import Gripper, GripHold
 from ._world import SimError, World, _pq
 
 
+#: the box of a body that the broad phase never rules out
+_EVERYWHERE = ((-np.inf,) * 3, (np.inf,) * 3)
+
+
 @dataclass(frozen=True)
 class Collision:
     """Two things closer than the check's margin: body names, link names ('' for a body's base), distance (m)."""
@@ -77,14 +81,22 @@ class SimRobot:
         #: the link pairs a self-collision check asks about (one query per pair: asking pybullet for the
         #: whole body, then dropping the touching and adjacent pairs, cost ~10 ms for the iiwa)
         self._self_pairs = [(a, b) for a in links for b in links if a < b and (a, b) not in self._ignored_pairs]
+        # the broad phase of collisions(): link boxes in the order of ``links``, the self pairs as rows
+        # of that order, and pybullet's functions bound once (the client looks each one up per call)
+        self._box_links = links
+        row = {l: k for k, l in enumerate(links)}
+        self._pair_rows = (np.array([row[a] for a, _ in self._self_pairs], int),
+                           np.array([row[b] for _, b in self._self_pairs], int))
+        self._closest, self._aabb = c.getClosestPoints, c.getAABB
+        self._single: dict[int, bool] = {}  # body -> it has no links (one box bounds it)
 
     # ------------------------------------------------------------------ state
     def set_joints(self, q: ArrayLike) -> None:
         """Put the joints at ``q`` (dof,) at rest, moving a held tool with them; with physics the
         position motors then hold ``q``."""
         q = self._checked(q)
-        for i, x in zip(self.joint_indices, q):
-            self.world.client.resetJointState(self.body, i, float(x), 0.0)
+        self.world.client.resetJointStatesMultiDof(self.body, self.joint_indices, [[float(x)] for x in q],
+                                                   [[0.0]] * len(self.joint_indices))
         if not self.world.kinematic:
             self._drive(q)
         self._follow(force=True)
@@ -193,27 +205,53 @@ class SimRobot:
     def collisions(self, margin: float = 0.0, allowed: set[str] | frozenset[str] = frozenset()) -> list[Collision]:
         """Self collisions (link pairs not touching at home) and collisions of the robot and its tool
         with every other body not named in ``allowed``; ``margin`` (m) counts near misses too.
-        The tool is never checked against the flange link holding it."""
-        c = self.world.client
+        The tool is never checked against the flange link holding it.
+
+        A broad phase first: pybullet's axis-aligned boxes of the links, the tool and each other body
+        (they bound the collision shapes with their margins), grown by ``margin``; a pair whose boxes
+        are apart cannot be closer than ``margin``, so only the pairs whose boxes meet are asked for
+        their closest points. The answer is the one of asking every pair (a test compares them)."""
         out: list[Collision] = []
-        for a, b in self._self_pairs:
-            for pt in c.getClosestPoints(self.body, self.body, margin, linkIndexA=a, linkIndexB=b):
+        closest, aabb = self._closest, self._aabb
+        boxes = np.array([aabb(self.body, l) for l in self._box_links])  # (L, 2, 3): lo, hi
+        lo, hi = boxes[:, 0] - margin, boxes[:, 1]
+        ra, rb = self._pair_rows
+        near = np.all((lo[ra] <= hi[rb]) & (lo[rb] <= hi[ra]), axis=1)
+        for k in np.flatnonzero(near):
+            a, b = self._self_pairs[k]
+            for pt in closest(self.body, self.body, margin, linkIndexA=a, linkIndexB=b):
                 out.append(Collision(self.name, self.link_names[a], self.name, self.link_names[b], pt[8]))
         mine = {self.name} | ({self.tool} if self.tool else set())
-        for other, ob in self.world.bodies.items():
-            if other in mine or other in allowed:
-                continue
-            for pt in c.getClosestPoints(self.body, ob, margin):
-                if pt[3] >= 0 or other != "table":  # the base link stands on or next to the table
-                    out.append(Collision(self.name, self.link_names[pt[3]], other, "", pt[8]))
-            if self.tool:
-                for pt in c.getClosestPoints(self.world.bodies[self.tool], ob, margin):
+        others = [(n, ob) for n, ob in self.world.bodies.items() if n not in mine and n not in allowed]
+        tb = self.world.bodies[self.tool] if self.tool else None
+        # (N, 2, 3) boxes of the other bodies; a body with links gets an infinite box (always asked)
+        B = np.array([self._body_box(ob) for _, ob in others]).reshape(-1, 2, 3)
+        B_lo, B_hi = B[:, 0] - margin, B[:, 1]
+        arm_near = np.any(np.all((lo[None] <= B_hi[:, None]) & (B_lo[:, None] <= hi[None]), axis=2), axis=1)
+        if tb is not None:
+            t_lo, t_hi = np.array(aabb(tb))
+            tool_near = np.all((t_lo - margin <= B_hi) & (B_lo <= t_hi), axis=1)
+        for k, (other, ob) in enumerate(others):
+            if arm_near[k]:
+                for pt in closest(self.body, ob, margin):
+                    if pt[3] >= 0 or other != "table":  # the base link stands on or next to the table
+                        out.append(Collision(self.name, self.link_names[pt[3]], other, "", pt[8]))
+            if tb is not None and tool_near[k]:
+                for pt in closest(tb, ob, margin):
                     out.append(Collision(self.tool, "", other, "", pt[8]))
-        if self.tool:
-            for pt in c.getClosestPoints(self.world.bodies[self.tool], self.body, margin):
+        if tb is not None and np.any(np.all((lo <= t_hi) & (t_lo - margin <= hi), axis=1)):
+            for pt in closest(tb, self.body, margin):
                 if pt[4] != self.flange_index and self.parents.get(self.flange_index) != pt[4]:
                     out.append(Collision(self.tool, "", self.name, self.link_names[pt[4]], pt[8]))
         return out
+
+    def _body_box(self, body: int):
+        """The box ((lo), (hi)) bounding a body without links; an infinite one for a body with links
+        (always asked)."""
+        single = self._single.get(body)
+        if single is None:
+            single = self._single[body] = self.world.client.getNumJoints(body) == 0
+        return self._aabb(body) if single else _EVERYWHERE
 
     # ------------------------------------------------------------------ execution
     def execute(self, joint_path: list[ArrayLike], dt: float = 0.05, check_collisions: bool = True,

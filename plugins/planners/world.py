@@ -101,6 +101,8 @@ class SceneWorld:
             self.world.bodies[t.name] = _body(c, t, t.T_world)
         self.probes = {t.name: _body(c, t, PARK) for t in scene.things.values() if t.movable}
         self.static = [n for n, t in scene.things.items() if not t.movable] + ["table"]
+        # bound once: the client looks each function up per call, which costs about as much as a query
+        self._reset, self._closest = c.resetBasePositionAndOrientation, c.getClosestPoints
         self.arm = None
         if with_robot:
             self.robot = robot if robot is not None else make_robot(scene.layout.robot)
@@ -125,12 +127,11 @@ class SceneWorld:
 
     def probe_clearance(self, name: str, T: np.ndarray, env: list[str], max_d: float = 0.3) -> float:
         """Smallest distance (m, negative when penetrating) of thing ``name`` at pose ``T`` to ``env``."""
-        c = self.world.client
-        pb = self.probes[name]
-        c.resetBasePositionAndOrientation(pb, T[:3, 3].tolist(), quat_xyzw(T[:3, :3]))
+        pb, bodies, closest = self.probes[name], self.world.bodies, self._closest
+        self._reset(pb, T[:3, 3].tolist(), quat_xyzw(T[:3, :3]))
         d = max_d
         for n in env:
-            for pt in c.getClosestPoints(pb, self.world.bodies[n], max_d):
+            for pt in closest(pb, bodies[n], max_d):
                 d = min(d, pt[8])
         return d
 
@@ -140,10 +141,9 @@ class SceneWorld:
 
     def colliders(self, name: str, T: np.ndarray, env: list[str]) -> set[str]:
         """Names in ``env`` that thing ``name`` at ``T`` penetrates."""
-        c = self.world.client
         pb = self.probes[name]
-        c.resetBasePositionAndOrientation(pb, T[:3, 3].tolist(), quat_xyzw(T[:3, :3]))
-        return {n for n in env if any(pt[8] < 0.0 for pt in c.getClosestPoints(pb, self.world.bodies[n], 0.0))}
+        self._reset(pb, T[:3, 3].tolist(), quat_xyzw(T[:3, :3]))
+        return {n for n in env if any(pt[8] < 0.0 for pt in self._closest(pb, self.world.bodies[n], 0.0))}
 
     def close(self) -> None:
         """Disconnect the world."""
