@@ -211,7 +211,8 @@ def _every_pair(arm, margin: float = 0.0, allowed=frozenset()) -> list:
 @pytest.mark.parametrize("margin", [0.0, 0.02])
 def test_the_broad_phase_answers_as_every_pair_does(margin):
     """collisions() asks only the pairs whose boxes meet; over random configurations of an arm holding
-    a tool among boxes (many in contact, self contacts too) its answer is the every-pair answer."""
+    a tool among boxes and beside another arm (many in contact, self contacts too) its answer is the
+    every-pair answer."""
     robot = ur5e.create()
     rng = np.random.default_rng(11)
     with World(kinematic=True) as world:
@@ -219,6 +220,7 @@ def test_the_broad_phase_answers_as_every_pair_does(margin):
         for k in range(6):
             world.add_box(f"b{k}", (0.05, 0.05, 0.05), se3.transform_from(p=[rng.uniform(-0.6, 0.6), rng.uniform(-0.6, 0.6), rng.uniform(0.05, 0.6)]), mass=0.0)
         world.add_box("tool", (0.15, 0.02, 0.02), se3.transform_from(p=[0, 0, 1.5]), mass=0.0)
+        world.add_robot(ur5e.create(T_world_base=se3.transform_from(p=[0.5, 0.0, 0.0])), name="other")  # a body with links
         arm = world.add_robot(robot)
         hit = 0
         for k in range(150):

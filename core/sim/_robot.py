@@ -87,8 +87,7 @@ class SimRobot:
         row = {l: k for k, l in enumerate(links)}
         self._pair_rows = (np.array([row[a] for a, _ in self._self_pairs], int),
                            np.array([row[b] for _, b in self._self_pairs], int))
-        self._closest, self._aabb = c.getClosestPoints, c.getAABB
-        self._single: dict[int, bool] = {}  # body -> it has no links (one box bounds it)
+        self._closest, self._aabb, self._n_links = c.getClosestPoints, c.getAABB, c.getNumJoints
 
     # ------------------------------------------------------------------ state
     def set_joints(self, q: ArrayLike) -> None:
@@ -248,10 +247,7 @@ class SimRobot:
     def _body_box(self, body: int):
         """The box ((lo), (hi)) bounding a body without links; an infinite one for a body with links
         (always asked)."""
-        single = self._single.get(body)
-        if single is None:
-            single = self._single[body] = self.world.client.getNumJoints(body) == 0
-        return self._aabb(body) if single else _EVERYWHERE
+        return self._aabb(body) if self._n_links(body) == 0 else _EVERYWHERE
 
     # ------------------------------------------------------------------ execution
     def execute(self, joint_path: list[ArrayLike], dt: float = 0.05, check_collisions: bool = True,
