@@ -16,6 +16,8 @@ is taken only when every waypoint of its interpolation is free; waypoints are ch
 
 from __future__ import annotations
 
+import heapq
+
 import numpy as np
 from ompl import base as ob
 from ompl import geometric as og
@@ -105,8 +107,6 @@ def _edges(n_up0: int, n_up1: int) -> list[tuple[int, int]]:
 
 def _shortest(n: int, edges: dict[tuple[int, int], float]) -> list[int] | None:
     """Node indices of the cheapest path from 0 to ``n - 1`` over ``edges`` (undirected, by cost)."""
-    import heapq
-
     best, prev, heap = {0: 0.0}, {}, [(0.0, 0)]
     while heap:
         d, u = heapq.heappop(heap)
@@ -142,14 +142,13 @@ def roadmap_path(arm, q_start: np.ndarray, q_goal: np.ndarray,
         path = _shortest(len(nodes), edges)
         if path is None:
             return None
-        for e in zip(path[:-1], path[1:]):
-            key = e if e in edges else e[::-1]
-            if key in known:
+        for e in zip(path[:-1], path[1:]):  # each edge checked as the path runs it (the same floats)
+            if e in known:
                 continue
-            if free_path(arm, [nodes[key[0]], nodes[key[1]]], allowed) is None:
-                del edges[key]
+            if free_path(arm, [nodes[e[0]], nodes[e[1]]], allowed) is None:
+                del edges[e if e in edges else e[::-1]]
                 break
-            known.add(key)
+            known.add(e)
         else:
             return densify([nodes[i] for i in path])
 
