@@ -37,6 +37,9 @@ def solve(things: list[str], regions: list[str], init: set[Fact], goal: set[Fact
         prob = Path(tmp) / "problem.pddl"
         prob.write_text(problem_text(things, regions, init, goal))
         task = _ground(_parse(str(DOMAIN), str(prob)))
+        # pyperplan grounds through sets, so its operators come in an order that depends on the string
+        # hashes (PYTHONHASHSEED): sorted, A*'s ties are broken alike in every process
+        task.operators = sorted(task.operators, key=lambda op: op.name)
         plan = astar_search(task, LmCutHeuristic(task))
     if plan is None:
         return None
