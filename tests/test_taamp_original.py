@@ -564,3 +564,59 @@ def test_the_search_can_count_its_cpu_seconds():
             assert r.time_s == pytest.approx(r.stats["cpu_s"], abs=0.05) and wall >= r.time_s + 0.9 * sum(slept)
         else:  # they are
             assert wall == pytest.approx(r.time_s, abs=0.05) and r.stats["cpu_s"] <= r.time_s - 0.9 * sum(slept)
+
+
+def _pull_states():
+    """The pull's state after the pick of the L-tool (held by the first sample), and the same with the
+    tool grasped 3 cm further along (moved with the flange), and with the celery 3 cm aside."""
+    from tooluse.core import se3
+    from tooluse.plugins.planners.search import Planner
+    from tooluse.plugins.planners.streams import GeoState
+
+    s = make_scene("unconstrained-tool", "iiwa", "original")
+    p = Planner(s, True, seed=0)
+    gs = GeoState({n: t.T_world.copy() for n, t in s.things.items() if t.movable}, None, p.sw.robot.home.copy())
+    pick = ("pick", "ltool", "table")
+    res, _ = p.affordance_test(pick, gs)
+    for _ in range(50):
+        p.streams._restore(gs)
+        try:
+            held = p.streams.sample(pick, gs, lambda: res.sample(p.rng)).state
+            break
+        except Exception:
+            continue
+    p.close()
+    regrasped = held.copy()
+    shift = se3.transform_from(p=[0.03, 0.0, 0.0])
+    regrasped.held = (held.held[0], held.held[1] @ shift)
+    regrasped.poses["ltool"] = held.poses["ltool"] @ shift
+    aside = held.copy()
+    aside.poses["celery"] = se3.transform_from(p=[0.0, 0.03, 0.0]) @ held.poses["celery"]
+    return s, held, regrasped, aside
+
+
+def test_a_new_grasp_of_the_pulls_tool_asks_the_affordance_layer_nothing_new():
+    """The pull's affordance answer does not depend on where the tool stands (it is not among the
+    bodies asked about; the tool carried is placed from the thing and the skill): a regrasp is
+    served from the cache, the answer equals a fresh planner's there, and moving the thing pulled
+    asks again."""
+    from tooluse.plugins.planners.search import Planner
+
+    s, held, regrasped, aside = _pull_states()
+    pull = ("pull", "ltool", "celery", "far", "table")
+    p = Planner(s, True, seed=3)
+    first, _ = p.affordance_test(pull, held)
+    n = p.stats["affordance_queries"]
+    assert n > 0
+    again, _ = p.affordance_test(pull, regrasped)
+    assert p.stats["affordance_queries"] == n and again is first
+    p.affordance_test(pull, aside)
+    assert p.stats["affordance_queries"] > n
+    p.close()
+    fresh = Planner(s, True, seed=3)
+    try:  # the same rng draws from the regrasped state: the same answer, asked anew
+        own, _ = fresh.affordance_test(pull, regrasped)
+        assert fresh.stats["affordance_queries"] == n
+        assert own.feasible == first.feasible and own.intervals == first.intervals
+    finally:
+        fresh.close()

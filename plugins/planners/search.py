@@ -137,10 +137,14 @@ class Planner:
     def affordance_test(self, action: tuple[str, ...], gs: GeoState):
         """Test and sampling stream of TAAMP: feasible affordances of ``action`` here (cached per context)."""
         thing, target, axes = self.streams.axes(action, gs)
-        ctx = tuple(sorted((n, tuple(np.round(T[:3, 3], 4))) for n, T in gs.poses.items()))
+        ignore = {thing} | ({action[1]} if action[0] in ("push", "pull") else set())
+        # the context: where the things are, but not the tool of a push or pull. The layer never
+        # asks about that body where it stands (it is left out of the environment, and the tool it
+        # carries along each axis is placed from the thing's pose and the skill), so a new grasp of
+        # the tool, which moves it, asks the same question again
+        ctx = tuple(sorted((n, tuple(np.round(T[:3, 3], 4))) for n, T in gs.poses.items() if n in {thing} or n not in ignore))
         key = (action[0], thing, target, ctx)
         if key not in self.cache:
-            ignore = {thing} | ({action[1]} if action[0] in ("push", "pull") else set())
             self.streams._restore(gs)
             region = target is not None and action[0] != "place"
             point, res_m = self.streams.grasp_point(thing), 0.002 * self.scene.s
