@@ -48,9 +48,12 @@ def _drive(world: World, arm: Any, joints: list[np.ndarray], labels: list[str], 
     log["t"] = 0.0
     guard, seat, shift = prm.get("guarded_contact"), prm.get("seat_search"), None
 
-    def step_to(target: np.ndarray) -> None:  # one physics step holding ``target`` (the guarded search)
+    def step_to(target: Any, qdot: list[float] | None = None) -> None:
+        """One physics step holding ``target`` (the guarded and seating searches), or moving through it
+        at ``qdot`` (a segment's feed-forward velocity)."""
+        more = {} if qdot is None else {"targetVelocities": qdot}
         c.setJointMotorControlArray(arm.body, arm.joint_indices, p.POSITION_CONTROL, targetPositions=list(target),
-                                    forces=forces, positionGains=gains, velocityGains=[1.0] * robot.dof)
+                                    forces=forces, positionGains=gains, velocityGains=[1.0] * robot.dof, **more)
         c.stepSimulation()
         arm.update_grip()
         log["t"] += prm["time_step"]
@@ -62,15 +65,7 @@ def _drive(world: World, arm: Any, joints: list[np.ndarray], labels: list[str], 
         qdot = ((q_to - q_from) / (m * prm["time_step"])).tolist()
         for j in range(1, m + 1):
             # a new target every physics step, with the segment's velocity as feed-forward: smooth motion
-            target = (q_from + (q_to - q_from) * j / m).tolist()
-            c.setJointMotorControlArray(arm.body, arm.joint_indices, p.POSITION_CONTROL, targetPositions=target,
-                                        targetVelocities=qdot, forces=forces, positionGains=gains,
-                                        velocityGains=[1.0] * robot.dof)
-            c.stepSimulation()
-            arm.update_grip()
-            log["t"] += prm["time_step"]
-            if monitor is not None:
-                monitor(world, log)
+            step_to((q_from + (q_to - q_from) * j / m).tolist(), qdot)
 
     for k, (q, label) in enumerate(zip(joints, labels)):
         q = np.asarray(q, dtype=float)
