@@ -244,11 +244,29 @@ def out_of_table(cands: list, tool_points: np.ndarray, box: np.ndarray | None) -
     lo, hi = box[0] + [0.0, 0.0, -1.0], box[1] - [0.0, 0.0, TABLE_DIP_M]
     keep = []
     for i, c in enumerate(cands):
-        T = np.asarray(c.poses)
-        w = np.einsum("nij,pj->npi", T[:, :3, :3], tool_points) + T[:, None, :3, 3]
+        w = _points_at(np.asarray(c.poses), tool_points)
         if not np.all((w >= lo) & (w <= hi), axis=-1).any():
             keep.append(i)
     return keep or list(range(len(cands)))
+
+
+def _points_at(T: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """``points`` (P, 3, a tool's frame) at each of the poses ``T`` (N, 4, 4): (N, P, 3)."""
+    return np.einsum("nij,pj->npi", T[:, :3, :3], points) + T[:, None, :3, 3]
+
+
+def _lowest_over(T: np.ndarray, tool_points: np.ndarray, source_points: np.ndarray,
+                 over: Any) -> tuple[float, float] | None:
+    """At the pose of ``T`` (N, 4, 4) where the held tool's point lowest over a region is lowest:
+    ``(its height, the source tool's lowest point's height there)`` (``tool_points`` (P, 3) and
+    ``source_points`` (Q, 3) in the source tool's frame; ``over(w)`` (N, P) says which of the held
+    tool's points ``w`` (N, P, 3) are over the region); None when none is."""
+    w = _points_at(T, tool_points)
+    z = np.where(over(w), w[..., 2], np.inf).min(axis=1)
+    k = int(np.argmin(z))
+    if not np.isfinite(z[k]):
+        return None
+    return float(z[k]), float((source_points @ T[k, :3, :3].T + T[k, :3, 3])[:, 2].min())
 
 
 def table_lift(poses: np.ndarray, tool_points: np.ndarray, source_points: np.ndarray, box: np.ndarray | None) -> float:
@@ -261,15 +279,11 @@ def table_lift(poses: np.ndarray, tool_points: np.ndarray, source_points: np.nda
     the table at 155 N and the block turned 21.6 degrees, measured)."""
     if box is None:
         return 0.0
-    T = np.asarray(poses, dtype=float)
-    w = np.einsum("nij,pj->npi", T[:, :3, :3], tool_points) + T[:, None, :3, 3]
-    over = np.all((w[..., :2] >= box[0][:2]) & (w[..., :2] <= box[1][:2]), axis=-1)
-    z = np.where(over, w[..., 2], np.inf).min(axis=1)
-    k = int(np.argmin(z))
-    if not np.isfinite(z[k]) or z[k] >= box[1][2]:
+    low = _lowest_over(np.asarray(poses, dtype=float), tool_points, source_points,
+                       lambda w: np.all((w[..., :2] >= box[0][:2]) & (w[..., :2] <= box[1][:2]), axis=-1))
+    if low is None or low[0] >= box[1][2]:
         return 0.0
-    z_src = float((source_points @ T[k, :3, :3].T + T[k, :3, 3])[:, 2].min())
-    return float(max(z_src, box[1][2]) - z[k])
+    return float(max(low[1], box[1][2]) - low[0])
 
 
 def floor_lift(poses: np.ndarray, tool_points: np.ndarray, source_points: np.ndarray, T_world_man: np.ndarray,
@@ -282,16 +296,11 @@ def floor_lift(poses: np.ndarray, tool_points: np.ndarray, source_points: np.nda
     spatula keeps its blade 2.8 mm over the bowl's floor, and the spoon seated at its tip came 0.8 mm
     lower: it dragged on the floor in every step of the stir (6.5 N on average, peaks of 52 N), the
     hand's torque limit was reached and the grip slipped 3 degrees (measured, stop 22)."""
-    T = np.asarray(T_world_man, dtype=float)
-    M = se3.inv(T) @ np.asarray(poses, dtype=float)
-    w = np.einsum("nij,pj->npi", M[:, :3, :3], tool_points) + M[:, None, :3, 3]
-    over = inside.inside(w.reshape(-1, 3), np.inf).reshape(w.shape[:2])
-    z = np.where(over, w[..., 2], np.inf).min(axis=1)
-    k = int(np.argmin(z))
-    if not np.isfinite(z[k]):
+    M = se3.inv(np.asarray(T_world_man, dtype=float)) @ np.asarray(poses, dtype=float)
+    low = _lowest_over(M, tool_points, source_points, lambda w: inside.inside(w.reshape(-1, 3), np.inf).reshape(w.shape[:2]))
+    if low is None:
         return 0.0
-    z_src = float((source_points @ M[k, :3, :3].T + M[k, :3, 3])[:, 2].min())
-    return float(max(0.0, z_src - z[k]))
+    return float(max(0.0, low[1] - low[0]))
 
 
 def container_of(task: Any, cfg: Any) -> tuple[np.ndarray, Any] | None:
