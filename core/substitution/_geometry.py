@@ -29,9 +29,10 @@ class AlignSettings:
     #: clouds are computed in the mesh's own canonical frame (:func:`canonical_mesh`) and mapped back,
     #: so the same tool written in another frame gives the same cloud (issue 14, stop 23: the frame
     #: changed the samples, the face split and the SDF's rays, and so flipped near-tie orientations).
-    #: Off by default for now: its other samples move catalogue alignments that depend on the samples
-    #: (the handover's screwdriver roll, the mug's wall 6.3 mm off for a 6 mm test; docs/status/i14.md)
-    canonical_clouds: bool = False
+    #: On by default since stop 24: the steps its other samples moved were made robust to a re-sample
+    #: (the handover's roll from the mesh's exact end section, the surface shift's line wide enough to
+    #: hold each layer, step 3's ``reach_past``; docs/status/i14.md, session 13). ``False``: as before
+    canonical_clouds: bool = True
     #: the grasp cue (issue 14; only when the caller gives where each tool is held): orientations
     #: that put the substitute's held point farther than this share of the source's diagonal from
     #: the source's are not considered (if none is left, all are): the held end stays the held end
@@ -85,6 +86,12 @@ class AlignSettings:
     #: that object lies where the source's does, at the contact centre (a bigger substitute placed
     #: through the scaled map reaches past the contact: a mug's wall 2.5 cm into the filler)
     surface_shift: bool = True
+    #: step 3 (full models, given the direction towards the other object): the local candidate is not
+    #: chosen when its substitute, placed, reaches past the contact area towards the other object by
+    #: more than this share of the source's diagonal and the global one's does not (that part, not the
+    #: contact area, would meet the object: the local step laid a screwdriver's handle in a hammer's
+    #: head, its shaft 10.6 cm past the face; issue 14). The surface shift's reach; ``inf``: off
+    reach_past: float = 0.1
 
 
 DEFAULT = AlignSettings()
@@ -278,6 +285,13 @@ def contact_area(points_a: np.ndarray, points_b: np.ndarray, margin: float) -> n
     ``a`` touches, or comes nearest to, ``b``."""
     d, _ = cKDTree(points_b).query(points_a, k=1)
     return np.flatnonzero(d <= d.min() + margin)
+
+
+def spacing(points: np.ndarray) -> float:
+    """The median distance (m) from each point of ``points`` (N, 3) to its nearest other point: how
+    far apart a cloud's samples lie."""
+    P = np.asarray(points, dtype=float)
+    return float(np.median(cKDTree(P).query(P, k=2)[0][:, 1])) if len(P) > 1 else 0.0
 
 
 def diagonal(points: np.ndarray) -> float:
