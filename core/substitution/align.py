@@ -49,7 +49,7 @@ from scipy.spatial import cKDTree
 
 from ..errors import DocumentError
 from ..optional import open3d
-from ._geometry import DEFAULT, AlignSettings, box_rotations, canonical_axes, canonical_mesh, diagonal, mean_nearest, oriented_box, prepare, sample, similarity
+from ._geometry import DEFAULT, AlignSettings, box_rotations, canonical_axes, canonical_mesh, diagonal, mean_nearest, oriented_box, prepare, sample, similarity, spacing
 from .cavity import Cavity, cavity
 from .segment import Segmentation, segment
 
@@ -381,6 +381,13 @@ def local_step(src: Cloud, sub: Cloud, src_contact: np.ndarray, src_action: np.n
     return _finish(c, src, sub, src_contact, s, diagonal(src.points))
 
 
+#: the line along which a surface is found takes the points within this many sample spacings of it
+#: (:func:`~._geometry.spacing`), at least: a narrower line holds one or two samples of each layer, so a
+#: thin wall's outer layer may have none on the line and the inner layer be taken for it (a mug's
+#: lower wall was found 6.3 mm deep, its 8.3 mm wall, when its samples changed)
+LINE_SPACINGS = 2.0
+
+
 def _first_surface(P: np.ndarray, c: np.ndarray, n: np.ndarray, reach: float, r: float) -> float | None:
     """Along the line ``c + u n``: the largest ``u`` below ``reach`` at which points of ``P`` lie
     (within ``r`` of the line), the surface met first coming from the other object; None if none."""
@@ -397,11 +404,32 @@ def _surface_shift(src_pts: np.ndarray, sub_pts: np.ndarray, c_src: np.ndarray, 
     (zero when either surface is not on that line), and the point of the source's surface there."""
     n = np.asarray(toward, dtype=float)
     n = n / np.linalg.norm(n)
-    r, reach = 0.015 * diag, 0.1 * diag
+    r, reach = max(0.015 * diag, LINE_SPACINGS * max(spacing(src_pts), spacing(sub_pts))), 0.1 * diag
     a, b = _first_surface(src_pts, c_src, n, reach, r), _first_surface(sub_pts, c_src, n, reach, r)
     if a is None or b is None:
         return np.zeros(3), c_src
     return (a - b) * n, c_src + a * n
+
+
+def reach_past(src_contact_pts: np.ndarray, sub_pts: np.ndarray, toward: np.ndarray) -> float:
+    """How far (m) the placed substitute's points ``sub_pts`` (N, 3, source frame) reach past the source's
+    contact area ``src_contact_pts`` (K, 3) towards the other object (``toward``, unit), within the
+    contact area's radius about the line through its centre along ``toward``: what of the substitute
+    meets the other object before its contact area does (0 or less: nothing)."""
+    n = np.asarray(toward, dtype=float) / np.linalg.norm(toward)
+    c = np.asarray(src_contact_pts, dtype=float)
+    centre = c.mean(axis=0)
+    lateral = lambda P: np.linalg.norm((P - centre) - np.outer((P - centre) @ n, n), axis=1)  # noqa: E731
+    near = lateral(sub_pts) <= max(float(lateral(c).max()), 1e-9)
+    if not near.any():
+        return 0.0
+    return float(((sub_pts[near] - centre) @ n).max() - ((c - centre) @ n).max())
+
+
+def _placed_points(c: Candidate, sub: Cloud, c_src: np.ndarray) -> np.ndarray:
+    """The substitute's points (N, 3) in the source frame as :func:`placed` places candidate ``c``."""
+    T = placed(c, c_src)
+    return sub.points @ T[:3, :3].T + T[:3, 3]
 
 
 def _rim_shift(src_pts: np.ndarray, sub_pts: np.ndarray, c: np.ndarray, approach: np.ndarray,
@@ -447,6 +475,11 @@ def align(src: Cloud, sub: Cloud, src_contact: np.ndarray, settings: AlignSettin
     if hold is not None and chosen is loc and not hold(loc.L, loc.t) and hold(g.L, g.t):
         chosen = g  # the local step turned the held end away
     c_src = src.points[src_contact].mean(axis=0)
+    if chosen is loc and toward is not None and sub.cavity is not None and np.isfinite(settings.reach_past):
+        limit = settings.reach_past * diagonal(src.points)  # a full model: its contact area must meet the object first
+        if (reach_past(src.points[src_contact], _placed_points(loc, sub, c_src), toward) > limit
+                and reach_past(src.points[src_contact], _placed_points(g, sub, c_src), toward) <= limit):
+            chosen = g
     T = placed(chosen, c_src)
     R = T[:3, :3]
     diag = diagonal(src.points)
@@ -462,4 +495,4 @@ def align(src: Cloud, sub: Cloud, src_contact: np.ndarray, settings: AlignSettin
 
 
 __all__ = ["Alignment", "Candidate", "Cloud", "action_part", "align", "estimate_normals", "global_hypotheses", "global_step",
-           "held_rule", "local_step", "opening_rule", "placed"]
+           "held_rule", "local_step", "opening_rule", "placed", "reach_past"]
