@@ -148,22 +148,51 @@ def placed_hypotheses(skill: Skill, source_mesh: trimesh.Trimesh, man_mesh: trim
 END_DEPTH_M = 0.005
 #: a cross-section has a direction when its principal second moments differ by this factor
 FLAT_RATIO = 4.0
-#: the roll refinement corrects at most this (rad)
+#: the roll refinement corrects at most this (rad), unless the roll is free (:data:`FREE_ROLL_M`)
 MAX_ROLL_RAD = np.deg2rad(30.0)
+#: the roll is free when the tool's surface samples, turned by it about the primary axis, lie on
+#: average within this (m) of its surface: the turn moves only the working end (a round screwdriver
+#: with a flat blade), so the shape did not set the roll and any turn that matches the ends is taken
+#: (issue 14: another sampling left the screwdriver 48 degrees off, past :data:`MAX_ROLL_RAD`)
+FREE_ROLL_M = 0.0005
 
 
-def _end_direction(points: np.ndarray, contact: np.ndarray, p0: np.ndarray, axis: np.ndarray,
+def roll_moves(tool_mesh: trimesh.Trimesh, angle: float, n: int = 1000) -> float:
+    """How far (m, mean) the tool's surface samples move off its surface when turned by ``angle`` (rad)
+    about its primary axis through its box centre: near zero for a tool round about its axis."""
+    from .configure import primary_axis
+
+    T_tool_box, _ = primary_axis(tool_mesh)
+    pts = np.asarray(trimesh.sample.sample_surface(tool_mesh, n, seed=5)[0])
+    T = T_tool_box @ se3.transform_from(se3.so3_exp([angle, 0.0, 0.0])) @ se3.inv(T_tool_box)
+    return float(np.mean(tool_mesh.nearest.on_surface(pts @ T[:3, :3].T + T[:3, 3])[1]))
+
+
+def _end_direction(mesh: trimesh.Trimesh, T: np.ndarray, contact: np.ndarray, p0: np.ndarray, axis: np.ndarray,
                    basis: np.ndarray) -> float | None:
     """The principal direction (rad, in ``basis`` (2, 3) across ``axis``) of the cross-section of
-    ``points`` within :data:`END_DEPTH_M` of the far end of ``contact`` along ``axis``; None if round."""
+    ``mesh`` placed by ``T`` (4, 4) within :data:`END_DEPTH_M` of the far end of ``contact`` along
+    ``axis``; None if round. The section's second moment is the exact one of the surface's triangles
+    there (the mesh clipped to the window), not of random samples: fifty samples of a 5.5 x 1 mm blade
+    put its direction a few degrees off, differently for each draw."""
     t_far = float(((contact - p0) @ axis).max())
-    t = (points - p0) @ axis
-    sel = points[(t >= t_far - END_DEPTH_M) & (t <= t_far + 1e-3)]
-    if len(sel) < 10:
+    lo, hi = t_far - END_DEPTH_M, t_far + 1e-3
+    v, f = np.asarray(mesh.vertices, dtype=float) @ T[:3, :3].T + T[:3, 3], np.asarray(mesh.faces)
+    for n, o in ((axis, p0 + lo * axis), (-axis, p0 + hi * axis)):   # keep the side of each plane inside the window
+        if len(f) == 0:
+            return None
+        v, f = trimesh.intersections.slice_faces_plane(v, f, n, o)[:2]
+    tri = np.asarray(v, dtype=float)[np.asarray(f, dtype=int)] if len(f) else np.zeros((0, 3, 3))
+    if len(tri) < 2:
         return None
-    uv = (sel - sel.mean(axis=0)) @ basis.T
-    w, V = np.linalg.eigh(np.cov(uv.T))
-    if w[1] < FLAT_RATIO * max(w[0], 1e-12):
+    a = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    uv = tri @ basis.T   # (F, 3, 2)
+    c = (a[:, None] * uv.mean(axis=1)).sum(axis=0) / a.sum()
+    q = uv - c
+    s = q.sum(axis=1)   # the exact integral of x x^T over a triangle: area / 12 (sum v v^T + s s^T)
+    M = np.einsum("f,fij->ij", a / 12.0, np.einsum("fvi,fvj->fij", q, q) + np.einsum("fi,fj->fij", s, s))
+    w, V = np.linalg.eigh(M)
+    if w[1] < FLAT_RATIO * max(w[0], 1e-18):
         return None
     return float(np.arctan2(V[1, 1], V[0, 1]))
 
@@ -173,9 +202,11 @@ def refine_roll(al: ToolAlignment, source_mesh: trimesh.Trimesh, source_contact:
     """Turn the aligned tool about its own primary axis so that its working end's flat cross-section
     (a screwdriver's blade) lies along the source's: for a tool nearly round along its length the
     global alignment leaves this roll to chance, and a blade 13 degrees off a 1.2 mm slot cannot
-    enter it. Both ends' cross-sections (surface samples within :data:`END_DEPTH_M` of the contact
+    enter it. Both ends' cross-sections (the surface's triangles within :data:`END_DEPTH_M` of the contact
     area's far end) must be flat (:data:`FLAT_RATIO`); the smaller of the two turns matching their
-    principal directions is applied if within :data:`MAX_ROLL_RAD`; otherwise ``al`` is returned."""
+    principal directions is applied if within :data:`MAX_ROLL_RAD`, or if the roll is free (the turn
+    moves the tool's surface off itself by less than :data:`FREE_ROLL_M` on average: the shape did not
+    set it); otherwise ``al`` is returned."""
     from .configure import primary_axis
 
     A = al.T_srctool_subtool
@@ -188,14 +219,12 @@ def refine_roll(al: ToolAlignment, source_mesh: trimesh.Trimesh, source_contact:
     u = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
     u /= np.linalg.norm(u)
     basis = np.array([u, np.cross(axis, u)])
-    src_pts = np.asarray(trimesh.sample.sample_surface(source_mesh, 4 * SAMPLES, seed=3)[0])
-    sub_pts = np.asarray(trimesh.sample.sample_surface(tool_mesh, 4 * SAMPLES, seed=4)[0]) @ A[:3, :3].T + A[:3, 3]
-    a_src = _end_direction(src_pts, np.asarray(source_contact, dtype=float), p0, axis, basis)
-    a_sub = _end_direction(sub_pts, c_sub, p0, axis, basis)
+    a_src = _end_direction(source_mesh, np.eye(4), np.asarray(source_contact, dtype=float), p0, axis, basis)
+    a_sub = _end_direction(tool_mesh, A, c_sub, p0, axis, basis)
     if a_src is None or a_sub is None:
         return al
     d = (a_src - a_sub + np.pi / 2) % np.pi - np.pi / 2   # a direction is a line: modulo a half turn
-    if abs(d) > MAX_ROLL_RAD or abs(d) < 1e-4:
+    if abs(d) < 1e-4 or (abs(d) > MAX_ROLL_RAD and roll_moves(tool_mesh, d) > FREE_ROLL_M):
         return al
     T_turn = se3.transform_from(p=p0) @ se3.transform_from(se3.so3_exp(axis * d)) @ se3.transform_from(p=-p0)
     return ToolAlignment(T_turn @ A, al.contact_points, al.score, f"{al.method}, roll refined {np.degrees(d):+.1f} deg")
