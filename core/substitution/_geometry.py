@@ -29,10 +29,11 @@ class AlignSettings:
     #: clouds are computed in the mesh's own canonical frame (:func:`canonical_mesh`) and mapped back,
     #: so the same tool written in another frame gives the same cloud (issue 14, stop 23: the frame
     #: changed the samples, the face split and the SDF's rays, and so flipped near-tie orientations).
-    #: On by default since stop 24: the steps its other samples moved were made robust to a re-sample
-    #: (the handover's roll from the mesh's exact end section, the surface shift's line wide enough to
-    #: hold each layer, step 3's ``reach_past``; docs/status/i14.md, session 13). ``False``: as before
-    canonical_clouds: bool = True
+    #: Off by default still: the steps its other samples moved in the handover and the scoop's mug were
+    #: made robust to a re-sample (stop 24: the roll from the mesh's exact end section, the surface
+    #: shift's line wide enough to hold each layer, step 3's ``reach_past``), but a push of a generated
+    #: rake in physics lands 1.03-1.09 cm off for a 1 cm check with it on (0.86 off; docs/status/i14.md)
+    canonical_clouds: bool = False
     #: the grasp cue (issue 14; only when the caller gives where each tool is held): orientations
     #: that put the substitute's held point farther than this share of the source's diagonal from
     #: the source's are not considered (if none is left, all are): the held end stays the held end
