@@ -98,12 +98,13 @@ def test_a_tool_reaching_further_than_the_source_keeps_its_clearance_above_the_f
 def test_old_rules_fail_these_checks(skill, monkeypatch):
     """The checks above can fail: with the rule before (``SCALE_RULE = "longest"``: the longest sides, the
     manipulandum's alignment as found, no clearance) the mug's stir is 10 % too wide and the whisk reaches
-    1 cm into the floor."""
+    into the floor (2.4 mm; 1 cm while the surface shift's line was narrower than the whisk's sample
+    spacing and found an inner wire: stop 24), failing the clearance check above."""
     monkeypatch.setattr(skill_mod, "SCALE_RULE", "longest")
     rel, _, _, res = _mug_stir(skill)
     assert res.functional_scale > 1.07 and rel > 1.07, (res.functional_scale, rel)
     src_gap, sub_gap, _, _ = _whisk_depths(skill)
-    assert src_gap - sub_gap > 0.01, (src_gap, sub_gap)
+    assert sub_gap < 0.0 and abs(sub_gap - src_gap) > 0.0015, (src_gap, sub_gap)
 
 
 def test_a_solid_manipulandum_keeps_the_longest_side_rule():
