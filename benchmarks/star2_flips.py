@@ -1,7 +1,7 @@
 """Why the K alignments of a generated tool differ (issue 14, part 3): which step of the alignment differs.
 
 Run: ``python benchmarks/star2_flips.py [--tasks knock,stir,push,scoop,cut] [--generated 20] [--seeds 3]
-[--seed 0] [--grasp-cue] [--canonical-clouds]``. The same substitutes, frames and skill as ``bench_star2.py --generated N --seeds K
+[--seed 0] [--grasp-cue] [--canonical-clouds] [--no-reach-past]``. The same substitutes, frames and skill as ``bench_star2.py --generated N --seeds K
 --skip-eval`` (the tool's alignment only, no manipulandum). Per substitute whose answers differ
 (:func:`bench_star2.same_answer`): the cause, the first of
 
@@ -46,7 +46,7 @@ def _wrap(name: str):
 
 def one(task: str, i: int, tool0, skill, args) -> dict:
     st, sm = source_meshes(task)
-    places, gs, ls, steps, hyps, gshape = [], [], [], [], [], []
+    places, gs, ls, steps, hyps, gshape, cpu = [], [], [], [], [], [], []
     for k in range(args.seeds):
         tool = tool0 if k == 0 else build(task, "tool", tool0.family, tool0.params, tool0.name,
                                           int(np.random.default_rng([args.seed, i, k, 99]).integers(2**31)))
@@ -58,6 +58,7 @@ def one(task: str, i: int, tool0, skill, args) -> dict:
         gs.append(al.placed(_SEEN["global_step"], c_src) @ inv)
         ls.append(al.placed(_SEEN["local_step"], c_src) @ inv)
         steps.append(res.tool.step)
+        cpu.append(res.tool.cpu_s)
         gshape.append(_SEEN["global_step"].shape_score)
         hyps.append([(h.shape_score, al.placed(h, c_src) @ inv)
                      for h in al.global_hypotheses(res.clouds["src_tool"], res.clouds["sub_tool"], res.src_tool_contact)])
@@ -81,7 +82,7 @@ def one(task: str, i: int, tool0, skill, args) -> dict:
             if match:
                 gaps.append(round((min(match) - gshape[k]) / gshape[k], 3))
     return {"task": task, "i": i, "family": tool0.family, "cause": cause, "steps": steps, "gaps": gaps,
-            "right": [right_answer(task, tool0, P) for P in places]}
+            "right": [right_answer(task, tool0, P) for P in places], "cpu": cpu}
 
 
 def main() -> None:
@@ -92,8 +93,11 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--grasp-cue", action="store_true")
     ap.add_argument("--canonical-clouds", action="store_true", help="AlignSettings.canonical_clouds on")
+    ap.add_argument("--frame-clouds", action="store_true", help="canonical_clouds off (the library's default, said explicitly)")
+    ap.add_argument("--no-reach-past", action="store_true", help="AlignSettings.reach_past off (step 3 as before stop 24)")
     args = ap.parse_args()
-    args.settings = dataclasses.replace(DEFAULT, canonical_clouds=args.canonical_clouds)
+    args.settings = dataclasses.replace(DEFAULT, canonical_clouds=args.canonical_clouds and not args.frame_clouds,
+                                        reach_past=float("inf") if args.no_reach_past else DEFAULT.reach_past)
     _wrap("global_step")
     _wrap("local_step")
     total = Counter()
@@ -109,7 +113,9 @@ def main() -> None:
         total += c
         rights = [all(r["right"]) for r in rows if r["right"][0] is not None]
         right = f"{np.mean(rights):.2f}" if rights else "-"
-        print(f"{task:6s} same on all K {c['-'] / len(rows):.2f}, right on all K {right}; differ {len(rows) - c['-']}/{len(rows)}: "
+        cpu = np.median([x for r in rows for x in r["cpu"]])
+        print(f"{task:6s} same on all K {c['-'] / len(rows):.2f}, right on all K {right}; CPU median {cpu:.2f} s; "
+              f"differ {len(rows) - c['-']}/{len(rows)}: "
               + ", ".join(f"{k} {v}" for k, v in c.items() if k != "-"))
     print("all: " + ", ".join(f"{k} {v}" for k, v in total.items() if k != "-"))
 
