@@ -52,3 +52,26 @@ def test_the_surface_shift_finds_a_thin_walls_outer_layer_however_sparse_its_sam
 def test_spacing_is_the_median_nearest_sample_distance() -> None:
     g = np.stack(np.meshgrid(np.arange(10), np.arange(10)), -1).reshape(-1, 2) * 0.002
     assert abs(spacing(np.c_[g, np.zeros(len(g))]) - 0.002) < 1e-12
+
+
+def test_with_canonical_clouds_the_mug_is_laid_on_the_scoops_floor() -> None:
+    """``test_the_mug_is_laid_with_its_opening_to_the_scoops_front`` with the canonical clouds' samples:
+    the old 3.2 mm line found the mug's inner wall and left it 6.3 mm low (red with ``LINE_SPACINGS = 0``)."""
+    import dataclasses
+
+    from tooluse.core.substitution import DEFAULT
+    from tooluse.core.substitution.skill import substitute_skill
+    from tooluse.core.tristar import learn_skill
+    from tooluse.plugins.tasks.scoop import Tr
+    from tooluse.plugins.tasks.substitutes import make_task, source_meshes, substitutes
+
+    st_mesh, sm_mesh = source_meshes("scoop")
+    pairs = substitutes("scoop")
+    skill = learn_skill(make_task("scoop", *pairs[0]).task.demonstrate(20, 0))
+    mug, can = pairs[2]
+    res = substitute_skill(skill, st_mesh, mug.mesh(), sm_mesh, can.mesh(), mug.name, can.name,
+                           settings=dataclasses.replace(DEFAULT, canonical_clouds=True))
+    A, H = res.T_srctool_subtool, Tr(0.10, 0, -0.066) @ mug.T_conv_obj  # H: the hand-set pose that scoops
+    P = mug.mesh().vertices
+    hi_A, hi_H = (P @ A[:3, :3].T + A[:3, 3]).max(0), (P @ H[:3, :3].T + H[:3, 3]).max(0)
+    assert abs(hi_A[0] - hi_H[0]) < 0.012 and abs(hi_A[2] - hi_H[2]) < 0.006, hi_A - hi_H
