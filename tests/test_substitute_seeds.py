@@ -124,7 +124,13 @@ def test_a_generated_hammer_aligns_the_same_and_right_in_five_frames():
 
 
 @pytest.mark.slow
-def test_with_clouds_in_the_frame_it_came_in_it_flipped():  # the check above can fail: the behaviour before
+def test_with_clouds_in_the_frame_it_came_in_it_flipped(monkeypatch):
+    """The check above can fail: the behaviour before (clouds in the frame the mesh came in, and the
+    surface shift's narrow line, ``LINE_SPACINGS = 0``). With the wider line of stop 24 but the old
+    clouds, the three placements still differ, and all three strike with a face."""
+    from tooluse.core.substitution import align
+
+    monkeypatch.setattr(align, "LINE_SPACINGS", 0.0)
     Ps, tool = _hammer_placements(False, 3)
     assert not all(np.allclose(P, Ps[0], atol=1e-3) for P in Ps[1:])
     assert not all(_strikes_with_a_face(P, tool) for P in Ps)
