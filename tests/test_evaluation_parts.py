@@ -79,6 +79,16 @@ def test_the_gripper_holds_below_its_limits_and_slips_above_them():
     assert _pull(torque=(0, 0, 1.3 * T))["slip_deg"] > 20.0
 
 
+def test_a_grip_turned_past_its_torque_limit_does_not_also_let_the_tool_ride_along_it():
+    """At the torque limit only the turn is slip: the solver's lag of the centre of mass under a press
+    well inside the force limit is taken back by the hold, not kept (before: kept at every re-anchoring,
+    which let the knife ride 8 mm up the hand over a cut)."""
+    F, T = ROBOTIQ_2F85.force_limit_n, ROBOTIQ_2F85.torque_limit_nm
+    turned = _pull(force=(0, -0.9 * F, -0.27 * F), torque=(0, 0, 1.3 * T))
+    assert turned["slip_deg"] > 20.0, turned
+    assert turned["slip_path_mm"] < 1e-3, turned  # the box's frame is its centre of mass: no shift kept
+
+
 # ----------------------------------------------------------------------------- spread
 
 

@@ -10,8 +10,8 @@ the fixed one saturates (measured: a 30 N pull at the flange, a fifth of the for
 tool 35 mm), so torques are limited about the tool's centre of mass, not about the pads (a tool held
 near its centre of mass differs little). Within the limits the solver holds the tool; beyond them the
 tool moves in the hand, and :meth:`GripHold.update` (called after every physics step) makes the slip
-permanent by re-anchoring both constraints where the tool now is, as friction would (a slipped grip does
-not spring back). Only a hold loaded to a limit slips: pybullet's solver can leave the tool behind the
+permanent by re-anchoring the constraints where the tool now is, as friction would (a slipped grip does
+not spring back): its turn when the torque limit was reached, its shift when the force limit was. Only a hold loaded to a limit slips: pybullet's solver can leave the tool behind the
 hand for a step far below the limits (a pen's first contact with the table: 0.6 mm at 30 N, measured),
 and that lag the constraints correct. The slip is measured as the tool's displacement in the hand from the grasp it started
 at.
@@ -110,28 +110,47 @@ class GripHold:
         return se3.inv(T_world_flange) @ T_world_tool
 
     def saturated(self) -> bool:
-        """Whether the last physics step loaded the hold to a limit: a row of the point-to-point
-        constraint at the force limit, or an angular row of the fixed one at the torque limit
+        """Whether the last physics step loaded the hold to a limit (:meth:`limits`, either)."""
+        return any(self.limits())
+
+    def limits(self) -> tuple[bool, bool]:
+        """Which limits the last physics step loaded the hold to: a row of the point-to-point
+        constraint at the force limit, and an angular row of the fixed one at the torque limit
         (within :data:`SATURATED`). pybullet's solver can leave the tool behind the hand for a step
         with the hold far below its limits (a hard contact stopping a moving arm); that lag is
         corrected by the constraints and is not slip."""
         f = np.abs(np.asarray(self.c.getConstraintState(self.p2p), dtype=float))
         t = np.abs(np.asarray(self.c.getConstraintState(self.fixed), dtype=float))[3:6]
-        return bool(f.max(initial=0.0) >= SATURATED * self.gripper.force_limit_n
-                    or t.max(initial=0.0) >= SATURATED * self.gripper.torque_limit_nm)
+        return (bool(f.max(initial=0.0) >= SATURATED * self.gripper.force_limit_n),
+                bool(t.max(initial=0.0) >= SATURATED * self.gripper.torque_limit_nm))
 
     def update(self) -> bool:
-        """After a physics step: when the hold was at a limit (:meth:`saturated`) and the tool has
-        moved in the hand past the slip tolerance, the hold is re-anchored where the tool is (the slip
-        stays). True when it slipped."""
+        """After a physics step: when the hold was at a limit (:meth:`limits`) and the tool has moved
+        in the hand past the slip tolerance, the hold is re-anchored where the tool is (the slip stays),
+        in what that limit holds only: at the torque limit the tool's turn about its centre of mass, at
+        the force limit its centre of mass's shift. The other part of the tool's offset from the anchor
+        is the solver's lag under a hold within that limit, which the constraints take back (a hand
+        whose pads turn on a handle does not also let it ride along them). True when it slipped."""
         T = self.held()
         dp, dr = se3.pose_distance(self.T_anchor, T)
-        if (dp <= self.gripper.slip_m and dr <= self.gripper.slip_rad) or not self.saturated():
+        if dp <= self.gripper.slip_m and dr <= self.gripper.slip_rad:
             return False
+        force, torque = self.limits()
+        if not (force or torque):
+            return False
+        inv_com = se3.inv(self.T_com_tool)
+        C_old, C_now = self.T_anchor @ inv_com, T @ inv_com  # the centre of mass frame in the flange's
+        C_new = C_old.copy()
+        if torque:
+            C_new[:3, :3] = C_now[:3, :3]
+        if force:
+            C_new[:3, 3] = C_now[:3, 3]
+        T_new = C_new @ self.T_com_tool
+        dp, dr = se3.pose_distance(self.T_anchor, T_new)
         self.slip_path_m += dp
         self.slip_path_rad += dr
         self.slips += 1
-        self.T_anchor = T
+        self.T_anchor = T_new
         self.remove()
         self.p2p, self.fixed = self._make()
         return True
