@@ -74,13 +74,21 @@ TOY = ToolModel("toy", (
     Part("cylinder", TOY_HEAD, Tr(0.01, 0, TOY_BODY[2] / 2 + TOY_HEAD[1] / 2), (1.0, 0.85, 0.1, 1.0)),
 ), mass=TOY_MASS_KG, friction=0.8)
 
-TRAY = ToolModel("tray", (
-    Part("box", (TRAY_IN[0] + 0.01, TRAY_IN[1] + 0.01, TRAY_FLOOR_M), Tr(0, 0, TRAY_FLOOR_M / 2), (0.55, 0.4, 0.3, 1.0)),
-    *(Part("box", (0.005, TRAY_IN[1] + 0.01, TRAY_WALL_M), Tr(s * (TRAY_IN[0] + 0.005) / 2, 0, TRAY_WALL_M / 2),
-           (0.55, 0.4, 0.3, 1.0)) for s in (-1, 1)),
-    *(Part("box", (TRAY_IN[0] + 0.01, 0.005, TRAY_WALL_M), Tr(0, s * (TRAY_IN[1] + 0.005) / 2, TRAY_WALL_M / 2),
-           (0.55, 0.4, 0.3, 1.0)) for s in (-1, 1)),
-), mass=0.0, friction=0.6)
+
+def tray_model(inner: tuple[float, float] = TRAY_IN) -> ToolModel:
+    """The static tray with an ``inner`` (length x, width y, m) floor, its frame on the floor's centre
+    under the filler, at the table's height."""
+    L, W = inner
+    return ToolModel("tray", (
+        Part("box", (L + 0.01, W + 0.01, TRAY_FLOOR_M), Tr(0, 0, TRAY_FLOOR_M / 2), (0.55, 0.4, 0.3, 1.0)),
+        *(Part("box", (0.005, W + 0.01, TRAY_WALL_M), Tr(s * (L + 0.005) / 2, 0, TRAY_WALL_M / 2),
+               (0.55, 0.4, 0.3, 1.0)) for s in (-1, 1)),
+        *(Part("box", (L + 0.01, 0.005, TRAY_WALL_M), Tr(0, s * (W + 0.005) / 2, TRAY_WALL_M / 2),
+               (0.55, 0.4, 0.3, 1.0)) for s in (-1, 1)),
+    ), mass=0.0, friction=0.6)
+
+
+TRAY = tray_model()
 
 #: the toy's centre height when it rests on the filler
 TOY_Z_M = TRAY_FLOOR_M + 2 * FILLER_R_M + TOY_BODY[2] / 2
@@ -195,13 +203,16 @@ class Scoop(TaskBase):
         world.add_table()
         T = config.manipulandum_start.matrix()
         T_tray = tray_pose(config)
-        TRAY.add_to(world, T_tray, "tray")
+        # params.tray_in_m: another tray size, for diagnosis only (benchmarks/bench_scoop_place.py's
+        # counterfactual: the front wall nearer or farther); trials and demonstrations never set it
+        inner = tuple(float(v) for v in (config.params.model_extra or {}).get("tray_in_m", TRAY_IN))
+        (TRAY if inner == TRAY_IN else tray_model(inner)).add_to(world, T_tray, "tray")
         c = world.client
         col = c.createCollisionShape(p.GEOM_SPHERE, radius=FILLER_R_M)
         vis = c.createVisualShape(p.GEOM_SPHERE, radius=FILLER_R_M, rgbaColor=[0.95, 0.95, 0.9, 1.0])
-        nx, ny = int(TRAY_IN[0] // (2 * FILLER_R_M + 0.001)), int(TRAY_IN[1] // (2 * FILLER_R_M + 0.001))
-        gx = (np.arange(nx) - (nx - 1) / 2) * TRAY_IN[0] / nx
-        gy = (np.arange(ny) - (ny - 1) / 2) * TRAY_IN[1] / ny
+        nx, ny = int(inner[0] // (2 * FILLER_R_M + 0.001)), int(inner[1] // (2 * FILLER_R_M + 0.001))
+        gx = (np.arange(nx) - (nx - 1) / 2) * inner[0] / nx
+        gy = (np.arange(ny) - (ny - 1) / 2) * inner[1] / ny
         names = []
         for i, x in enumerate(gx):
             for j, y in enumerate(gy):
