@@ -16,10 +16,11 @@ and its yaw change. Per run, at the end of the slide (the last ``contact`` step,
 front wall ``(L - 0.20) / 2`` nearer or farther; trials never set it). ``--break`` runs a wrong method
 on purpose (every planned pose moved before it is executed, as benchmarks/bench_mutations.py does):
 ``high`` 1.5 cm up (the floor passes above the toy's bottom), ``short`` 3 cm back along the tray's -x
-(the scoop stops short of the toy). Usage::
+(the scoop stops short of the toy); ``ahead`` 2 cm along the tray's +x (what a placement of the scoop
+2 cm further under the toy would do; not a fix: it runs into the front wall for a toy near it). Usage::
 
     python benchmarks/bench_scoop_place.py [--base 2:0,2:2,0:1] [--ahead 0.035,0.04,0.045,0.05,0.06]
-        [--aside 0] [--yaw 0,30,...,330] [--tray 0.20] [--break none|high|short]
+        [--aside 0] [--yaw 0,30,...,330] [--tray 0.20] [--break none|high|short|ahead] [--welded]
 
 Prints one row per base and place: successes over the yaws, push and x (mean, sd, range), the spheres,
 and the per-yaw ratings. Measured (docs/status/i13f.md, session 13): 0/36 at 3.5 cm ahead, every yaw
@@ -45,7 +46,8 @@ from tooluse.core.sim import ROBOTIQ_2F85
 from tooluse.core.tristar import learn_skill
 from tooluse.plugins.tasks import scoop as S
 
-BREAKS = {"none": np.zeros(3), "high": np.array([0.0, 0.0, 0.015]), "short": np.array([-0.03, 0.0, 0.0])}
+BREAKS = {"none": np.zeros(3), "high": np.array([0.0, 0.0, 0.015]), "short": np.array([-0.03, 0.0, 0.0]),
+          "ahead": np.array([0.02, 0.0, 0.0])}
 
 
 def placed(base: TaskConfig, ahead_m: float, aside_m: float, yaw_deg: float, tray_m: float | None = None) -> TaskConfig:
