@@ -22,10 +22,17 @@ on purpose (every planned pose moved before it is executed, as benchmarks/bench_
     python benchmarks/bench_scoop_place.py [--base 2:0,2:2,0:1] [--ahead 0.035,0.04,0.045,0.05,0.06]
         [--aside 0] [--yaw 0,30,...,330] [--tray 0.20] [--break none|high|short|ahead] [--welded]
 
-Prints one row per base and place: successes over the yaws, push and x (mean, sd, range), the spheres,
-and the per-yaw ratings. Measured (docs/status/i13f.md, session 13): 0/36 at 3.5 cm ahead, every yaw
-scooped from 4.5 cm on; a tray 4 cm shorter (the front wall 2 cm nearer) scoops 3.5 cm, one 4 cm longer
-fails 4.5 cm.
+Prints one row per base and place: successes over the yaws, push and x (mean, sd, range), where the toy
+and the front edge are along the tray at the end of the slide, the floor's height above the tray's
+floor (planned 1.2 cm: 8 mm under the toy's bottom at 2.0), the spheres, and the per-yaw ratings
+(1, h = 0.5, 0, u = unreachable).
+
+Measured (session 13, docs/status/i13f.md; bases 2:0, 2:2, 0:1, 12 yaws each): 6/36 scooped 3.5 cm
+ahead, 12/36 at 3.75, 22/36 at 4.0, 36/36 at 4.5 and 5.0, 35/36 at 6.0; the push falls from 4.8 to 2.0
+cm. The floor rides up to 2.1-2.2 cm and the toy ends with its front on the front wall (7.2-8.5 cm ahead
+of the centre) wherever it starts. On 2:0: the front wall alone 2 cm nearer (``--tray 0.18 --ahead
+0.045``) 12/12 where the default tray gives 2/12; 2 cm farther (``--tray 0.22 --ahead 0.035``) 7/12 where
+it gives 12/12. Broken: ``short`` 0/24 where the intact skill gives 24/24; ``high`` 17/24.
 """
 
 from __future__ import annotations

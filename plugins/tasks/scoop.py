@@ -8,8 +8,9 @@ x towards the open front, z down (the floor's top is 3 cm below the handle's axi
 
 The teacher scoops along the world's +x (away from the robot): the scoop goes down into the
 filler with its front edge 3.5 cm behind the toy's centre, tipped 20 degrees front-down, slides 8 cm forward
-under it while levelling (the floor passing 8 mm under the toy's bottom, so the filler it meets
-rides onto the floor rather than being shoved against the toy),
+under it while levelling (the floor passing 8 mm under the toy's bottom, meant to let the filler ride
+onto the floor; measured in the 2F-85's hold, the floor rides up over the spheres to the toy's bottom
+and shoves the toy to the tray's front wall: benchmarks/bench_scoop_place.py),
 lifts it 10-14 cm up and back towards the robot (63 degrees above the horizontal), and raises it a
 little more. The toy lies at any yaw but always leaves along the same world direction, so its
 effects have one axis in the world frame and many in its own frame: a pose-based task with
