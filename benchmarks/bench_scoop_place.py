@@ -48,6 +48,7 @@ from tooluse.core.documents import Pose, TaskConfig, TaskParams
 from tooluse.core.errors import TaskFailed
 from tooluse.core.evaluation import plan_method, run_trajectory, trial_rng
 from tooluse.core.evaluation.trials import _reseed, trial_seed
+from tooluse.core.robot import execute_trajectory
 from tooluse.core.cli.eval import eval_robot
 from tooluse.core.sim import ROBOTIQ_2F85
 from tooluse.core.tristar import learn_skill
@@ -68,7 +69,8 @@ def placed(base: TaskConfig, ahead_m: float, aside_m: float, yaw_deg: float, tra
     ex["toy_in_tray_m"] = [float(ahead_m), float(aside_m)]
     if tray_m is not None:
         ex["tray_in_m"] = [float(tray_m), S.TRAY_IN[1]]
-    return TaskConfig(manipulandum_start=Pose.from_matrix(T), manipulandum_goal=Pose.from_matrix(G), params=TaskParams(**ex))
+    return TaskConfig(manipulandum_start=Pose.from_matrix(T), manipulandum_goal=Pose.from_matrix(G),
+                      params=TaskParams(**ex))
 
 
 class SlideEnd:
@@ -97,8 +99,6 @@ def run(task: Any, robot: Any, skill: Any, cfg: TaskConfig, grasp: np.ndarray, s
     try:
         joints, labels, commanded, rep, _ = plan_method(skill, robot, cfg, grasp)
         if broken != "none":
-            from tooluse.core.robot import execute_trajectory
-
             shift = S.Rz(tray_yaw)[:3, :3] @ BREAKS[broken]
             commanded = np.array([S.Tr(*shift) @ T for T in commanded])
             rep = execute_trajectory(robot, list(commanded), labels, grasp)
@@ -135,9 +135,8 @@ def sweep(task: Any, robot: Any, base_id: tuple[int, int], aheads: list[float], 
     rows = []
     for a in aheads:
         for s in asides:
-            runs = [run(task, robot, skill, placed(base, a, s, y, tray_m), grasp, trial_seed(seed, task.name, index), broken,
-                        gripper)
-                    for y in yaws]
+            runs = [run(task, robot, skill, placed(base, a, s, y, tray_m), grasp, trial_seed(seed, task.name, index),
+                        broken, gripper) for y in yaws]
             rows.append({"base": f"{seed}:{index}", "tray_yaw": float(base.params.model_extra["tray_yaw_deg"]),
                          "ahead": a, "aside": s, "runs": runs})
     return rows
@@ -145,7 +144,9 @@ def sweep(task: Any, robot: Any, base_id: tuple[int, int], aheads: list[float], 
 
 def _stat(v: list[float]) -> str:
     v = np.asarray(v, dtype=float)
-    return f"{v.mean():.2f} ± {v.std(ddof=1) if len(v) > 1 else 0.0:.2f} [{v.min():.2f}, {v.max():.2f}]" if len(v) else "-"
+    if not len(v):
+        return "-"
+    return f"{v.mean():.2f} ± {v.std(ddof=1) if len(v) > 1 else 0.0:.2f} [{v.min():.2f}, {v.max():.2f}]"
 
 
 def table(rows: list[dict[str, Any]]) -> str:
@@ -176,7 +177,7 @@ def main() -> None:
     ap.add_argument("--yaw", default=",".join(str(y) for y in range(0, 360, 30)))
     ap.add_argument("--tray", type=float, default=None, help="the tray's inner length, m (diagnosis)")
     ap.add_argument("--break", dest="broken", default="none", choices=sorted(BREAKS))
-    ap.add_argument("--welded", action="store_true", help="the scoop welded to the flange, not in the 2F-85 (diagnosis)")
+    ap.add_argument("--welded", action="store_true", help="the scoop welded to the flange (diagnosis)")
     ap.add_argument("--robot", default="ur5e")
     args = ap.parse_args()
     task = S.Scoop()
@@ -185,8 +186,8 @@ def main() -> None:
     rows = []
     for b in args.base.split(","):
         seed, index = (int(v) for v in b.split(":"))
-        rows += sweep(task, robot, (seed, index), _floats(args.ahead), _floats(args.aside), _floats(args.yaw), args.tray, args.broken,
-                      None if args.welded else ROBOTIQ_2F85)
+        rows += sweep(task, robot, (seed, index), _floats(args.ahead), _floats(args.aside), _floats(args.yaw), args.tray,
+                      args.broken, None if args.welded else ROBOTIQ_2F85)
     print(f"scoop place sweep, {args.robot}, tray {args.tray or S.TRAY_IN[0]:.2f} m, break {args.broken}, "
           f"{'welded' if args.welded else '2F-85'}; yaws {args.yaw}")
     print(table(rows))
