@@ -25,7 +25,7 @@ on purpose (every planned pose moved before it is executed, as benchmarks/bench_
 Prints one row per base and place: successes over the yaws, push and x (mean, sd, range), where the toy
 and the front edge are along the tray at the end of the slide, the floor's height above the tray's
 floor (planned 1.2 cm: 8 mm under the toy's bottom at 2.0), the spheres, and the per-yaw ratings
-(1, h = 0.5, 0, u = unreachable).
+(1, h = 0.5, 0, u = unreachable; ``*``: no slide was executed, the run started with the scoop under the toy).
 
 Measured (session 13, docs/status/i13f.md; bases 2:0, 2:2, 0:1, 12 yaws each): 6/36 scooped 3.5 cm
 ahead, 12/36 at 3.75, 22/36 at 4.0, 36/36 at 4.5 and 5.0, 35/36 at 6.0; the push falls from 4.8 to 2.0
@@ -74,15 +74,20 @@ def placed(base: TaskConfig, ahead_m: float, aside_m: float, yaw_deg: float, tra
 
 
 class SlideEnd:
-    """A ``monitor`` that keeps the world at the last ``contact`` step (the end of the slide)."""
+    """A ``monitor`` that keeps the world at the last ``contact`` step (the end of the slide), or at the first
+    ``functional`` one when no slide was executed (``slid`` False: the robot could not reach it, so the run
+    starts with the scoop already under the toy, as on the youBot)."""
 
     def __init__(self) -> None:
         self.toy: np.ndarray | None = None
         self.tool: np.ndarray | None = None
         self.filler: np.ndarray | None = None
+        self.slid = False
 
     def __call__(self, world: Any, log: dict[str, Any]) -> None:
-        if log.get("component") == "contact":
+        comp = log.get("component")
+        self.slid = self.slid or comp == "contact"
+        if comp == "contact" or (comp == "functional" and self.toy is None):
             self.toy, self.tool = world.pose("toy"), world.pose("tool")
             names = log.get("scene", {}).get("filler") or [n for n in world.bodies if n.startswith("filler_")]
             self.filler = np.array([world.pose(n)[:3, 3] for n in names])
@@ -116,7 +121,7 @@ def run(task: Any, robot: Any, skill: Any, cfg: TaskConfig, grasp: np.ndarray, s
     edge = mon.tool @ np.array([S.BOWL_X_M + S.BOWL[0] / 2, 0.0, S.FLOOR_Z_M, 1.0])  # the front edge's top
     floor = se3.inv(T_tray) @ mon.tool @ np.array([S.BOWL_X_M, 0.0, S.FLOOR_Z_M, 1.0])  # the floor's centre
     F = mon.filler
-    return {"rating": res.value, "push_cm": 100.0 * float((mon.toy[:3, 3] - T0[:3, 3]) @ d),
+    return {"rating": res.value, "slid": mon.slid, "push_cm": 100.0 * float((mon.toy[:3, 3] - T0[:3, 3]) @ d),
             "x_cm": 100.0 * float((se3.inv(mon.tool) @ mon.toy)[0, 3]),
             "toy_tray_cm": 100.0 * float((se3.inv(T_tray) @ mon.toy)[0, 3]),
             "edge_tray_cm": 100.0 * float((se3.inv(T_tray) @ edge)[0]),
@@ -155,7 +160,8 @@ def table(rows: list[dict[str, Any]]) -> str:
            "| floor height (cm) | spheres on / ahead | per yaw |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         ok = [x for x in r["runs"] if x["rating"] is not None]
-        ratings = "".join("u" if x["rating"] is None else {1.0: "1", 0.5: "h", 0.0: "0"}[x["rating"]] for x in r["runs"])
+        ratings = "".join("u" if x["rating"] is None else {1.0: "1", 0.5: "h", 0.0: "0"}[x["rating"]]
+                          + ("" if x["slid"] else "*") for x in r["runs"])
         out.append(f"| {r['base']} ({r['tray_yaw']:.0f} deg) | {100 * r['ahead']:.1f}, {100 * r['aside']:+.1f} | "
                    f"{sum(x['rating'] == 1.0 for x in ok)}/{len(r['runs'])} | {_stat([x['push_cm'] for x in ok])} | "
                    f"{_stat([x['x_cm'] for x in ok])} | {np.mean([x['toy_tray_cm'] for x in ok]):.1f} / "
