@@ -8,17 +8,21 @@ the patch the 2F-85's 22 mm-wide pads (ROS-Industrial robotiq_arg2f_85 model: pa
 press on the knife's 20 mm-tall handle (mu F <r>, <r> = 8.05 mm for 22 x 20 mm, 2 pads, mu 0.3, 235 N).
 Variants (``--variant``, several with commas):
 
-* ``plain``: the taught slice (down 29 mm while drawing 4 cm back);
-* ``rock``: heel down 10 degrees (about the line's middle on the blade) for the first two thirds of the
+* ``plain``: the stop-23 straight slice (down 29 mm while drawing 4 cm back; ``cut.SLICE``), the control;
+* ``rockpush``: the taught cut since stop 24 (``cut.ROCK``): the heel end in first, pushed forward, rocked
+  down to level and a little past it;
+* ``rock``: (i13d, stop 18) heel down 10 degrees (about the line's middle on the blade) for the first two thirds of the
   slice, level at the end: fewer cells under the edge at once, the engaged part nearer the hand;
 * ``fin``: ``rock`` then the tip down 2.5 degrees about the line's far end (the blade's tip stays
   0.13 mm above the table): what the knife's slight turn in the hand (the tip rises) leaves uncut.
 
 Each variant is learned from its own 20 demonstrations (TRI-STAR) and run as method trials on the UR5e.
-Prints per variant and torque limit: successes (two pieces), separated share, slip. Usage::
+Prints per variant and torque limit: successes (two pieces) per seed, and the medians of the separated
+share, the turn in the hand, the block's move, the slice/push ratio at the cuts and the peak edge and
+along-edge forces. Usage::
 
-    python benchmarks/bench_cut_grip.py [--variant plain,rock,fin] [--torque 0.94,1.14] [--trials 3] [--seed 0]
-        [--resistance 800]
+    python benchmarks/bench_cut_grip.py [--variant plain,rockpush,rock,fin] [--torque 0.94,1.14] [--trials 3]
+        [--seeds 0,1,2] [--resistance 800]
 
 ``--resistance`` (N/m, several with commas) sets the material's cutting resistance for the run (the model's is
 ``_putty.CUT_RESISTANCE_N_PER_M`` = 800, chosen): what the taught slice in the 2F-85 needs, not a figure to adopt.
@@ -55,10 +59,16 @@ def _about(x: float, tilt: float) -> np.ndarray:
     return Tr(x, 0, C.BLADE[2]) @ _ry(tilt) @ Tr(-x, 0, -C.BLADE[2])
 
 
+#: the task's own keyframes (the run below replaces ``Cut.keyframes`` by the variant's)
+_TASK_KEYFRAMES = C.Cut.keyframes
+
+
 def keyframes(variant: str, T_putty: np.ndarray, side: int) -> list[np.ndarray]:
     """The taught keyframes of ``variant`` (see the module docstring)."""
     if variant == "plain":
-        return C.Cut.keyframes(C.TASK, T_putty, side)
+        return _TASK_KEYFRAMES(C.TASK, T_putty, side, C.SLICE)
+    if variant == "rockpush":
+        return _TASK_KEYFRAMES(C.TASK, T_putty, side, C.ROCK)
     fs = T_putty @ se3.inv(C.contact_pose(side))
     down = C.PUTTY[2] - C.CLEARANCE_M
     a = np.deg2rad(10.0)
@@ -81,15 +91,19 @@ def run(variant: str, torque_nm: float, trials: int, seed: int, resistance_n_per
     orig, strength = C.Cut.keyframes, C._putty.CUT_RESISTANCE_N_PER_M
     if resistance_n_per_m is not None:
         C._putty.CUT_RESISTANCE_N_PER_M = resistance_n_per_m
-    C.Cut.keyframes = lambda self, T, s: keyframes(variant, T, s) if variant != "plain" else orig(self, T, s)
+    C.Cut.keyframes = lambda self, T, s, keys=None: keyframes(variant, T, s)
     try:
         skill = learn_skill(C.TASK.demonstrate(20, seed))
         m = ev.evaluate_task(C.TASK, ur5e.create(), skill, trials=trials, seed=seed, condition="method", gripper=grip)
     finally:
         C.Cut.keyframes, C._putty.CUT_RESISTANCE_N_PER_M = orig, strength
     d = [t.result.details for t in m.trials if t.result.reachable]
-    return {"successes": sum(t.result.success for t in m.trials), "trials": trials,
-            "separated": [round(x["separated_pct"], 1) for x in d], "slip_deg": [round(x["grasp_slip_deg"], 2) for x in d]}
+    return {"successes": sum(t.result.success for t in m.trials), "trials": trials, "details": d,
+            "line": [t.result.value for t in m.trials if t.result.reachable]}
+
+
+KEYS = (("separated_pct", "separated %"), ("grasp_slip_deg", "turn deg"), ("putty_moved_mm", "moved mm"),
+        ("slice_push_ratio", "xi"), ("peak_edge_force_N", "edge N"), ("peak_along_force_N", "along N"))
 
 
 def main() -> None:
@@ -97,19 +111,24 @@ def main() -> None:
     ap.add_argument("--variant", default="plain,rock,fin")
     ap.add_argument("--torque", default="0.94,1.14", help="torque limits (N m) to hold the knife with")
     ap.add_argument("--trials", type=int, default=3)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", default="0")
     ap.add_argument("--resistance", default="", help="the material's cutting resistance (N/m, commas); default the model's")
     a = ap.parse_args()
-    print("| variant | torque limit (N m) | resistance (N/m) | two pieces | separated (%) | slip (deg) |\n|---|---|---|---|---|---|")
-    t0 = time.perf_counter()
+    seeds = [int(x) for x in a.seeds.split(",")]
+    print("| variant | torque limit (N m) | resistance (N/m) | two pieces per seed | line % (median) | "
+          + " | ".join(f"{h} (median)" for _, h in KEYS) + " |\n|" + "---|" * (5 + len(KEYS)))
+    t0 = time.process_time()
     for res in [float(x) for x in a.resistance.split(",")] if a.resistance else [None]:
         for v in a.variant.split(","):
             for tq in (float(x) for x in a.torque.split(",")):
-                r = run(v, tq, a.trials, a.seed, res)
+                rs = [run(v, tq, a.trials, s, res) for s in seeds]
+                d = [x for r in rs for x in r["details"]]
+                line = [x for r in rs for x in r["line"]]
                 shown = f"{res:g}" if res is not None else f"{C._putty.CUT_RESISTANCE_N_PER_M:g}"
-                print(f"| {v} | {tq:.2f} | {shown} | {r['successes']}/{r['trials']} | {r['separated']} | {r['slip_deg']} |",
-                      flush=True)
-    print(f"\n{time.perf_counter() - t0:.0f} s")
+                meds = " | ".join(f"{np.median([x[k] for x in d]):.2f}" if d else "-" for k, _ in KEYS)
+                print(f"| {v} | {tq:.2f} | {shown} | {'/'.join(str(r['successes']) for r in rs)} of {a.trials} | "
+                      f"{np.median(line) if line else float('nan'):.1f} | {meds} |", flush=True)
+    print(f"\nCPU {time.process_time() - t0:.0f} s")
 
 
 if __name__ == "__main__":

@@ -45,9 +45,22 @@ BLADE = (0.12, 0.0015, 0.035)
 EDGE = (np.array([HANDLE[0] / 2, 0.0, BLADE[2]]), np.array([HANDLE[0] / 2 + BLADE[0], 0.0, BLADE[2]]))
 #: where along the edge (tool x) the middle of the cut line is when the cut starts
 LINE_AT_X_M = 0.09
-#: the slice: the tool draws back along the blade while going down, ending this far above the table
+#: the old straight slice (stop 23, kept as the control): the tool draws back along the blade while going
+#: down, ending this far above the table
 DRAW_M = 0.04
 CLEARANCE_M = 0.001
+#: how deep the edge goes under the top face: to 1 mm above the table, where a cut through ends
+DOWN_M = PUTTY[2] - CLEARANCE_M
+#: A taught cut as edge keys, each (the edge's depth under the top face at the line's heel end, at its
+#: tip end, how far the blade has been pushed towards its tip), m; the heel end is the end of the line
+#: nearer the handle. ROCK (the taught cut, a cook's rocking push cut): the heel end goes in first (tip
+#: end on the top face), down at that tilt while pushing the blade forward until the heel end is 1 mm
+#: above the table, the tip rocked down to level, then rocked a little past level (the heel up 4 mm):
+#: a few cells under the edge at a time, the contact moving towards the hand, the draw small (xi about
+#: 0.5 at most). SLICE: the stop-23 straight slice (level, drawn 4 cm back), a control.
+ROCK = ((0.0, 0.0, 0.0), (0.012, 0.0, 0.005), (DOWN_M, DOWN_M - 0.012, 0.014), (DOWN_M, DOWN_M, 0.018),
+        (DOWN_M - 0.004, DOWN_M, 0.019))
+SLICE = ((0.0, 0.0, 0.0), (DOWN_M / 2, DOWN_M / 2, -DRAW_M / 2), (DOWN_M, DOWN_M, -DRAW_M))
 #: how deep counts as cut, how far off the line still counts, and the line's sampling step
 DEPTH_MIN_M = 0.001
 LINE_TOL_M = 0.0015
@@ -69,6 +82,19 @@ def contact_pose(side: int) -> np.ndarray:
     edge_pt = np.array([LINE_AT_X_M, 0.0, BLADE[2]])
     p = np.array([0.0, 0.0, PUTTY[2] / 2]) - R @ edge_pt
     return se3.inv(se3.transform_from(R, p))
+
+
+def edge_key_pose(T_world_start: np.ndarray, d_heel: float, d_tip: float, push: float) -> np.ndarray:
+    """``T_world_tool`` of an edge key (see :data:`ROCK`): from the contact pose ``T_world_start`` (the
+    edge level on the top face across the line), the blade pushed ``push`` along itself towards its tip
+    and turned about its normal (tool y) so that the edge is ``d_heel`` under the top face at the line's
+    heel end and ``d_tip`` at its tip end (m; the line is the block's width, 4 cm)."""
+    tilt = np.arctan2(d_heel - d_tip, PUTTY[1])  # > 0: heel down
+    c, s = np.cos(tilt), np.sin(tilt)
+    R = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    x = LINE_AT_X_M - push  # the blade's point now over the line's middle
+    about = Tr(x, 0, BLADE[2]) @ se3.transform_from(R, np.zeros(3)) @ Tr(-x, 0, -BLADE[2])
+    return T_world_start @ Tr(push, 0.0, (d_heel + d_tip) / 2) @ about
 
 
 def putty_pose(xy: np.ndarray, yaw: float) -> np.ndarray:
@@ -144,15 +170,12 @@ class Cut(TaskBase):
         return TaskConfig(manipulandum_start=Pose.from_matrix(T), manipulandum_goal=Pose.from_matrix(T))
 
     # ------------------------------------------------------------------ demonstrations
-    def keyframes(self, T_putty: np.ndarray, side: int) -> list[np.ndarray]:
-        """Taught keyframes: 6 cm above the line, the edge on the top face, two keyframes of the
-        slice (down to 1 mm above the table, where a cut through ends, while drawing the blade 4 cm
-        back), lifted 10 cm."""
+    def keyframes(self, T_putty: np.ndarray, side: int, keys: tuple = ROCK) -> list[np.ndarray]:
+        """Taught keyframes: 6 cm above the line, the edge on the top face (the contact pose), the cut's
+        edge keys (default :data:`ROCK`; :data:`SLICE` the stop-23 slice), lifted 10 cm."""
         fs = T_putty @ se3.inv(contact_pose(side))
-        down = PUTTY[2] - CLEARANCE_M
-        slice_end = fs @ Tr(-DRAW_M, 0.0, down)
-        mid = fs @ Tr(-DRAW_M / 2, 0.0, down / 2)
-        return [Tr(0, 0, 0.06) @ fs, fs, mid, slice_end, Tr(0, 0, 0.10) @ slice_end]
+        cut = [edge_key_pose(fs, *k) for k in keys]
+        return [Tr(0, 0, 0.06) @ fs] + cut + [Tr(0, 0, 0.10) @ cut[-1]]
 
     def demonstrate(self, n: int = 20, seed: int = 0) -> Demonstrations:
         """``n`` cuts of blocks at varied places and yaws, from the side a person would cut from."""
