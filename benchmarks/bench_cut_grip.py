@@ -59,6 +59,12 @@ def _about(x: float, tilt: float) -> np.ndarray:
     return Tr(x, 0, C.BLADE[2]) @ _ry(tilt) @ Tr(-x, 0, -C.BLADE[2])
 
 
+#: variants given as the task's edge keys (``cut.ROCK``'s form)
+EDGE_KEYS = {
+    "rockpush": C.ROCK,
+    "rocklevel": C.ROCK[:4],  # without the final draw along the bottom
+    "rockpast": C.ROCK[:4] + ((C.DOWN_M - 0.004, C.DOWN_M, 0.019),),  # rocked past level instead (tip into the table)
+}
 #: the task's own keyframes (the run below replaces ``Cut.keyframes`` by the variant's)
 _TASK_KEYFRAMES = C.Cut.keyframes
 
@@ -67,8 +73,8 @@ def keyframes(variant: str, T_putty: np.ndarray, side: int) -> list[np.ndarray]:
     """The taught keyframes of ``variant`` (see the module docstring)."""
     if variant == "plain":
         return _TASK_KEYFRAMES(C.TASK, T_putty, side, C.SLICE)
-    if variant == "rockpush":
-        return _TASK_KEYFRAMES(C.TASK, T_putty, side, C.ROCK)
+    if variant in EDGE_KEYS:
+        return _TASK_KEYFRAMES(C.TASK, T_putty, side, EDGE_KEYS[variant])
     fs = T_putty @ se3.inv(C.contact_pose(side))
     down = C.PUTTY[2] - C.CLEARANCE_M
     a = np.deg2rad(10.0)
@@ -102,7 +108,8 @@ def run(variant: str, torque_nm: float, trials: int, seed: int, resistance_n_per
             "line": [t.result.value for t in m.trials if t.result.reachable]}
 
 
-KEYS = (("separated_pct", "separated %"), ("grasp_slip_deg", "turn deg"), ("putty_moved_mm", "moved mm"),
+KEYS = (("separated_pct", "separated %"), ("grasp_slip_deg", "turn deg"), ("grasp_slip_path_deg", "turn path deg"),
+        ("grasp_slip_mm", "slip mm"), ("max_depth_mm", "depth mm"), ("putty_moved_mm", "moved mm"),
         ("slice_push_ratio", "xi"), ("peak_edge_force_N", "edge N"), ("peak_along_force_N", "along N"))
 
 

@@ -6,8 +6,9 @@ Variants (``--variants``, several with commas):
 * ``model``: the material as it is (the slice/push ratio credited, the along-edge resistance applied);
 * ``no-slice``: the ratio ignored (the old rule: 800 N/m whatever the motion; ``_putty.SLICE_RULE``);
 * ``no-along``: the along-edge resistance not applied (``_putty.ALONG_FORCE``): how much easier it is;
-* ``slice`` and ``press``: the demonstrator's noise-free path as taught, and the same path without the draw
-  (straight down), the model whole (not learned: the straight press has no functional segment of its own).
+* ``rock``, ``slice`` and ``press``: the demonstrator's noise-free paths, the model whole (not learned): the
+  rocking cut taught since stop 24 (``cut.ROCK``), the stop-23 straight slice (``cut.SLICE``), and that
+  slice's path without the draw (straight down). The learned variants learn the taught (rocking) cut.
 
 Prints per variant and hold: two pieces per seed, the separated share, the putty's move, the knife's
 turn in the hand, the median slice/push ratio at the cuts and the peak along-edge force. Usage::
@@ -50,12 +51,14 @@ def run(variant: str, hold: str, trials: int, seed: int) -> list[dict]:
     gripper = {"gripper": None} if hold == "welded" else {}
     robot = ur5e.create()
     try:
-        if variant in ("press", "slice"):
+        if variant in ("press", "slice", "rock"):
             rng, out = np.random.default_rng(seed), []
             for _ in range(trials):
                 cfg = C.TASK.sample_config(rng, robot.workspace)
                 T = cfg.manipulandum_start.matrix()
-                keys = (press_keyframes if variant == "press" else C.Cut.keyframes)(C.TASK, T, C.natural_side(T))
+                side = C.natural_side(T)
+                keys = (press_keyframes(C.TASK, T, side) if variant == "press"
+                        else C.TASK.keyframes(T, side, C.SLICE if variant == "slice" else C.ROCK))
                 out.append(_taught(robot, cfg, keys, gripper))
             return out
         skill = learn_skill(C.TASK.demonstrate(20, seed))
@@ -72,7 +75,8 @@ def _taught(robot, cfg, keys: list[np.ndarray], gripper: dict) -> dict:
     from tooluse.core.robot import execute_trajectory
 
     poses, labels = [keys[0]], ["preparation"]
-    names = ["preparation", "functional", "functional", "finishing"]  # down to the contact pose, which starts the function
+    # down to the contact pose, which starts the function; the last segment (the lift) finishes
+    names = ["preparation"] + ["functional"] * (len(keys) - 3) + ["finishing"]
     for lab, (a, b) in zip(names, zip(keys[:-1], keys[1:])):
         seg = se3.interpolate_poses(a, b, 0.009, np.deg2rad(4.5), include_start=False)
         poses += seg

@@ -51,7 +51,9 @@ def test_learned_as_non_pose_based_with_two_sides(skill):
     assert skill.task_type == "non_pose_based"
     assert skill.contact.kind == "discrete" and len(skill.contact.angles) == 2
     assert abs(abs(skill.contact.angles[1] - skill.contact.angles[0]) - np.pi) < np.deg2rad(2.0)
-    assert len(skill.trajectory.functional) == 1  # one straight slice
+    # the rocking cut is four screws (heel in, down at the tilt, rocked to level, rocked past it); the
+    # stop-23 straight slice was one
+    assert len(skill.trajectory.functional) == len(C.ROCK) - 1 == 4
 
 
 def test_cut_mask_geometry():
@@ -65,6 +67,11 @@ def test_cut_mask_geometry():
     assert not C.cut_mask(C.Tr(0.002, 0, 0) @ path, ys)[0].any()
     shallow = np.array([fs @ C.Tr(-C.DRAW_M * t, 0, 0.0005 * t) for t in np.linspace(0, 1, 200)])
     assert not C.cut_mask(shallow, ys)[0].any()
+    # the taught rocking cut's edge keys, screw-interpolated, reach the whole line 1 mm deep (and from the top)
+    keys = C.TASK.keyframes(np.eye(4), 1)[1:-1]
+    rock = np.concatenate([se3.interpolate_poses(a, b, 0.001, np.deg2rad(0.5)) for a, b in zip(keys[:-1], keys[1:])])
+    done, deepest = C.cut_mask(rock, ys)
+    assert done.all() and C.PUTTY[2] - 0.0015 < deepest < C.PUTTY[2]
 
 
 def _run(task, robot, cfg, poses, comps, grasp):
@@ -138,38 +145,24 @@ def test_material_parts_only_along_a_whole_section():
     assert not C._putty.ends_apart(lay, sep) and lay.section(sep).mean() < 1.0
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known shortfall: held by the 2F-85's friction (0.94 N m about the closing axis) the knife turns "
-    "2-13 degrees in the hand under the cut's twisting moment (the pressing force at the blade and, since "
-    "the slice rule, the along-edge resistance, which adds to it), a bottom cell stays joined and the "
-    "putty stays in one piece (docs/tasks.md, cut)"))
 def test_end_to_end_ur5e_method_cuts_in_two(skill, ur5e):
-    """Two method trials on the UR5e (two different grasps), the tool held by the gripper's friction."""
+    """Two method trials on the UR5e (two different grasps), the tool held by the gripper's friction (the
+    2F-85's 0.94 N m about its closing axis) and the whole material model: the rocking cut parts the
+    putty, cuts the whole line, leaves the block in place, at a small slice/push ratio (the push felt)."""
     m = ev.evaluate_task(C.TASK, ur5e, skill, trials=2, seed=0, condition="method")
     assert all(t.result.success and t.result.value >= 98.0 for t in m.trials), [t.result for t in m.trials]
+    assert all(t.result.details["slice_push_ratio"] < 0.7 for t in m.trials), [t.result for t in m.trials]
+    assert all(t.result.details["peak_along_force_N"] > 1.0 for t in m.trials), [t.result for t in m.trials]
 
 
-def test_end_to_end_ur5e_welded_method_parts_the_putty_and_baseline_does_not(skill, demos, ur5e, monkeypatch):
-    """The skill and the separation rule are right: with the tool welded to the flange (``gripper=None``)
-    and the along-edge resistance not applied (it drags the block, see the xfail below) the method's two
-    trials cut the putty in two, separating cells at the taught slice's slice/push ratio (about 1.4); the
-    paper baseline, with the gripper and the whole model, cuts under half the line."""
+def test_end_to_end_ur5e_welded_method_cuts_in_two_and_baseline_does_not(skill, demos, ur5e):
+    """The tool welded to the flange (``gripper=None``), the whole material model: the method's two trials
+    cut the putty in two and leave it in place; the paper baseline, with the gripper, cuts under half the
+    line."""
     b = ev.evaluate_task(C.TASK, ur5e, skill, trials=2, seed=0, condition="baseline", demos=demos)
     assert np.mean([t.result.value if t.result.reachable else 0.0 for t in b.trials]) < 50.0
-    monkeypatch.setattr(C._putty, "ALONG_FORCE", False)
     m = ev.evaluate_task(C.TASK, ur5e, skill, trials=2, seed=0, condition="method", gripper=None)
     assert all(t.result.success and t.result.value >= 98.0 for t in m.trials), [t.result for t in m.trials]
-    assert all(1.0 < t.result.details["slice_push_ratio"] < 2.0 for t in m.trials), [t.result for t in m.trials]
-
-
-@pytest.mark.xfail(strict=True, reason=(
-    "known shortfall: the slice's along-edge resistance (xi times the pressing force, about 15 N at xi = 1.3) "
-    "and the edge's friction exceed the block's friction on the table (0.72 times its weight and the pressing "
-    "force): welded, the knife parts the putty but drags it 24-45 mm along the line (success needs < 5 mm)"))
-def test_end_to_end_ur5e_welded_method_cuts_in_two_with_the_draw_resisted(skill, ur5e):
-    """The whole material model, the tool welded: two method trials cut in two and leave the putty in place."""
-    m = ev.evaluate_task(C.TASK, ur5e, skill, trials=2, seed=0, condition="method", gripper=None)
-    assert all(t.result.success for t in m.trials), [t.result for t in m.trials]
 
 
 def test_the_cutting_resistance_falls_with_the_slice_push_ratio(monkeypatch):
@@ -202,12 +195,13 @@ def test_the_slice_push_ratio_of_an_edge_track():
 
 
 def _press_and_slice(ur5e, seed):
-    """The demonstrator's noise-free slice and the same path as a pure press (no draw), in the 2F-85."""
+    """The stop-23 demonstrator's noise-free straight slice (``cut.SLICE``) and the same path as a pure press
+    (no draw), in the 2F-85."""
     cfg = C.TASK.sample_config(np.random.default_rng(seed), ur5e.workspace)
     T = cfg.manipulandum_start.matrix()
     out = {}
     for name, draw in (("slice", C.DRAW_M), ("press", 0.0)):
-        keys = C.TASK.keyframes(T, C.natural_side(T)) if draw else _press_keyframes(T, C.natural_side(T))
+        keys = C.TASK.keyframes(T, C.natural_side(T), C.SLICE) if draw else _press_keyframes(T, C.natural_side(T))
         poses, labels = _taught(keys, 1)
         out[name] = _run(C.TASK, ur5e, cfg, poses, labels, C.TASK.training_grasp())
     return out
@@ -221,16 +215,19 @@ def _press_keyframes(T_putty, side):
     return [C.Tr(0, 0, 0.06) @ fs, fs, fs @ C.Tr(0.0, 0.0, down / 2), end, C.Tr(0, 0, 0.10) @ end]
 
 
-def test_a_pure_press_in_the_2f85_does_not_part_the_putty_and_the_slice_cuts_at_its_ratio(ur5e):
-    """In the 2F-85: the same path as a pure press (no draw) asks the pure press's 800 N/m, the knife
-    turns in the hand and the putty stays in one piece; the taught slice separates its cells at about
-    its slice/push ratio (1.4) and the arm feels the draw (the along-edge resistance, several newtons)."""
+def test_a_level_press_or_slice_in_the_2f85_does_not_cut_in_two(ur5e):
+    """The controls of the rocking cut, in the 2F-85: a level edge pressed straight down asks the pure
+    press's 800 N/m on the whole line at once, the knife turns in the hand and the putty stays in one
+    piece; the stop-23 straight slice separates its cells at about its slice/push ratio (1.4), the arm
+    feels the draw (the along-edge resistance, several newtons), and the knife turns or the block is
+    dragged: no success either."""
     r = _press_and_slice(ur5e, 7)
     press, slice_ = r["press"], r["slice"]
     assert not press.success and press.details["two_pieces"] == 0.0, press
     assert press.details["slice_push_ratio"] < 0.2 and press.details["grasp_slip_deg"] > 2.0, press
     assert 1.0 < slice_.details["slice_push_ratio"] < 3.0, slice_
     assert slice_.details["peak_along_force_N"] > 5.0, slice_
+    assert not slice_.success, slice_
 
 
 @pytest.mark.parametrize("name", ["ur5e", "baxter", "youbot"])
@@ -268,7 +265,9 @@ def test_taught_motion_cuts_the_putty(ur5e):
     poses, labels = _taught(C.TASK.keyframes(T, C.natural_side(T)), 1)
     r = _run(C.TASK, ur5e, cfg, poses, labels, C.TASK.training_grasp())
     assert r.success and r.value == 100.0 and r.details["separated_pct"] == 100.0, r
-    assert r.details["peak_edge_force_N"] > 8 * C._putty.CELL_STRENGTH_N  # the arm pushed through the resistance
+    # the arm pushed through the resistance: the rocking edge loads a few cells at a time (the level slice
+    # of stop 23 loaded the whole line, 8 cells: 32 N), at least two cells' pure press here
+    assert r.details["peak_edge_force_N"] > 2 * C._putty.CELL_STRENGTH_N
 
 
 @pytest.mark.slow

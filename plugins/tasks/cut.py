@@ -53,13 +53,13 @@ CLEARANCE_M = 0.001
 DOWN_M = PUTTY[2] - CLEARANCE_M
 #: A taught cut as edge keys, each (the edge's depth under the top face at the line's heel end, at its
 #: tip end, how far the blade has been pushed towards its tip), m; the heel end is the end of the line
-#: nearer the handle. ROCK (the taught cut, a cook's rocking push cut): the heel end goes in first (tip
-#: end on the top face), down at that tilt while pushing the blade forward until the heel end is 1 mm
-#: above the table, the tip rocked down to level, then rocked a little past level (the heel up 4 mm):
-#: a few cells under the edge at a time, the contact moving towards the hand, the draw small (xi about
-#: 0.5 at most). SLICE: the stop-23 straight slice (level, drawn 4 cm back), a control.
+#: nearer the handle. ROCK (the taught cut since stop 24, a cook's rocking push cut): the heel end goes in
+#: first (the tip end on the top face), down at that tilt (17 degrees) while pushing the blade forward
+#: until the heel end is 1 mm above the table, the tip rocked down to level, then a level draw of 1 cm back
+#: along the bottom: a few cells under the edge at a time, the contact nearer the hand, a small slice/push
+#: ratio (about 0.5 where it advances). SLICE: the stop-23 straight slice (level, drawn 4 cm back), a control.
 ROCK = ((0.0, 0.0, 0.0), (0.012, 0.0, 0.005), (DOWN_M, DOWN_M - 0.012, 0.014), (DOWN_M, DOWN_M, 0.018),
-        (DOWN_M - 0.004, DOWN_M, 0.019))
+        (DOWN_M, DOWN_M, 0.008))
 SLICE = ((0.0, 0.0, 0.0), (DOWN_M / 2, DOWN_M / 2, -DRAW_M / 2), (DOWN_M, DOWN_M, -DRAW_M))
 #: how deep counts as cut, how far off the line still counts, and the line's sampling step
 DEPTH_MIN_M = 0.001
