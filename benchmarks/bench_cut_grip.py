@@ -9,8 +9,11 @@ press on the knife's 20 mm-tall handle (mu F <r>, <r> = 8.05 mm for 22 x 20 mm, 
 Variants (``--variant``, several with commas):
 
 * ``plain``: the stop-23 straight slice (down 29 mm while drawing 4 cm back; ``cut.SLICE``), the control;
-* ``rockpush``: the taught cut since stop 24 (``cut.ROCK``): the heel end in first, pushed forward, rocked
-  down to level and a little past it;
+* ``rockpush``: the taught cut since stop 24 (``cut.ROCK``): the heel end in first (17 degrees), pushed
+  forward while going down, rocked down to level, drawn 1 cm back along the bottom;
+* ``rocklevel``: ``rockpush`` without the final draw; ``rockpast``: rocked past level (heel up 4 mm about
+  the line's tip end) instead of the draw, which sends the blade's tip under the table's top;
+* ``levelpush``: ``rockpush``'s push and draw with the edge kept level (the tilt broken on purpose);
 * ``rock``: (i13d, stop 18) heel down 10 degrees (about the line's middle on the blade) for the first two thirds of the
   slice, level at the end: fewer cells under the edge at once, the engaged part nearer the hand;
 * ``fin``: ``rock`` then the tip down 2.5 degrees about the line's far end (the blade's tip stays
@@ -64,6 +67,9 @@ EDGE_KEYS = {
     "rockpush": C.ROCK,
     "rocklevel": C.ROCK[:4],  # without the final draw along the bottom
     "rockpast": C.ROCK[:4] + ((C.DOWN_M - 0.004, C.DOWN_M, 0.019),),  # rocked past level instead (tip into the table)
+    # the rocking cut's push and draw with the edge kept level: the tilt broken on purpose
+    "levelpush": ((0.0, 0.0, 0.0), (C.DOWN_M / 2, C.DOWN_M / 2, 0.007), (C.DOWN_M, C.DOWN_M, 0.014),
+                  (C.DOWN_M, C.DOWN_M, 0.018), (C.DOWN_M, C.DOWN_M, 0.008)),
 }
 #: the task's own keyframes (the run below replaces ``Cut.keyframes`` by the variant's)
 _TASK_KEYFRAMES = C.Cut.keyframes
