@@ -30,7 +30,11 @@ along-edge forces. Usage::
 ``--resistance`` (N/m, several with commas) sets the material's cutting resistance for the run (the model's is
 ``_putty.CUT_RESISTANCE_N_PER_M`` = 800, chosen): what the taught slice in the 2F-85 needs, not a figure to adopt.
 
-Measured (seed 0, 3 trials; seed 1, 6 trials at 1.14 for fin): plain 0/3 at 0.94 and 1.14 (slip 3.5-8
+Measured (stop 24, 0.94 N m, seeds 0/1/2, 3 trials each; docs/tasks.md, cut, *The rocking cut*): rockpush
+3/3/3 (separated 100 %, moved 0.6 mm), rocklevel 1/1/1 (a bottom cell joined, the block lifted), rockpast
+3/3/3, levelpush 0/0/0, plain 0/0/0, rock 1/1/3, fin 2/1/0.
+
+Measured in stop 18 (i13d, before the slice rule; seed 0, 3 trials; seed 1, 6 trials at 1.14 for fin): plain 0/3 at 0.94 and 1.14 (slip 3.5-8
 degrees, separated 44-79 %); rock 0/2 at 0.94, 1/3 at 1.14; fin 1/3 at 0.94, 2/3 at 1.14 and 2/6 on seed 1
 (slip 0.1-2 degrees, separated 88-100 %). Welded, plain cuts in two (tests/test_tasks_cut.py).
 """
