@@ -31,7 +31,7 @@ along-edge forces. Usage::
 ``_putty.CUT_RESISTANCE_N_PER_M`` = 800, chosen): what the taught slice in the 2F-85 needs, not a figure to adopt.
 
 Measured (stop 24, 0.94 N m, seeds 0/1/2, 3 trials each; docs/tasks.md, cut, *The rocking cut*): rockpush
-3/3/3 (separated 100 %, moved 0.6 mm), rocklevel 1/1/1 (a bottom cell joined, the block lifted), rockpast
+3/3/3 (separated 100 %, moved 0.6 mm), rocklevel 1/1/1 (a cell joined, the block lifted), rockpast
 3/3/3, levelpush 0/0/0, plain 0/0/0, rock 1/1/3, fin 2/1/0.
 
 Measured in stop 18 (i13d, before the slice rule; seed 0, 3 trials; seed 1, 6 trials at 1.14 for fin): plain 0/3 at 0.94 and 1.14 (slip 3.5-8
