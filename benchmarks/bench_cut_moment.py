@@ -7,7 +7,10 @@ counted with the contacts. The knife is held with a torque limit far above the 2
 runs as taught and the demand is read unclipped; compare it with the 2F-85's 0.94 N m (docs/status/i13e.md).
 Usage::
 
-    python benchmarks/bench_cut_moment.py [--trials 3] [--seed 0] [--hold-nm 94]
+    python benchmarks/bench_cut_moment.py [--trials 3] [--seed 0] [--hold-nm 94] [--putty-only]
+
+``--putty-only`` counts the putty's contacts only (and the applied along-edge resistance), not the
+table's: the rocking cut (stop 24) puts the blade on the table at its end.
 """
 
 from __future__ import annotations
@@ -32,6 +35,8 @@ POINTS = {"handle middle (training grasp)": np.zeros(3), "handle's blade end": n
 #: the material's along-edge resistance applied to the knife in the step being read (``_putty``, through
 #: ``applyExternalForce``, which is not a contact): (point, force) in the world frame
 APPLIED: list[tuple[np.ndarray, np.ndarray]] = []
+#: only the putty's contacts (``--putty-only``): the putty is the body of many links (its cells)
+PUTTY_ONLY = [False]
 
 
 def contact_moments(c, tool_body: int, robot_body: int, T_com_tool: np.ndarray) -> dict[str, np.ndarray]:
@@ -41,7 +46,7 @@ def contact_moments(c, tool_body: int, robot_body: int, T_com_tool: np.ndarray) 
     T_w_tool = se3.transform_from_pq(pos, quat) @ T_com_tool
     forces = list(APPLIED)
     for pt in c.getContactPoints(tool_body):
-        if pt[2] == robot_body:
+        if pt[2] == robot_body or (PUTTY_ONLY[0] and c.getNumJoints(pt[2]) < 10):
             continue
         f = pt[9] * np.asarray(pt[7]) + pt[10] * np.asarray(pt[11]) + pt[12] * np.asarray(pt[13])
         forces.append((np.asarray(pt[5]), f))  # the normal on B (the putty) points at A (the knife)
@@ -58,7 +63,9 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--hold-nm", type=float, default=94.0)
+    ap.add_argument("--putty-only", action="store_true", help="count the putty's contacts only, not the table's")
     a = ap.parse_args()
+    PUTTY_ONLY[0] = a.putty_only
     rec: list[dict[str, np.ndarray]] = []
     orig = _gripper.GripHold.update
 
@@ -89,8 +96,8 @@ def main() -> None:
     finally:
         _gripper.GripHold.update = orig
         del BulletClient.applyExternalForce
-    print(f"trials: {[(t.result.success, round(t.result.details['peak_edge_force_N'], 1)) for t in m.trials]} "
-          f"(two pieces, peak edge force N); steps with the along-edge resistance applied: {counted[0]}")
+    print(f"trials: {[(t.result.success, t.result.details['two_pieces'] == 1.0, round(t.result.details['putty_moved_mm'], 1), round(t.result.details['peak_edge_force_N'], 1)) for t in m.trials]} "
+          f"(success, two pieces, moved mm, peak edge force N); steps with the along-edge resistance applied: {counted[0]}")
     print("| about | peak about the blade normal (N m) | 99th percentile |M| (N m) | steps over 0.94 N m |\n|---|---|---|---|")
     for k in POINTS:
         M = np.array([r[k] for r in rec])
