@@ -9,7 +9,10 @@ press on the knife's 20 mm-tall handle (mu F <r>, <r> = 8.05 mm for 22 x 20 mm, 
 Variants (``--variant``, several with commas):
 
 * ``plain``: the stop-23 straight slice (down 29 mm while drawing 4 cm back; ``cut.SLICE``), the control;
-* ``rockpush``: the taught cut since stop 24 (``cut.ROCK``): the heel end in first (17 degrees), pushed
+* ``taught``: the taught cut since stop 24 (``cut.ROCK``): heel down 10 degrees for the first 70 % of the
+  depth while drawn 6 mm back, rocked level 1 mm above the table at a 1 cm draw;
+  ``notilt``: its depths and draws with the edge level (the tilt broken); ``nodraw``: its tilt without the draw;
+* ``rockpush``: s13rock's rocking push cut of stop 24: the heel end in first (17 degrees), pushed
   forward while going down, rocked down to level, drawn 1 cm back along the bottom;
 * ``rocklevel``: ``rockpush`` without the final draw; ``rockpast``: rocked past level (heel up 4 mm about
   the line's tip end) instead of the draw, which sends the blade's tip under the table's top;
@@ -66,12 +69,23 @@ def _about(x: float, tilt: float) -> np.ndarray:
     return Tr(x, 0, C.BLADE[2]) @ _ry(tilt) @ Tr(-x, 0, -C.BLADE[2])
 
 
+#: s13rock's rocking push cut (17 degrees, pushed forward, rocked level, drawn 1 cm back): taught for a few
+#: hours of stop 24; it cut in two only while the hold kept the solver's lag as slip (the knife rode 8 mm
+#: up the hand), and 1/9 once the hold stopped doing so
+ROCKPUSH = ((0.0, 0.0, 0.0), (0.012, 0.0, 0.005), (C.DOWN_M, C.DOWN_M - 0.012, 0.014), (C.DOWN_M, C.DOWN_M, 0.018),
+            (C.DOWN_M, C.DOWN_M, 0.008))
+#: the middle of the taught cut's edge at each key (level variants keep it, without the tilt)
+_MID = [(h + t) / 2 for h, t, _ in C.ROCK]
 #: variants given as the task's edge keys (``cut.ROCK``'s form)
 EDGE_KEYS = {
-    "rockpush": C.ROCK,
-    "rocklevel": C.ROCK[:4],  # without the final draw along the bottom
-    "rockpast": C.ROCK[:4] + ((C.DOWN_M - 0.004, C.DOWN_M, 0.019),),  # rocked past level instead (tip into the table)
-    # the rocking cut's push and draw with the edge kept level: the tilt broken on purpose
+    "taught": C.ROCK,
+    # the taught cut's depths and draws with the edge kept level: the tilt broken on purpose
+    "notilt": tuple((m, m, d) for m, (_, _, d) in zip(_MID, C.ROCK)),
+    "nodraw": tuple((h, t, 0.0) for h, t, _ in C.ROCK),  # the taught tilt without the draw (a rocking press)
+    "rockpush": ROCKPUSH,
+    "rocklevel": ROCKPUSH[:4],  # without the final draw along the bottom
+    "rockpast": ROCKPUSH[:4] + ((C.DOWN_M - 0.004, C.DOWN_M, 0.019),),  # rocked past level instead (tip into the table)
+    # the rocking push cut's push and draw with the edge kept level
     "levelpush": ((0.0, 0.0, 0.0), (C.DOWN_M / 2, C.DOWN_M / 2, 0.007), (C.DOWN_M, C.DOWN_M, 0.014),
                   (C.DOWN_M, C.DOWN_M, 0.018), (C.DOWN_M, C.DOWN_M, 0.008)),
 }

@@ -51,9 +51,9 @@ def test_learned_as_non_pose_based_with_two_sides(skill):
     assert skill.task_type == "non_pose_based"
     assert skill.contact.kind == "discrete" and len(skill.contact.angles) == 2
     assert abs(abs(skill.contact.angles[1] - skill.contact.angles[0]) - np.pi) < np.deg2rad(2.0)
-    # the rocking cut is four screws (heel in, down at the tilt, rocked to level, rocked past it); the
-    # stop-23 straight slice was one
-    assert len(skill.trajectory.functional) == len(C.ROCK) - 1 == 4
+    # the rocking cut is three screws (in at the tilt, down at the tilt, rocked level); the stop-23
+    # straight slice was one
+    assert len(skill.trajectory.functional) == len(C.ROCK) - 1 == 3
 
 
 def test_cut_mask_geometry():

@@ -52,14 +52,17 @@ CLEARANCE_M = 0.001
 #: how deep the edge goes under the top face: to 1 mm above the table, where a cut through ends
 DOWN_M = PUTTY[2] - CLEARANCE_M
 #: A taught cut as edge keys, each (the edge's depth under the top face at the line's heel end, at its
-#: tip end, how far the blade has been pushed towards its tip), m; the heel end is the end of the line
-#: nearer the handle. ROCK (the taught cut since stop 24, a cook's rocking push cut): the heel end goes in
-#: first (the tip end on the top face), down at that tilt (17 degrees) while pushing the blade forward
-#: until the heel end is 1 mm above the table, the tip rocked down to level, then a level draw of 1 cm back
-#: along the bottom: a few cells under the edge at a time, the contact nearer the hand, a small slice/push
-#: ratio (about 0.5 where it advances). SLICE: the stop-23 straight slice (level, drawn 4 cm back), a control.
-ROCK = ((0.0, 0.0, 0.0), (0.012, 0.0, 0.005), (DOWN_M, DOWN_M - 0.012, 0.014), (DOWN_M, DOWN_M, 0.018),
-        (DOWN_M, DOWN_M, 0.008))
+#: tip end, how far the blade has been pushed towards its tip; negative: drawn back), m; the heel end is
+#: the end of the line nearer the handle. ROCK (the taught cut since stop 24, a rocking draw): the edge
+#: goes in heel down, tilted ROCK_TILT_DEG about the blade's normal, to 35 % and 70 % of the way down while
+#: drawn back 3 and 6 mm, then is rocked level 1 mm above the table at a 1 cm draw: a few cells under
+#: the edge at a time, a small slice/push ratio (about 0.5) so the block is not dragged. SLICE: the stop-23
+#: straight slice (level, drawn 4 cm back), a control.
+ROCK_TILT_DEG = 10.0
+_ROCK_HALF_M = PUTTY[1] / 2 * np.tan(np.deg2rad(ROCK_TILT_DEG))  # heel below, tip above the line's middle
+ROCK = ((0.0, 0.0, 0.0),) + tuple((m + _ROCK_HALF_M, m - _ROCK_HALF_M, -draw) for m, draw in (
+    (0.35 * DOWN_M - 0.003 * np.tan(np.deg2rad(ROCK_TILT_DEG)), 0.003),
+    (0.70 * DOWN_M - 0.006 * np.tan(np.deg2rad(ROCK_TILT_DEG)), 0.006))) + ((DOWN_M, DOWN_M, -0.010),)
 SLICE = ((0.0, 0.0, 0.0), (DOWN_M / 2, DOWN_M / 2, -DRAW_M / 2), (DOWN_M, DOWN_M, -DRAW_M))
 #: how deep counts as cut, how far off the line still counts, and the line's sampling step
 DEPTH_MIN_M = 0.001
