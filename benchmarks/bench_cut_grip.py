@@ -1,4 +1,4 @@
-"""Cut in the 2F-85's hand: the slice as taught and two rocking variants, at the grip's torque limit and at
+"""Cut in the 2F-85's hand: the taught rocking draw and other variants, at the grip's torque limit and at
 the limit of the pads' real contact patch on the knife's handle.
 
 Why the cut fails with the gripper (docs/status/i13d.md): the edge's resistance, 9-13 cm along the blade
@@ -33,9 +33,9 @@ along-edge forces. Usage::
 ``--resistance`` (N/m, several with commas) sets the material's cutting resistance for the run (the model's is
 ``_putty.CUT_RESISTANCE_N_PER_M`` = 800, chosen): what the taught slice in the 2F-85 needs, not a figure to adopt.
 
-Measured (stop 24, 0.94 N m, seeds 0/1/2, 3 trials each; docs/tasks.md, cut, *The rocking cut*): rockpush
-3/3/3 (separated 100 %, moved 0.6 mm), rocklevel 1/1/1 (a cell joined, the block lifted), rockpast
-3/3/3, levelpush 0/0/0, plain 0/0/0, rock 1/1/3, fin 2/1/0.
+Measured (stop 24, the final hold, 0.94 N m, seeds 0/1/2; docs/tasks.md, cut, *The rocking cut*): taught
+5/5/5 of 5 (separated 100 %, moved 1.9 mm), notilt 0/0/0, nodraw 4/5/5, rockpush 0/0/1 (the block lifted
+with the knife); of 3: rocklevel 0/0/0, rockpast 0/0/1, levelpush 0/0/0, rock 3/3/1, fin 1/0/1, plain 0/0/0.
 
 Measured in stop 18 (i13d, before the slice rule; seed 0, 3 trials; seed 1, 6 trials at 1.14 for fin): plain 0/3 at 0.94 and 1.14 (slip 3.5-8
 degrees, separated 44-79 %); rock 0/2 at 0.94, 1/3 at 1.14; fin 1/3 at 0.94, 2/3 at 1.14 and 2/6 on seed 1
@@ -139,7 +139,7 @@ KEYS = (("separated_pct", "separated %"), ("grasp_slip_deg", "turn deg"), ("gras
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--variant", default="plain,rock,fin")
+    ap.add_argument("--variant", default="taught,notilt,plain")
     ap.add_argument("--torque", default="0.94,1.14", help="torque limits (N m) to hold the knife with")
     ap.add_argument("--trials", type=int, default=3)
     ap.add_argument("--seeds", default="0")
