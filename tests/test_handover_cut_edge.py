@@ -113,9 +113,8 @@ def test_the_spoons_bowl_is_a_shell_as_a_table_spoon_is() -> None:
 def test_star2s_own_choice_puts_the_handles_flat_face_on_the_line_pitched(src, chosen) -> None:
     """Star 2's own choice for the cut (stop 21, shell bowl): the handle's flat face (its 14 mm width across
     the edge, nine times the knife's blade) on the knife's edge line, the bowl hanging 2.9 mm below it;
-    the receiver's table lift raises every candidate of the cut by at least how far the tool hangs below the
-    knife's edge line (5.0 mm; with the level slice of stop 23 the lifts were that, since the rocking cut of
-    stop 24 the tilt adds: 16.3-16.5 mm), so the edge ends that much higher above the table. (With the solid bowl of stop 20 it was the handle's 5 mm narrow side, with the
+    the receiver's table lift raises every candidate of the cut by how far the tool hangs below the knife's
+    edge line (4.8 mm; the lifts 4.6-4.7 mm), so the edge ends that much higher above the table. (With the solid bowl of stop 20 it was the handle's 5 mm narrow side, with the
     bowl 4.75 mm below.)"""
     from tooluse.core.tristar import apply_skill
     from tooluse.plugins.tasks.handover.run import plan_handover
@@ -137,9 +136,7 @@ def test_star2s_own_choice_puts_the_handles_flat_face_on_the_line_pitched(src, c
     n = np.asarray(src.task.edge_outward, float)
     below = float((tool_points @ n).max() - np.asarray(src.task.edge[0]) @ n)
     assert below > p.dip > 0.002, (below, p.dip)   # the butt end is below the knife's edge line by more than the dip
-    # since stop 24 the taught cut rocks (the knife tilted up to 17 degrees, cut.ROCK): the tilt lowers the
-    # hanging butt end further, so the lift is more than the level drop (measured 16.3-16.5 mm against 5.0)
-    assert np.all(lifts > below - 0.001), (lifts, below)
+    assert np.all(np.abs(lifts - below) < 0.001), (lifts, below)
 
 
 def _rims(src, chosen) -> list[tuple]:
