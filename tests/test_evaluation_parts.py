@@ -21,6 +21,8 @@ from tooluse.core.sim import ROBOTIQ_2F85, World
 from tooluse.plugins.robots import ur5e
 from tooluse.plugins.tasks.push import TASK as PUSH
 
+from _benchmarks import load_benchmark
+
 
 # ----------------------------------------------------------------------------- baselines
 
@@ -201,13 +203,7 @@ def test_no_file_of_the_evaluation_package_imports_its_caller():
 
 
 def _bench():
-    import importlib.util
-
-    path = Path(__file__).resolve().parent.parent / "benchmarks" / "bench_mutations.py"
-    spec = importlib.util.spec_from_file_location("bench_mutations", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_benchmark("bench_mutations")
 
 
 def test_mutations_move_and_turn_every_pose_and_skip_a_symmetric_turn():

@@ -9,9 +9,6 @@ and the yaw; docs/status/i13f.md, session 13, has the figures).
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
 from tooluse.core.cli.eval import eval_robot
@@ -20,15 +17,13 @@ from tooluse.core.evaluation.trials import trial_seed
 from tooluse.core.tristar import learn_skill
 from tooluse.plugins.tasks import scoop as S
 
+from _benchmarks import load_benchmark
+
 SEED, INDEX = 2, 0  # the eval configuration whose toy (3.8 cm ahead) the method fails at ideal realism
 
 
 def _bench():
-    path = Path(__file__).resolve().parent.parent / "benchmarks" / "bench_scoop_place.py"
-    spec = importlib.util.spec_from_file_location("bench_scoop_place", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_benchmark("bench_scoop_place")
 
 
 @pytest.fixture(scope="module")
