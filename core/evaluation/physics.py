@@ -20,6 +20,7 @@ from ..robot import Robot
 from ..sim import ROBOTIQ_2F85, Gripper, World
 from . import media
 from .guarded import guarded_search, joint_offset, seat_search
+from .start import clear_start
 
 
 def sim_params(task: Task) -> dict[str, Any]:
@@ -133,6 +134,14 @@ def run_trajectory(task: Task, robot: Robot, config: TaskConfig, T_flange_tool: 
         _no_arm_tool_collisions(world, arm, "tool")
         if commanded is None:
             commanded = np.array([robot.fk_world(q) @ T_flange_tool for q in joints])
+        # the tool starts clear of the scene; where the plan's start is not, the arm moves in (start.py)
+        executed = getattr(report, "executed", None)
+        start = clear_start(world, arm, list(joints), executed is not None and len(executed) > 0 and not executed[0])
+        if start.waypoints:
+            joints = list(start.waypoints) + list(joints)
+            labels = ["preparation"] * len(start.waypoints) + list(labels)
+            commanded = np.concatenate([np.array([robot.fk_world(q) @ T_flange_tool for q in start.waypoints]),
+                                        np.asarray(commanded)])
         log: dict[str, Any] = {"scene": scene, "components": list(labels), "report": report,
                                "condition": condition, "commanded": np.asarray(commanded), "robot": robot.name}
         cam = prm["camera"] or _camera(config)
@@ -157,6 +166,11 @@ def run_trajectory(task: Task, robot: Robot, config: TaskConfig, T_flange_tool: 
         slip = arm.grip_slip()
         log["grasp_slip"] = slip
         result = task.evaluate(world, config, log)
+        result.details.update(start.details())
+        if start.waypoints:  # how far the move-in, in physics, left the tool from the plan's first pose
+            n = len(start.waypoints)
+            result.details["moved_in_miss_mm"] = round(float(np.linalg.norm(
+                reached[n][:3, 3] - np.asarray(commanded)[n][:3, 3])) * 1000.0, 3)
         result.details.update({f"grasp_{k}": round(float(slip[k]), 3) for k in
                                ("slip_mm", "slip_deg", "slip_path_mm", "slip_path_deg")})
         if "guarded_advance_mm" in log:  # how far the guarded move went past the planned contact
