@@ -88,3 +88,13 @@ def test_a_start_inside_a_body_moves_in_and_no_clear_start_is_unreachable():
             clear_start(w, arm, [q0], first_skipped=True)
     finally:
         w.close()
+
+
+def test_the_run_summary_counts_the_trials_that_moved_in():
+    from tooluse.core.evaluation import RunResult, Trial
+    from tooluse.core.evaluation.spread import aggregate
+    from tooluse.core.interfaces import TrialResult
+
+    trials = [Trial(i, 0, TrialResult(1.0, True, True, {"moved_in": float(m)}), 0.0) for i, m in enumerate([1, 0, 1])]
+    run = RunResult("scoop", "youbot", "method", "rating", "rating", True, 0, trials)
+    assert run.summary()["moved_in"] == 2 and aggregate([run, run])["moved_in"] == 4

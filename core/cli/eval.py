@@ -539,6 +539,9 @@ def register(app: typer.Typer) -> None:
             if a.get("grasp_slip_mm_max"):
                 typer.echo(f"{a['task']} on {a['robot']} ({a['condition']}): tool slip in the gripper median "
                            f"{a['grasp_slip_mm_median']:.2f} mm, max {a['grasp_slip_mm_max']:.2f} mm")
+            if a.get("moved_in"):  # the plan's first pose skipped or not clear: moved in (evaluation.start)
+                typer.echo(f"{a['task']} on {a['robot']} ({a['condition']}): {a['moved_in']} of {a['trials']} trials "
+                           "moved in to the plan's first pose in physics (its start out of reach or not clear)")
         typer.echo(f"total {summary['time_s']:.1f} s; results -> {out}")
         failed = list(dict.fromkeys(f"{r.task} on {r.robot}" for r in runs
                                     if r.condition == "method" and r.summary()["successes"] == 0))

@@ -67,7 +67,8 @@ class RunResult:
         """``mean`` and ``sd`` of the value over reachable trials (None when there is none),
         ``success_rate`` over all trials (an unreachable or unperceived trial counts as a failure),
         counts: ``unreachable`` (planned, but the robot cannot follow it) and ``not_perceived``
-        (perception failed, so nothing was planned) apart."""
+        (perception failed, so nothing was planned) apart, and ``moved_in``: trials that did not start at
+        the plan's first pose (skipped or not clear: :mod:`.start`) but moved in to it in physics."""
         vals = np.array([t.result.value for t in self.trials if t.result.reachable], dtype=float)
         n = len(self.trials)
         ok = sum(t.result.success for t in self.trials)
@@ -75,7 +76,8 @@ class RunResult:
                "sd": _num(vals.std(ddof=1)) if vals.size > 1 else (0.0 if vals.size else None),
                "success_rate": ok / n if n else 0.0, "successes": ok, "trials": n,
                "unreachable": sum(not t.result.reachable and not t.not_perceived for t in self.trials),
-               "not_perceived": sum(t.not_perceived for t in self.trials)}
+               "not_perceived": sum(t.not_perceived for t in self.trials),
+               "moved_in": sum(bool(t.result.details.get("moved_in")) for t in self.trials)}
         if self.perception is not None:
             out["perception"] = perception_summary(self.trials)
         return out

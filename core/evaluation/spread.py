@@ -50,6 +50,7 @@ def aggregate(runs: list[Any]) -> dict[str, Any]:
             "successes": sum(s["successes"] for s in sums), "trials": sum(s["trials"] for s in sums),
             "unreachable": sum(s["unreachable"] for s in sums),
             "not_perceived": sum(s.get("not_perceived", 0) for s in sums),
+            "moved_in": sum(s.get("moved_in", 0) for s in sums),
             "grasp_slip_mm_median": float(np.median(slips)) if slips else None,
             "grasp_slip_mm_max": float(np.max(slips)) if slips else None}
 
