@@ -40,7 +40,8 @@ def test_a_skipped_approach_starts_clear_and_moves_in_in_physics(youbot_scoop, m
     assert d["plan_start_clearance_mm"] < 0.0  # where the plan starts, the scoop is inside the scene
     assert d["moved_in"] == 1.0 and d["start_clearance_mm"] > START_CLEARANCE_M * 1000.0
     assert d["moved_in_raise_mm"] > 0.0 or d["moved_in_from_home"] == 1.0
-    assert np.isfinite(d["moved_in_miss_mm"])  # the physics moved it in (how far it got is a figure)
+    # the physics moved it in, through the filler, to within millimetres of the plan's first pose (0.57 mm here)
+    assert d["moved_in_miss_mm"] < 5.0
     # the rule off: the old start, the scoop placed in the filler under the toy by a reset
     monkeypatch.setattr(start_rule, "ENFORCED", False)
     old = run_trajectory(SCOOP, robot, cfg, grasp, joints, labels, commanded, rep).details

@@ -105,7 +105,8 @@ def _line(q_from: np.ndarray, q_to: np.ndarray) -> list[np.ndarray]:
 
 
 def clear_start(world: Any, arm: Any, joints: list[np.ndarray], first_skipped: bool) -> Start:
-    """The start of a trial whose arm ``arm`` holds its tool at the plan's first joints ``joints[0]``.
+    """The start of a trial whose arm ``arm`` holds its tool at the plan's first joints ``joints[0]``
+    (where the arm is when called).
 
     The plan starts as planned when its first planned pose was executed (``first_skipped`` False)
     and the tool there is clear of every other body by :data:`START_CLEARANCE_M`. Otherwise the
@@ -116,7 +117,7 @@ def clear_start(world: Any, arm: Any, joints: list[np.ndarray], first_skipped: b
     that a clear ``joints[0]`` stays the start (a skipped approach that leaves the tool clear).
     Leaves the arm at the trial's start. :data:`ENFORCED` False: the old rule (start at ``joints[0]``)."""
     q0 = np.asarray(joints[0], dtype=float)
-    d0, near0 = _clearance_at(world, arm, q0)
+    d0, near0 = tool_clearance(world, arm.tool)  # the arm is at joints[0] already: not set again
     start = Start(plan_clearance_m=d0, start_clearance_m=d0)
     if not ENFORCED or (not first_skipped and d0 > START_CLEARANCE_M):
         return start
