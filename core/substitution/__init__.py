@@ -20,6 +20,7 @@ from typing import Any
 
 _EXPORTS = {
     "AlignSettings": "._geometry", "DEFAULT": "._geometry", "load_mesh": "._geometry",
+    "surface_moments": "._geometry",
     "Segmentation": ".segment", "segment": ".segment",
     "Alignment": ".align", "Cloud": ".align", "align": ".align",
     "SubstituteResult": ".skill", "substitute_skill": ".skill", "source_contact": ".skill",

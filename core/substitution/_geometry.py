@@ -135,9 +135,9 @@ def prepare(mesh: trimesh.Trimesh, settings: AlignSettings = DEFAULT) -> trimesh
     return out
 
 
-def _second_moment(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The surface's centroid (3,), second moment about it (3, 3) and the triangles' areas (F,), of
-    triangles (F, 3, 3)."""
+def surface_moments(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The surface's centroid (3,), second moment about it per unit area (3, 3) and the triangles'
+    areas (F,), of triangles (F, 3, 3): exact, not sampled."""
     a = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     area = float(a.sum())
     c = (a[:, None] * tri.mean(axis=1)).sum(axis=0) / area
@@ -176,7 +176,7 @@ def canonical_mesh(mesh: trimesh.Trimesh, digits: int = 9) -> tuple[trimesh.Trim
     m = mesh.copy()
     m.merge_vertices()
     tri = np.asarray(m.triangles, dtype=float)
-    c, M, a = _second_moment(tri)
+    c, M, a = surface_moments(tri)
     vals, vecs = np.linalg.eigh(M)
     vals, R = vals[::-1], vecs[:, ::-1].copy()
     q = np.asarray(m.vertices) - c

@@ -185,12 +185,10 @@ def _end_direction(mesh: trimesh.Trimesh, T: np.ndarray, contact: np.ndarray, p0
     tri = np.asarray(v, dtype=float)[np.asarray(f, dtype=int)] if len(f) else np.zeros((0, 3, 3))
     if len(tri) < 2:
         return None
-    a = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    uv = tri @ basis.T   # (F, 3, 2)
-    c = (a[:, None] * uv.mean(axis=1)).sum(axis=0) / a.sum()
-    q = uv - c
-    s = q.sum(axis=1)   # the exact integral of x x^T over a triangle: area / 12 (sum v v^T + s s^T)
-    M = np.einsum("f,fij->ij", a / 12.0, np.einsum("fvi,fvj->fij", q, q) + np.einsum("fi,fj->fij", s, s))
+    from tooluse.core.substitution import surface_moments
+
+    _, M3, a = surface_moments(tri)
+    M = basis @ M3 @ basis.T * a.sum()   # the section's second moment in the plane across the axis
     w, V = np.linalg.eigh(M)
     if w[1] < FLAT_RATIO * max(w[0], 1e-18):
         return None
