@@ -59,10 +59,12 @@ DOWN_M = PUTTY[2] - CLEARANCE_M
 #: the edge at a time, a small slice/push ratio (about 0.5) so the block is not dragged. SLICE: the stop-23
 #: straight slice (level, drawn 4 cm back), a control.
 ROCK_TILT_DEG = 10.0
-_ROCK_HALF_M = PUTTY[1] / 2 * np.tan(np.deg2rad(ROCK_TILT_DEG))  # heel below, tip above the line's middle
+_ROCK_TAN = float(np.tan(np.deg2rad(ROCK_TILT_DEG)))
+_ROCK_HALF_M = PUTTY[1] / 2 * _ROCK_TAN  # heel below, tip above the line's middle
+# each tilted key: its middle's depth under the top face (the draw lifts the edge over the line's middle
+# by the draw times the tilt) and the draw
 ROCK = ((0.0, 0.0, 0.0),) + tuple((m + _ROCK_HALF_M, m - _ROCK_HALF_M, -draw) for m, draw in (
-    (0.35 * DOWN_M - 0.003 * np.tan(np.deg2rad(ROCK_TILT_DEG)), 0.003),
-    (0.70 * DOWN_M - 0.006 * np.tan(np.deg2rad(ROCK_TILT_DEG)), 0.006))) + ((DOWN_M, DOWN_M, -0.010),)
+    (0.35 * DOWN_M - 0.003 * _ROCK_TAN, 0.003), (0.70 * DOWN_M - 0.006 * _ROCK_TAN, 0.006))) + ((DOWN_M, DOWN_M, -0.010),)
 SLICE = ((0.0, 0.0, 0.0), (DOWN_M / 2, DOWN_M / 2, -DRAW_M / 2), (DOWN_M, DOWN_M, -DRAW_M))
 #: how deep counts as cut, how far off the line still counts, and the line's sampling step
 DEPTH_MIN_M = 0.001
