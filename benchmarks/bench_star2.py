@@ -48,6 +48,21 @@ def _fmt(run) -> str:
     return f"{s['mean']:7.3g} ± {s['sd']:<6.2g} ({s['successes']}/{s['trials']}{seen})"
 
 
+def reframed(task: str, role: str, obj0, seed: int, i: int, k: int):
+    """Generated substitute ``i``'s ``role`` ("tool" or "manipulandum") as alignment seed ``k`` sees it:
+    ``obj0`` itself for k = 0, else the same object written in another random frame (drawn from
+    ``seed``, ``i`` and ``k``), as a scanned mesh arrives."""
+    from tooluse.plugins.tasks.substitutes.generate import build
+
+    if k == 0:
+        return obj0
+    if role == "tool":
+        return build(task, "tool", obj0.family, obj0.params, obj0.name,
+                     int(np.random.default_rng([seed, i, k, 99]).integers(2**31)))
+    return build(task, "manipulandum", obj0.family, obj0.params, obj0.name,
+                 int(np.random.default_rng([seed, i, k, 98]).integers(2**31)), True)
+
+
 def same_answer(points: np.ndarray, As: list[np.ndarray], grasp: np.ndarray, tol_m: float = 0.005) -> bool:
     """Whether alignments ``As`` (each mapping the tool's convention frame into the source's) put the
     substitute's surface ``points`` (convention frame) in the same place: the mean nearest-point
@@ -172,8 +187,6 @@ def one_generated(task: str, i: int, tool0, man0, skill, args, robot=None) -> di
     """One generated substitute pair of :func:`generated`: its ``--seeds`` alignments (each with the
     tool and the manipulandum in another random frame), their physics trials and the baseline's; the row
     of figures. ``robot``: the UR5e to run on (None: one made in this process, as on a Ray node)."""
-    from tooluse.plugins.tasks.substitutes.generate import build
-
     if robot is None:
         if not _ROBOT:
             from tooluse.plugins.robots import ur5e
@@ -184,10 +197,8 @@ def one_generated(task: str, i: int, tool0, man0, skill, args, robot=None) -> di
     placements, times, cpu, runs, res, frames = [], [], [], [], None, []
     random_man = not np.allclose(man0.T_conv_obj, np.eye(4))
     for k in range(args.seeds):
-        tool = tool0 if k == 0 else build(task, "tool", tool0.family, tool0.params, tool0.name,
-                                          int(np.random.default_rng([args.seed, i, k, 99]).integers(2**31)))
-        man = man0 if k == 0 or not random_man else build(task, "manipulandum", man0.family, man0.params, man0.name,
-                                                          int(np.random.default_rng([args.seed, i, k, 98]).integers(2**31)), True)
+        tool = reframed(task, "tool", tool0, args.seed, i, k)
+        man = man0 if not random_man else reframed(task, "manipulandum", man0, args.seed, i, k)
         st = make_task(task, tool, man)
         T_est, frame_rec = manipulandum_frame(task, st, sm_mesh, man, args, robot)
         frames.append(frame_rec)

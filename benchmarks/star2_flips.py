@@ -22,7 +22,7 @@ from collections import Counter
 
 import numpy as np
 import trimesh
-from bench_star2 import right_answer, same_answer
+from bench_star2 import reframed, right_answer, same_answer
 
 from tooluse.core import se3
 from tooluse.core.substitution import align as al
@@ -30,7 +30,7 @@ from tooluse.core.substitution._geometry import DEFAULT
 from tooluse.core.substitution.skill import substitute_skill
 from tooluse.core.tristar import learn_skill
 from tooluse.plugins.tasks.substitutes import held_points, make_task, source_meshes
-from tooluse.plugins.tasks.substitutes.generate import build, generate
+from tooluse.plugins.tasks.substitutes.generate import generate
 
 _SEEN: dict = {}  # the last global and local candidates align made (wrapped below)
 
@@ -48,8 +48,7 @@ def one(task: str, i: int, tool0, skill, args) -> dict:
     st, sm = source_meshes(task)
     places, gs, ls, steps, hyps, gshape, cpu = [], [], [], [], [], [], []
     for k in range(args.seeds):
-        tool = tool0 if k == 0 else build(task, "tool", tool0.family, tool0.params, tool0.name,
-                                          int(np.random.default_rng([args.seed, i, k, 99]).integers(2**31)))
+        tool = reframed(task, "tool", tool0, args.seed, i, k)
         res = substitute_skill(skill, st, tool.mesh(), sm, None, tool.name, seed=k, settings=args.settings,
                                held=held_points(task, tool) if args.grasp_cue else None)
         inv = se3.inv(tool.T_conv_obj)
